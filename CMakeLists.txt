@@ -1,0 +1,41 @@
+cmake_minimum_required(VERSION 3.25)
+project(arapd VERSION 0.1.0 LANGUAGES CXX)
+
+# Layers (DESIGN.md section 3): geometry <- gpu <- learn <- apps. Only geometry exists so far;
+# gpu/, learn/ and shaders/ get their CMakeLists when their issues land.
+option(ARAPD_BUILD_TESTS "Build the GoogleTest suite" ON)
+option(ARAPD_BUILD_APPS "Build the command-line programs" ON)
+option(ARAPD_USE_CCACHE "Use ccache when it is installed" ON)
+
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+
+if(ARAPD_USE_CCACHE)
+  find_program(ARAPD_CCACHE ccache)
+  if(ARAPD_CCACHE)
+    set(CMAKE_CXX_COMPILER_LAUNCHER "${ARAPD_CCACHE}")
+  endif()
+endif()
+
+list(APPEND CMAKE_MODULE_PATH "${CMAKE_CURRENT_SOURCE_DIR}/cmake")
+include(arapd_compile_options)
+include(arapd_eigen)
+include(arapd_openmesh)
+include(arapd_openmp)
+include(arapd_nanoflann)
+include(arapd_lemon)
+
+add_subdirectory(geometry)
+
+if(ARAPD_BUILD_APPS)
+  include(arapd_cli11)
+  include(arapd_json)
+  add_subdirectory(apps)
+endif()
+
+if(ARAPD_BUILD_TESTS)
+  include(arapd_gtest)
+  enable_testing()
+  add_subdirectory(tests)
+endif()

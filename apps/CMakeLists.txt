@@ -1,0 +1,10 @@
+# Thin command-line programs over the libraries (no algorithms here).
+file(GLOB ARAPD_BENCH_SOURCES CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/arapd-bench/*.cpp")
+add_executable(arapd-bench ${ARAPD_BENCH_SOURCES})
+arapd_target_defaults(arapd-bench)
+target_link_libraries(arapd-bench PRIVATE arapd::geometry CLI11::CLI11 nlohmann_json::nlohmann_json
+                                          OpenMP::OpenMP_CXX)
+
+add_executable(arapd-demo arapd-demo/main.cpp)
+arapd_target_defaults(arapd-demo)
+target_link_libraries(arapd-demo PRIVATE arapd::geometry CLI11::CLI11 OpenMP::OpenMP_CXX)

@@ -1,0 +1,129 @@
+// arapd-bench: times every geometry kernel over a sweep of sizes on the chosen backends,
+// validates each result against the double-precision CPU reference, prints a table and writes
+// JSON rows {kernel, backend, size, median_s, throughput, unit, max_abs_err} (DESIGN.md section 6).
+#include <omp.h>
+
+#include <algorithm>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <iostream>
+#include <sstream>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include <CLI/CLI.hpp>
+#include <nlohmann/json.hpp>
+
+#include "bench.h"
+
+namespace {
+
+std::vector<std::string> split_commas(const std::string& s) {
+  std::vector<std::string> out;
+  std::stringstream ss(s);
+  std::string item;
+  while (std::getline(ss, item, ',')) {
+    if (!item.empty()) out.push_back(item);
+  }
+  return out;
+}
+
+// Writes the JSON to a temporary name then renames it, so a crash leaves no partial file.
+void write_json_atomically(const std::string& path, const nlohmann::json& j) {
+  const std::string tmp = path + ".tmp";
+  {
+    std::ofstream out(tmp);
+    if (!out) throw std::runtime_error("cannot open '" + tmp + "' for writing");
+    out << j.dump(1) << "\n";
+    if (!out) throw std::runtime_error("failed writing '" + tmp + "'");
+  }
+  std::filesystem::rename(tmp, path);
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{
+      "arapd-bench: time the geometry kernels over a sweep of sizes, validated against the "
+      "double-precision CPU reference.\nEach row: kernel, backend, size, median seconds per call, "
+      "throughput, max abs error vs reference."};
+  std::string backends = "cpu";
+  bool quick = false;
+  std::string json_path;
+  std::string only;
+  int threads = 0;
+  app.add_option("--gpu-backend", backends,
+                 "comma-separated backends to time: cpu (vulkan and cuda arrive with their issues)")
+      ->capture_default_str();
+  app.add_flag("--quick", quick, "small sizes only (under a minute on 2 cores)");
+  app.add_option("--json", json_path, "write the rows as JSON to FILE");
+  app.add_option("--only", only,
+                 "comma-separated kernel families to run (default: all); see --list");
+  bool list = false;
+  app.add_flag("--list", list, "list the kernel families and exit");
+  app.add_option("--threads", threads, "OpenMP threads (default: all hardware threads)");
+  CLI11_PARSE(app, argc, argv);
+
+  auto& reg = arapd::bench::registry();
+  std::sort(reg.begin(), reg.end(),
+            [](const auto& a, const auto& b) { return a.family < b.family; });
+  if (list) {
+    for (const auto& r : reg) std::cout << r.family << "\n";
+    return 0;
+  }
+  const std::vector<std::string> only_list = split_commas(only);
+  for (const auto& f : only_list) {
+    if (std::none_of(reg.begin(), reg.end(), [&](const auto& r) { return r.family == f; })) {
+      std::cerr << "arapd-bench: --only: unknown kernel family '" << f << "' (see --list)\n";
+      return 2;
+    }
+  }
+  const int nthreads =
+      threads > 0 ? threads : static_cast<int>(std::thread::hardware_concurrency());
+  omp_set_num_threads(std::max(1, nthreads));
+
+  nlohmann::json rows = nlohmann::json::array();
+  for (const std::string& backend : split_commas(backends)) {
+    if (backend != "cpu") {
+      std::cerr << "arapd-bench: --gpu-backend '" << backend
+                << "' is not available in this build: only 'cpu' exists so far (the Vulkan and "
+                   "CUDA backends are separate issues)\n";
+      return 2;
+    }
+    arapd::bench::Bench bench(quick, backend, only_list);
+    std::printf("# backend %s, %d threads%s\n", backend.c_str(), nthreads, quick ? ", quick" : "");
+    std::printf("%-22s %-7s %-34s %14s %12s %-14s %s\n", "kernel", "backend", "size", "median",
+                "throughput", "unit", "max_abs_err");
+    for (const auto& r : reg) {
+      if (!bench.selected(r.family)) continue;
+      try {
+        r.fn(bench);
+      } catch (const std::exception& e) {
+        std::cerr << "arapd-bench: family '" << r.family << "' failed: " << e.what() << "\n";
+        return 1;
+      }
+    }
+    for (const auto& r : bench.rows()) {
+      rows.push_back({{"kernel", r.kernel},
+                      {"backend", r.backend},
+                      {"size", r.size},
+                      {"median_s", r.median_s},
+                      {"throughput", r.throughput},
+                      {"unit", r.unit},
+                      {"max_abs_err", r.max_abs_err},
+                      {"note", r.note}});
+    }
+  }
+  if (!json_path.empty()) {
+    try {
+      write_json_atomically(json_path, rows);
+    } catch (const std::exception& e) {
+      std::cerr << "arapd-bench: --json " << json_path << ": " << e.what() << "\n";
+      return 1;
+    }
+    std::printf("# wrote %zu rows to %s\n", rows.size(), json_path.c_str());
+  }
+  return 0;
+}

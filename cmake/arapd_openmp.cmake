@@ -1,0 +1,2 @@
+# OpenMP (GCC's libgomp) for batched, multi-threaded kernels.
+find_package(OpenMP REQUIRED COMPONENTS CXX)

@@ -1,0 +1,11 @@
+# arapd_geometry: meshes, point sets and the CPU reference of every kernel. No Torch, no Vulkan.
+file(GLOB ARAPD_GEOMETRY_SOURCES CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/*.cpp")
+add_library(arapd_geometry STATIC ${ARAPD_GEOMETRY_SOURCES})
+add_library(arapd::geometry ALIAS arapd_geometry)
+arapd_target_defaults(arapd_geometry)
+target_include_directories(arapd_geometry PUBLIC "${PROJECT_SOURCE_DIR}")
+target_link_libraries(arapd_geometry
+  PUBLIC Eigen3::Eigen
+  PRIVATE OpenMeshCore OpenMeshTools OpenMP::OpenMP_CXX nanoflann::nanoflann arapd::lemon)
+# OpenMesh's headers define min/max macros on some platforms and want _USE_MATH_DEFINES.
+target_compile_definitions(arapd_geometry PRIVATE _USE_MATH_DEFINES)
