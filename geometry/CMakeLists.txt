@@ -9,3 +9,5 @@ target_link_libraries(arapd_geometry
   PRIVATE OpenMeshCore OpenMeshTools OpenMP::OpenMP_CXX nanoflann::nanoflann arapd::lemon)
 # OpenMesh's headers define min/max macros on some platforms and want _USE_MATH_DEFINES.
 target_compile_definitions(arapd_geometry PRIVATE _USE_MATH_DEFINES)
+# GCC 12 reports false maybe-uninitialized warnings inside OpenMesh's property templates.
+target_compile_options(arapd_geometry PRIVATE -Wno-maybe-uninitialized)

@@ -17,9 +17,8 @@ Eigen::Matrix3d cross_matrix(const Eigen::Vector3d& e) {
 
 void check_sizes(const char* what, const MatrixX3d& p, const Adjacency& adj) {
   if (p.rows() != adj.num_vertices()) {
-    throw InputError(std::string(what) + ": p is " + std::to_string(p.rows()) +
-                     "x3, expected " + std::to_string(adj.num_vertices()) +
-                     "x3 (the adjacency's vertex count)");
+    throw InputError(std::string(what) + ": p is " + std::to_string(p.rows()) + "x3, expected " +
+                     std::to_string(adj.num_vertices()) + "x3 (the adjacency's vertex count)");
   }
 }
 

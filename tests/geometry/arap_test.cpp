@@ -101,7 +101,9 @@ TEST(ArapHessian, MatchesFiniteDifferencesOfEnergy) {
   const Eigen::VectorXd v = flatten(d);
   const Eigen::VectorXd grad = 2.0 * (H * v);  // gradient of e = d^T Hbar d
   const double h = 1e-4;
-  auto energy_at = [&](const Eigen::VectorXd& x) { return arap_energy(f.p, unflatten(x), f.adj); };
+  auto energy_at = [&](const Eigen::VectorXd& x) {
+    return arap_energy(f.p, unflatten(x), f.adj);
+  };
   for (Eigen::Index k = 0; k < v.size(); k += 7) {
     Eigen::VectorXd plus = v, minus = v;
     plus(k) += h;

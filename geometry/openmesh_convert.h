@@ -1,0 +1,55 @@
+#pragma once
+// Internal to arapd_geometry (included only by .cpp files): the OpenMesh mesh type used for I/O
+// and conversions to and from TriMesh. Keeps OpenMesh out of every public header.
+
+#include <iostream>
+#include <mutex>
+#include <sstream>
+#include <string>
+
+#include <OpenMesh/Core/IO/MeshIO.hh>
+#include <OpenMesh/Core/Mesh/TriMesh_ArrayKernelT.hh>
+
+#include "geometry/types.h"
+
+namespace arapd::geometry::detail {
+
+struct DoubleTraits : public OpenMesh::DefaultTraits {
+  using Point = OpenMesh::Vec3d;
+  using Normal = OpenMesh::Vec3d;
+  VertexAttributes(OpenMesh::Attributes::Status);
+  FaceAttributes(OpenMesh::Attributes::Status);
+  EdgeAttributes(OpenMesh::Attributes::Status);
+};
+using OmMesh = OpenMesh::TriMesh_ArrayKernelT<DoubleTraits>;
+
+// OpenMesh reports problems on its global error stream; capture them while one call runs.
+// OpenMesh's streams are global, so captures are serialized.
+class OpenMeshErrorCapture {
+ public:
+  // The messages go to our buffer instead of stderr; callers turn them into InputErrors.
+  OpenMeshErrorCapture() : lock_(mutex()) {
+    omerr().flush();
+    omerr().disconnect(std::cerr);
+    omerr().connect(text_);
+  }
+  ~OpenMeshErrorCapture() {
+    omerr().flush();
+    omerr().disconnect(text_);
+    omerr().connect(std::cerr);
+  }
+  std::string text() {
+    omerr().flush();
+    return text_.str();
+  }
+
+ private:
+  static std::mutex& mutex() {
+    static std::mutex m;
+    return m;
+  }
+  std::lock_guard<std::mutex> lock_;
+  std::ostringstream text_;
+};
+
+}  // namespace arapd::geometry::detail
