@@ -1,0 +1,52 @@
+#!/usr/bin/env bash
+# Installs the Debian packages arapd needs (DESIGN.md section 8). Idempotent: packages already
+# installed are left alone, and nothing runs apt-get when all are present.
+#
+#   scripts/install-deps.sh            build + test dependencies
+#   scripts/install-deps.sh --peers    also the Python peers timed by docs/benchmarks.md
+#
+# The list grows with the code: each package is here because something in the tree uses it.
+set -euo pipefail
+
+packages=(
+  build-essential cmake ccache clang-format pkg-config
+  libeigen3-dev      # geometry: dense and sparse linear algebra
+  libopenmesh-dev    # geometry: mesh I/O (OBJ/PLY/OFF), later quadric decimation
+  libnanoflann-dev   # geometry: KD-trees for Chamfer/Hausdorff
+  liblemon-dev       # geometry: network simplex for exact optimal transport
+  libgtest-dev       # tests
+  libcli11-dev       # apps: command-line parsing
+  nlohmann-json3-dev # apps: JSON output
+)
+peers=(python3 python3-numpy python3-scipy python3-skimage python3-pot python3-torch)
+
+want=("${packages[@]}")
+if [[ "${1:-}" == "--peers" ]]; then want+=("${peers[@]}"); fi
+
+missing=()
+for p in "${want[@]}"; do
+  if ! dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed"; then
+    missing+=("$p")
+  fi
+done
+if [[ ${#missing[@]} -eq 0 ]]; then
+  echo "install-deps: all ${#want[@]} packages present"
+  exit 0
+fi
+
+echo "install-deps: installing ${missing[*]}"
+if [[ $(id -u) -ne 0 ]]; then
+  if command -v sudo >/dev/null 2>&1 && sudo -n true 2>/dev/null; then
+    SUDO=sudo
+  else
+    echo "install-deps: these Debian packages are missing: ${missing[*]}" >&2
+    echo "install-deps: run this script as root (or with passwordless sudo) to install them" >&2
+    exit 1
+  fi
+else
+  SUDO=
+fi
+export DEBIAN_FRONTEND=noninteractive
+$SUDO apt-get update -qq
+$SUDO apt-get install -y -qq --no-install-recommends "${missing[@]}"
+echo "install-deps: done"
