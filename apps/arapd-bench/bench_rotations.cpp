@@ -1,0 +1,171 @@
+// Benchmarks of fit_rotations (family "rotations"), on the inputs of /work/shared/bench/peers.py
+// case a: (a) bare 3x3 rotation fits of noisy rotations times anisotropic scales; (b) per-vertex
+// fits (M build + SVD + R + residual) on icospheres under smooth deformations, many pairs against
+// a shared target set. Errors are against the double reference fit_rotations_reference
+// (Eigen::JacobiSVD), on a subsample where noted.
+#include <algorithm>
+#include <cmath>
+#include <random>
+#include <string>
+#include <vector>
+
+#include <Eigen/Geometry>
+
+#include "bench.h"
+#include "geometry/adjacency.h"
+#include "geometry/fit_rotations.h"
+#include "geometry/icosphere.h"
+
+namespace arapd::bench {
+namespace {
+
+using geometry::FitMode;
+using geometry::Index;
+using geometry::MatrixX3d;
+
+Eigen::Matrix3d random_rotation(std::mt19937_64& rng) {
+  std::normal_distribution<double> g;
+  return Eigen::Quaterniond(g(rng), g(rng), g(rng), g(rng)).normalized().toRotationMatrix();
+}
+
+// q = R (p + sum_k (amp / waves) sin(w_k . p + phi_k) d_k): peers.py smooth_deform.
+MatrixX3d smooth_deform(const MatrixX3d& p, std::mt19937_64& rng, double amp = 0.15,
+                        int waves = 5) {
+  std::normal_distribution<double> g;
+  std::uniform_real_distribution<double> u(0.0, 2.0 * M_PI);
+  MatrixX3d q = p;
+  for (int k = 0; k < waves; ++k) {
+    const Eigen::RowVector3d w(1.5 * g(rng), 1.5 * g(rng), 1.5 * g(rng));
+    const Eigen::RowVector3d d = Eigen::RowVector3d(g(rng), g(rng), g(rng)).normalized();
+    const double phase = u(rng);
+    for (Eigen::Index i = 0; i < p.rows(); ++i) {
+      q.row(i) += (amp / waves) * std::sin(p.row(i).dot(w) + phase) * d;
+    }
+  }
+  return (q * random_rotation(rng).transpose()).eval();
+}
+
+void append(std::vector<float>& out, const MatrixX3d& X) {
+  for (Eigen::Index i = 0; i < X.rows(); ++i) {
+    for (int c = 0; c < 3; ++c) out.push_back(static_cast<float>(X(i, c)));
+  }
+}
+
+MatrixX3d shape_of(const std::vector<float>& data, std::int64_t s, std::int64_t n) {
+  MatrixX3d X(n, 3);
+  for (std::int64_t i = 0; i < n; ++i) {
+    for (int c = 0; c < 3; ++c) X(i, c) = data[(s * n + i) * 3 + c];
+  }
+  return X;
+}
+
+void bench_bare(Bench& bench) {
+  const std::vector<std::int64_t> sizes = bench.quick()
+                                              ? std::vector<std::int64_t>{10'000}
+                                              : std::vector<std::int64_t>{100'000, 1'000'000};
+  std::mt19937_64 rng(1);
+  std::normal_distribution<double> g;
+  std::uniform_real_distribution<double> u(0.2, 2.0);
+  std::vector<Eigen::Matrix3d> rotations(1000);
+  for (auto& R : rotations) R = random_rotation(rng);
+  for (std::int64_t B : sizes) {
+    std::vector<float> M(9 * B), R(9 * B);
+    std::uniform_int_distribution<int> pick(0, 999);
+    for (std::int64_t m = 0; m < B; ++m) {
+      Eigen::Matrix3d A =
+          rotations[pick(rng)] * Eigen::Vector3d(u(rng), u(rng), u(rng)).asDiagonal();
+      for (int k = 0; k < 9; ++k)
+        M[9 * m + k] = static_cast<float>(A(k / 3, k % 3) + 0.05 * g(rng));
+    }
+    const double t = bench.time([&] { geometry::fit_rotations(B, M.data(), R.data()); });
+    const std::int64_t checked = std::min<std::int64_t>(B, 20'000);
+    std::vector<Eigen::Matrix3d> Md(checked);
+    for (std::int64_t m = 0; m < checked; ++m) {
+      for (int k = 0; k < 9; ++k) Md[m](k / 3, k % 3) = M[9 * m + k];
+    }
+    const std::vector<Eigen::Matrix3d> ref = geometry::fit_rotations_reference(Md);
+    double err = 0;
+    for (std::int64_t m = 0; m < checked; ++m) {
+      for (int k = 0; k < 9; ++k)
+        err = std::max(err, std::abs(R[9 * m + k] - ref[m](k / 3, k % 3)));
+    }
+    bench.add("rotation_fit_3x3", "B=" + std::to_string(B), t, static_cast<double>(B), "fits/s",
+              err, "R entries vs JacobiSVD f64 on " + std::to_string(checked) + " fits");
+  }
+}
+
+void bench_per_vertex(Bench& bench) {
+  struct Size {
+    int freq;
+    std::vector<int> pairs;
+  };
+  const std::vector<Size> sizes = bench.quick() ? std::vector<Size>{{10, {1, 10}}, {26, {1, 10}}}
+                                                : std::vector<Size>{{10, {1, 10, 100, 1000}},
+                                                                    {16, {1, 10, 100, 1000}},
+                                                                    {26, {1, 10, 100, 1000}}};
+  for (const Size& size : sizes) {
+    const geometry::TriMesh mesh = geometry::icosphere(size.freq);
+    const std::int64_t n = mesh.V.rows();
+    const geometry::Adjacency adj = geometry::adjacency(mesh.F, static_cast<Index>(n));
+    std::mt19937_64 rng(2);
+    // Targets: a shared set of T = 16 shapes; sources: 100 distinct deformations, cycled.
+    const int T = 16, distinct = 100;
+    std::vector<float> qdata, pdistinct;
+    for (int t = 0; t < T; ++t) append(qdata, smooth_deform(mesh.V, rng));
+    for (int s = 0; s < distinct; ++s) append(pdistinct, smooth_deform(mesh.V, rng));
+    for (int B : size.pairs) {
+      std::vector<float> pdata(static_cast<std::size_t>(3) * n * B);
+      for (int b = 0; b < B; ++b) {
+        std::copy_n(pdistinct.begin() + 3 * n * (b % distinct), 3 * n, pdata.begin() + 3 * n * b);
+      }
+      std::vector<Index> pairs(B);
+      for (int b = 0; b < B; ++b) pairs[b] = (b * 7) % T;
+      std::vector<float> r(static_cast<std::size_t>(n) * B);
+      const geometry::ShapeStackView P{pdata.data(), B, n}, Q{qdata.data(), T, n};
+      const double t =
+          bench.time([&] { geometry::fit_rotations(P, Q, pairs, adj, {}, nullptr, r.data()); });
+      const int checked = std::min(B, 2);
+      double err = 0;
+      for (int b = 0; b < checked; ++b) {
+        Eigen::VectorXd ref;
+        geometry::fit_rotations_reference(shape_of(pdata, b, n), shape_of(qdata, pairs[b], n), adj,
+                                          {}, nullptr, &ref);
+        for (std::int64_t i = 0; i < n; ++i) err = std::max(err, std::abs(r[b * n + i] - ref(i)));
+      }
+      const std::string label = std::to_string(n) + "v x " + std::to_string(B) + " pairs";
+      bench.add("rotation_fit_mesh", label, t, static_cast<double>(B), "pairs/s", err,
+                "rigid, residuals only; r_i vs f64 on " + std::to_string(checked) + " pairs; " +
+                    std::to_string(static_cast<long long>(n) * B) + " vertex fits");
+      if (B == 100 && size.freq == 26) {
+        std::vector<float> maps(static_cast<std::size_t>(9) * n * B);
+        for (FitMode mode : {FitMode::kRigid, FitMode::kSimilarity, FitMode::kAffine}) {
+          geometry::FitRotationsOptions opt;
+          opt.mode = mode;
+          const double tm = bench.time(
+              [&] { geometry::fit_rotations(P, Q, pairs, adj, opt, maps.data(), r.data()); });
+          Eigen::VectorXd ref;
+          geometry::fit_rotations_reference(shape_of(pdata, 0, n), shape_of(qdata, pairs[0], n),
+                                            adj, opt, nullptr, &ref);
+          double e = 0;
+          for (std::int64_t i = 0; i < n; ++i) e = std::max(e, std::abs(r[i] - ref(i)));
+          const char* name = mode == FitMode::kRigid        ? "rigid"
+                             : mode == FitMode::kSimilarity ? "similarity"
+                                                            : "affine";
+          bench.add("rotation_fit_mesh", label + " " + name + "+maps", tm, static_cast<double>(B),
+                    "pairs/s", e, "maps and residuals written; r_i vs f64 on 1 pair");
+        }
+      }
+    }
+  }
+}
+
+void bench_rotations(Bench& bench) {
+  bench_bare(bench);
+  bench_per_vertex(bench);
+}
+
+}  // namespace
+
+ARAPD_REGISTER_BENCH("rotations", bench_rotations);
+
+}  // namespace arapd::bench
