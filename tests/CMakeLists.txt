@@ -16,3 +16,19 @@ function(arapd_add_tests layer library)
 endfunction()
 
 arapd_add_tests(geometry arapd::geometry)
+
+# Smoke tests of the programs: they run end to end and write what they promise.
+if(ARAPD_BUILD_APPS)
+  add_test(NAME apps.demo_runs
+           COMMAND arapd-demo --out "${CMAKE_CURRENT_BINARY_DIR}/demo-smoke" --frequency 6)
+  add_test(NAME apps.demo_wrote_summary
+           COMMAND ${CMAKE_COMMAND} -E cat "${CMAKE_CURRENT_BINARY_DIR}/demo-smoke/summary.json")
+  set_tests_properties(apps.demo_wrote_summary PROPERTIES DEPENDS apps.demo_runs
+                       PASS_REGULAR_EXPRESSION "\"limb_is_genus0\": true")
+  add_test(NAME apps.bench_rejects_unknown_backend COMMAND arapd-bench --gpu-backend vulkan)
+  set_tests_properties(apps.bench_rejects_unknown_backend PROPERTIES WILL_FAIL TRUE)
+  add_test(NAME apps.bench_quick_json
+           COMMAND arapd-bench --quick --only marching_cubes
+                   --json "${CMAKE_CURRENT_BINARY_DIR}/bench-smoke.json")
+  set_tests_properties(apps.bench_quick_json PROPERTIES PASS_REGULAR_EXPRESSION "wrote [1-9][0-9]* rows")
+endif()
