@@ -4,6 +4,8 @@
 #include <cmath>
 #include <string>
 
+#include <omp.h>
+
 #include <Eigen/LU>
 #include <Eigen/SVD>
 
@@ -15,16 +17,27 @@ namespace {
 
 // Vertices per task: the structure-of-arrays scratch of one block stays in L1.
 constexpr int kBlock = 128;
+// Vertices per lane group of the ring loops: one AVX-512 register of floats (two AVX2 ones).
+constexpr int kGroup = 16;
+static_assert(kBlock % kGroup == 0, "groups tile a block");
+
+#define ARAPD_FIT_INLINE inline __attribute__((always_inline))
 
 // Per-thread scratch of one block, structure of arrays (entry k of vertex l at x[k][l]).
 struct Block {
   float M[9][kBlock];  // sum dp dq^T
   float C[9][kBlock];  // sum dp dp^T (affine only)
-  float pp[kBlock];    // sum |dp|^2
+  float pp[kBlock];    // sum |dp|^2 (similarity and affine only)
   float U[9][kBlock];  // SVD of M (or of C for affine)
   float S[3][kBlock];
   float V[9][kBlock];
   float A[9][kBlock];  // fitted map
+  // Edge vectors of the block, saved by the M build for the residual: for lane group g and ring
+  // slot k, dp then dq, [6][kGroup] floats at edges[edge_offset[g] + 6 * kGroup * k]. Slots past
+  // a vertex's degree hold zeros.
+  std::vector<float> edges;
+  int edge_offset[kBlock / kGroup + 1];
+  int degree_max[kBlock / kGroup];  // largest ring in each group
 };
 
 template <int N>
@@ -36,47 +49,102 @@ void const_pointers(float (&x)[N][kBlock], const float* (&out)[N]) {
   for (int k = 0; k < N; ++k) out[k] = x[k];
 }
 
-// Fits vertices [v0, v0 + count) of one pair (p, q: n by 3 float arrays).
-void fit_block(const float* p, const float* q, const Adjacency& adj, Index v0, int count,
-               const FitRotationsOptions& options, Block& w, float* maps, float* residuals) {
+// M_i = sum_j (p_i - p_j)(q_i - q_j)^T (eq. Eq:Deformation:i), plus C_i = sum_j dp dp^T when
+// with_c, for the kGroup vertices [v0 + l0, v0 + l0 + kGroup) (lanes past count repeat vertex v0
+// and are never read). Lanes run over vertices and the loop over ring slots: a vertex whose ring
+// is shorter uses itself as the missing neighbour, whose dp = dq = 0 adds nothing. The edge
+// vectors are gathered once and saved for the residual.
+ARAPD_FIT_INLINE void build_group(const float* p, const float* q, const Adjacency& adj, Index v0,
+                                  int l0, int count, bool with_c, Block& w, int g) {
+  Index vi[kGroup], first[kGroup], deg[kGroup];
+  int dmax = 0;
+  for (int l = 0; l < kGroup; ++l) {
+    vi[l] = l0 + l < count ? v0 + l0 + l : v0;
+    first[l] = adj.offsets[vi[l]];
+    deg[l] = l0 + l < count ? adj.offsets[vi[l] + 1] - first[l] : 0;
+    dmax = std::max(dmax, static_cast<int>(deg[l]));
+  }
+  w.degree_max[g] = dmax;
+  w.edge_offset[g + 1] = w.edge_offset[g] + 6 * kGroup * dmax;
+  if (w.edges.size() < static_cast<std::size_t>(w.edge_offset[g + 1])) {
+    w.edges.resize(2 * static_cast<std::size_t>(w.edge_offset[g + 1]));
+  }
+  float pi[3][kGroup], qi[3][kGroup];
+  for (int l = 0; l < kGroup; ++l) {
+    for (int c = 0; c < 3; ++c) {
+      pi[c][l] = p[3 * vi[l] + c];
+      qi[c][l] = q[3 * vi[l] + c];
+    }
+  }
+  float m[9][kGroup] = {}, cc[6][kGroup] = {};
+  const Index* nbr = adj.neighbors.data();
+  for (int k = 0; k < dmax; ++k) {
+    float(*d)[kGroup] =
+        reinterpret_cast<float(*)[kGroup]>(w.edges.data() + w.edge_offset[g] + 6 * kGroup * k);
+    for (int l = 0; l < kGroup; ++l) {
+      const Index j = k < deg[l] ? nbr[first[l] + k] : vi[l];
+      for (int c = 0; c < 3; ++c) {
+        d[c][l] = pi[c][l] - p[3 * j + c];
+        d[3 + c][l] = qi[c][l] - q[3 * j + c];
+      }
+    }
+    for (int r = 0; r < 3; ++r) {
+      for (int c = 0; c < 3; ++c) {
+        for (int l = 0; l < kGroup; ++l) m[3 * r + c][l] += d[r][l] * d[3 + c][l];
+      }
+    }
+    if (!with_c) continue;
+    for (int l = 0; l < kGroup; ++l) {
+      cc[0][l] += d[0][l] * d[0][l];
+      cc[1][l] += d[0][l] * d[1][l];
+      cc[2][l] += d[0][l] * d[2][l];
+      cc[3][l] += d[1][l] * d[1][l];
+      cc[4][l] += d[1][l] * d[2][l];
+      cc[5][l] += d[2][l] * d[2][l];
+    }
+  }
+  for (int k = 0; k < 9; ++k) std::copy_n(m[k], kGroup, w.M[k] + l0);
+  if (!with_c) return;
+  for (int l = 0; l < kGroup; ++l) {
+    w.pp[l0 + l] = cc[0][l] + cc[3][l] + cc[5][l];
+    w.C[0][l0 + l] = cc[0][l];
+    w.C[1][l0 + l] = w.C[3][l0 + l] = cc[1][l];
+    w.C[2][l0 + l] = w.C[6][l0 + l] = cc[2][l];
+    w.C[4][l0 + l] = cc[3][l];
+    w.C[5][l0 + l] = w.C[7][l0 + l] = cc[4][l];
+    w.C[8][l0 + l] = cc[5][l];
+  }
+}
+
+// r_i^2 = sum_j |A dp - dq|^2 over the saved edge vectors of group g (zero slots add nothing).
+// Evaluated directly: the shortcut |dp|^2 + |dq|^2 - 2 trace(R M) cancels catastrophically in
+// float32 for well-fitting rings (r_i error ~ 3e-4 l_i).
+ARAPD_FIT_INLINE void residual_group(const Block& w, int g, int l0, float (&r2)[kGroup]) {
+  float a[9][kGroup];
+  for (int k = 0; k < 9; ++k) std::copy_n(w.A[k] + l0, kGroup, a[k]);
+  for (int l = 0; l < kGroup; ++l) r2[l] = 0.f;
+  for (int k = 0; k < w.degree_max[g]; ++k) {
+    const float(*d)[kGroup] = reinterpret_cast<const float(*)[kGroup]>(
+        w.edges.data() + w.edge_offset[g] + 6 * kGroup * k);
+    for (int l = 0; l < kGroup; ++l) {
+      const float e0 = a[0][l] * d[0][l] + a[1][l] * d[1][l] + a[2][l] * d[2][l] - d[3][l];
+      const float e1 = a[3][l] * d[0][l] + a[4][l] * d[1][l] + a[5][l] * d[2][l] - d[4][l];
+      const float e2 = a[6][l] * d[0][l] + a[7][l] * d[1][l] + a[8][l] * d[2][l] - d[5][l];
+      r2[l] += e0 * e0 + e1 * e1 + e2 * e2;
+    }
+  }
+}
+
+// Fits vertices [v0, v0 + count) of one pair (p, q: n by 3 float arrays). Force-inlined into one
+// entry point per SimdLevel, so that the lane loops vectorize for that instruction set.
+ARAPD_FIT_INLINE void fit_block(const float* p, const float* q, const Adjacency& adj, Index v0,
+                                int count, const FitRotationsOptions& options, Block& w,
+                                float* maps, float* residuals) {
   const bool affine = options.mode == FitMode::kAffine;
-  // M_i = sum_j (p_i - p_j)(q_i - q_j)^T (eq. Eq:Deformation:i), plus C_i for the affine fit.
-  for (int l = 0; l < count; ++l) {
-    const Index i = v0 + l;
-    const float pi0 = p[3 * i], pi1 = p[3 * i + 1], pi2 = p[3 * i + 2];
-    const float qi0 = q[3 * i], qi1 = q[3 * i + 1], qi2 = q[3 * i + 2];
-    float m[9] = {0, 0, 0, 0, 0, 0, 0, 0, 0};
-    float c[6] = {0, 0, 0, 0, 0, 0};
-    for (const Index* it = adj.begin(i); it != adj.end(i); ++it) {
-      const Index j = *it;
-      const float d0 = pi0 - p[3 * j], d1 = pi1 - p[3 * j + 1], d2 = pi2 - p[3 * j + 2];
-      const float e0 = qi0 - q[3 * j], e1 = qi1 - q[3 * j + 1], e2 = qi2 - q[3 * j + 2];
-      m[0] += d0 * e0;
-      m[1] += d0 * e1;
-      m[2] += d0 * e2;
-      m[3] += d1 * e0;
-      m[4] += d1 * e1;
-      m[5] += d1 * e2;
-      m[6] += d2 * e0;
-      m[7] += d2 * e1;
-      m[8] += d2 * e2;
-      c[0] += d0 * d0;
-      c[1] += d0 * d1;
-      c[2] += d0 * d2;
-      c[3] += d1 * d1;
-      c[4] += d1 * d2;
-      c[5] += d2 * d2;
-    }
-    for (int k = 0; k < 9; ++k) w.M[k][l] = m[k];
-    w.pp[l] = c[0] + c[3] + c[5];
-    if (affine) {
-      w.C[0][l] = c[0];
-      w.C[1][l] = w.C[3][l] = c[1];
-      w.C[2][l] = w.C[6][l] = c[2];
-      w.C[4][l] = c[3];
-      w.C[5][l] = w.C[7][l] = c[4];
-      w.C[8][l] = c[5];
-    }
+  const int groups = (count + kGroup - 1) / kGroup;
+  w.edge_offset[0] = 0;
+  for (int g = 0; g < groups; ++g) {
+    build_group(p, q, adj, v0, g * kGroup, count, options.mode != FitMode::kRigid, w, g);
   }
 
   const float *in[9], *cin[9];
@@ -87,7 +155,7 @@ void fit_block(const float* p, const float* q, const Adjacency& adj, Index v0, i
   pointers(w.V, v);
   pointers(w.S, s);
   if (!affine) {
-    svd3x3(count, in, u, s, v);
+    svd3x3(count, in, u, s, v, options.simd);
     // R = V U^T maximizes trace(R M) over SO(3) (U, V proper, sigma_2 signed).
     for (int r = 0; r < 3; ++r) {
       for (int cc = 0; cc < 3; ++cc) {
@@ -109,7 +177,7 @@ void fit_block(const float* p, const float* q, const Adjacency& adj, Index v0, i
     }
   } else {
     // A = M^T C^+, C^+ = V_C diag(1 / sigma or 0) U_C^T.
-    svd3x3(count, cin, u, s, v);
+    svd3x3(count, cin, u, s, v, options.simd);
     const float rcond = static_cast<float>(options.affine_rcond);
     for (int l = 0; l < count; ++l) {
       const float cut = rcond * std::abs(w.S[0][l]);
@@ -136,30 +204,56 @@ void fit_block(const float* p, const float* q, const Adjacency& adj, Index v0, i
     }
   }
 
-  // r_i^2 = sum_j |A dp - dq|^2, evaluated directly: the shortcut |dp|^2 + |dq|^2 - 2 trace(R M)
-  // cancels catastrophically in float32 for well-fitting rings (r_i error ~ 3e-4 l_i).
-  for (int l = 0; l < count; ++l) {
-    const Index i = v0 + l;
-    float a[9];
-    for (int k = 0; k < 9; ++k) a[k] = w.A[k][l];
-    if (maps) {
-      float* out = maps + 9 * static_cast<std::int64_t>(i);
-      for (int k = 0; k < 9; ++k) out[k] = a[k];
+  if (maps) {
+    for (int l = 0; l < count; ++l) {
+      float* out = maps + 9 * static_cast<std::int64_t>(v0 + l);
+      for (int k = 0; k < 9; ++k) out[k] = w.A[k][l];
     }
-    if (!residuals) continue;
-    const float pi0 = p[3 * i], pi1 = p[3 * i + 1], pi2 = p[3 * i + 2];
-    const float qi0 = q[3 * i], qi1 = q[3 * i + 1], qi2 = q[3 * i + 2];
-    float r2 = 0;
-    for (const Index* it = adj.begin(i); it != adj.end(i); ++it) {
-      const Index j = *it;
-      const float d0 = pi0 - p[3 * j], d1 = pi1 - p[3 * j + 1], d2 = pi2 - p[3 * j + 2];
-      const float e0 = a[0] * d0 + a[1] * d1 + a[2] * d2 - (qi0 - q[3 * j]);
-      const float e1 = a[3] * d0 + a[4] * d1 + a[5] * d2 - (qi1 - q[3 * j + 1]);
-      const float e2 = a[6] * d0 + a[7] * d1 + a[8] * d2 - (qi2 - q[3 * j + 2]);
-      r2 += e0 * e0 + e1 * e1 + e2 * e2;
-    }
-    residuals[i] = std::sqrt(r2);
   }
+  if (!residuals) return;
+  for (int g = 0; g < groups; ++g) {
+    float r2[kGroup];
+    residual_group(w, g, g * kGroup, r2);
+    const int lanes = std::min(kGroup, count - g * kGroup);
+    for (int l = 0; l < lanes; ++l) residuals[v0 + g * kGroup + l] = std::sqrt(r2[l]);
+  }
+}
+
+// Entry points per SimdLevel over tasks [t0, t1) of (pair, block); see fit_rotations below.
+struct Tasks {
+  const ShapeStackView& P;
+  const ShapeStackView& Q;
+  const std::vector<Index>& pairs;
+  const Adjacency& adjacency;
+  const FitRotationsOptions& options;
+  float* maps;
+  float* residuals;
+  std::int64_t blocks;  // blocks per pair
+};
+
+ARAPD_FIT_INLINE void run_tasks(const Tasks& t, std::int64_t t0, std::int64_t t1, Block& w) {
+  const std::int64_t n = t.P.num_points;
+  for (std::int64_t task = t0; task < t1; ++task) {
+    const std::int64_t b = task / t.blocks;
+    const Index v0 = static_cast<Index>((task % t.blocks) * kBlock);
+    const int count = static_cast<int>(std::min<std::int64_t>(kBlock, n - v0));
+    fit_block(t.P.shape(b), t.Q.shape(t.pairs[b]), t.adjacency, v0, count, t.options, w,
+              t.maps ? t.maps + 9 * n * b : nullptr, t.residuals ? t.residuals + n * b : nullptr);
+  }
+}
+
+__attribute__((target("avx512f,avx512dq,avx512vl,avx512bw,fma"))) void run_tasks_avx512(
+    const Tasks& t, std::int64_t t0, std::int64_t t1, Block& w) {
+  run_tasks(t, t0, t1, w);
+}
+
+__attribute__((target("avx2,fma"))) void run_tasks_avx2(const Tasks& t, std::int64_t t0,
+                                                        std::int64_t t1, Block& w) {
+  run_tasks(t, t0, t1, w);
+}
+
+void run_tasks_default(const Tasks& t, std::int64_t t0, std::int64_t t1, Block& w) {
+  run_tasks(t, t0, t1, w);
 }
 
 void check_sizes(const char* what, std::int64_t n, const Adjacency& adjacency) {
@@ -191,20 +285,32 @@ void fit_rotations(const ShapeStackView& P, const ShapeStackView& Q,
   if (!(options.affine_rcond >= 0 && options.affine_rcond < 1)) {
     throw InputError("fit_rotations: affine_rcond must be in [0, 1)");
   }
+  if (options.simd > best_simd_level()) {
+    throw InputError("fit_rotations: SIMD level " + std::to_string(static_cast<int>(options.simd)) +
+                     " requested, this CPU supports up to " +
+                     std::to_string(static_cast<int>(best_simd_level())));
+  }
   const std::int64_t n = P.num_points;
   if (n == 0 || P.num_shapes == 0 || (!maps && !residuals)) return;
   const std::int64_t blocks = (n + kBlock - 1) / kBlock;
   const std::int64_t tasks = P.num_shapes * blocks;
+  const Tasks work{P, Q, pairs, adjacency, options, maps, residuals, blocks};
 #pragma omp parallel
   {
-    Block w;
-#pragma omp for schedule(static)
-    for (std::int64_t t = 0; t < tasks; ++t) {
-      const std::int64_t b = t / blocks;
-      const Index v0 = static_cast<Index>((t % blocks) * kBlock);
-      const int count = static_cast<int>(std::min<std::int64_t>(kBlock, n - v0));
-      fit_block(P.shape(b), Q.shape(pairs[b]), adjacency, v0, count, options, w,
-                maps ? maps + 9 * n * b : nullptr, residuals ? residuals + n * b : nullptr);
+    Block w{};  // zeroed once: lanes past count then read finite values
+    // Static schedule by hand: one contiguous range of tasks per thread, one dispatch each.
+    const std::int64_t threads = omp_get_num_threads(), id = omp_get_thread_num();
+    const std::int64_t t0 = tasks * id / threads, t1 = tasks * (id + 1) / threads;
+    switch (options.simd) {
+      case SimdLevel::kAvx512:
+        run_tasks_avx512(work, t0, t1, w);
+        break;
+      case SimdLevel::kAvx2:
+        run_tasks_avx2(work, t0, t1, w);
+        break;
+      case SimdLevel::kDefault:
+        run_tasks_default(work, t0, t1, w);
+        break;
     }
   }
 }

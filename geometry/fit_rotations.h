@@ -21,7 +21,10 @@
 // Accuracy of the float32 path against fit_rotations_reference (double, Eigen::JacobiSVD), with
 // l_i = (sum_j |dp|^2 + |dq|^2)^(1/2) the ring's scale: |r_i - r_i_ref| <= 1e-5 l_i and
 // max |R_i - R_i_ref| <= 1e-4 for rigid rings whose singular values are separated
-// (sigma_1 - |sigma_2| >= 1e-2 sigma_0); the residual bound holds for every ring.
+// (sigma_1 - |sigma_2| >= 1e-2 sigma_0); the residual bound holds for every ring under kRigid
+// and kSimilarity, and under kAffine for well-conditioned C (icosphere rings); an ill-conditioned
+// C (e.g. three random edges) can exceed it a few times (3e-5 l_i seen). Every SimdLevel gives
+// these bounds.
 
 #include <cstdint>
 #include <vector>
@@ -29,6 +32,7 @@
 #include <Eigen/Core>
 
 #include "geometry/adjacency.h"
+#include "geometry/svd3x3.h"
 #include "geometry/types.h"
 
 namespace arapd::geometry {
@@ -45,6 +49,9 @@ struct FitRotationsOptions {
   // kAffine only: singular values of C = sum dp dp^T below affine_rcond * sigma_max(C) count as
   // zero in the pseudo-inverse (flat or collinear rings). Relative, dimensionless.
   double affine_rcond = 1e-5;
+  // Instruction set of the batched float32 path; a level above best_simd_level() is rejected.
+  // Tests force each level; all give the accuracy stated above.
+  SimdLevel simd = best_simd_level();
 };
 
 // Batched fits: pair b compares P shape b with Q shape pairs[b], for b in [0, P.num_shapes).

@@ -3,21 +3,27 @@
 #include <algorithm>
 #include <cmath>
 #include <cstring>
+#include <string>
 
-// The vector type below only crosses force-inlined functions with internal linkage, so the
-// psABI note about passing 32-byte vectors without AVX does not concern us.
+#include "geometry/error.h"
+
+// The vector types below only cross force-inlined functions with internal linkage, so the
+// psABI note about passing 32- or 64-byte vectors without AVX / AVX-512 does not concern us.
 #pragma GCC diagnostic ignored "-Wpsabi"
 
 namespace arapd::geometry {
 namespace {
 
-// The kernel is written once over a "lane" type V: float (one matrix) or f8, a GCC vector of 8
-// floats (8 matrices, one per lane). Every step is branch-free: conditions become lane masks and
-// selects (`mask ? a : b` works on both). The kernel is force-inlined into each dispatch target,
-// so the f8 instantiation compiles to AVX2 inside the avx2 entry point and to SSE pairs in the
-// default one.
+// The kernel is written once over a "lane" type V: float (one matrix), f8 or f16, GCC vectors of
+// 8 or 16 floats (one matrix per lane). Every step is branch-free: conditions become lane masks
+// and selects (`mask ? a : b` works on all of them). The kernel is force-inlined into each
+// dispatch target: f16 compiles to AVX-512 (32 zmm registers, mask-register selects) in the
+// avx512 entry point, f8 to AVX2 in the avx2 one and to SSE pairs in the default one.
 using f8 = float __attribute__((vector_size(32)));
-using i8 = std::int32_t __attribute__((vector_size(32)));
+using f16 = float __attribute__((vector_size(64)));
+// The lane-mask type of V (what `V < V` yields): int32 lanes of the same width.
+template <class V>
+using IntLanes = decltype(V{} < V{});
 
 #define ARAPD_SVD_INLINE inline __attribute__((always_inline))
 
@@ -40,8 +46,9 @@ ARAPD_SVD_INLINE V splat(float x) {
 ARAPD_SVD_INLINE float vabs(float x) {
   return std::fabs(x);
 }
-ARAPD_SVD_INLINE f8 vabs(const f8& x) {
-  return (f8)((i8)x & 0x7fffffff);
+template <class V>
+ARAPD_SVD_INLINE V vabs(const V& x) {
+  return (V)((IntLanes<V>)x & 0x7fffffff);
 }
 
 template <class V>
@@ -59,8 +66,9 @@ ARAPD_SVD_INLINE float rsqrt_seed(float x) {
   std::memcpy(&y, &i, sizeof y);
   return y;
 }
-ARAPD_SVD_INLINE f8 rsqrt_seed(const f8& x) {
-  return (f8)(0x5f375a86 - ((i8)x >> 1));
+template <class V>
+ARAPD_SVD_INLINE V rsqrt_seed(const V& x) {
+  return (V)(0x5f375a86 - ((IntLanes<V>)x >> 1));
 }
 
 template <class V>
@@ -287,45 +295,61 @@ ARAPD_SVD_INLINE void svd_kernel(const V (&a_in)[9], V (&u)[9], V (&sigma)[3], V
   }
 }
 
-template <int W>
+template <class V>
 ARAPD_SVD_INLINE void svd_batch(std::int64_t count, const float* const a[9], float* const u[9],
                                 float* const sigma[3], float* const v[9]) {
-  static_assert(W * sizeof(float) == sizeof(f8), "lane count must match the vector type");
-  for (std::int64_t m0 = 0; m0 < count; m0 += W) {
-    const std::int64_t w = std::min<std::int64_t>(W, count - m0);
-    const std::size_t bytes = sizeof(float) * static_cast<std::size_t>(w);
-    f8 A[9], U[9], S[3], V[9];
+  constexpr int kW = sizeof(V) / sizeof(float);
+  // The tail group goes through zero-padded copies (0 is a valid input), so that every load and
+  // store has a compile-time size and the kernel is inlined once.
+  float ta[9][kW] = {}, tu[9][kW], ts[3][kW], tv[9][kW];
+  for (std::int64_t m0 = 0; m0 < count; m0 += kW) {
+    const bool tail = count - m0 < kW;
+    const std::size_t bytes = sizeof(float) * static_cast<std::size_t>(count - m0);
+    const float* pa[9];
+    float *pu[9], *ps[3], *pv[9];
     for (int k = 0; k < 9; ++k) {
-      A[k] = f8{};
-      std::memcpy(&A[k], a[k] + m0, bytes);  // tail lanes stay 0 (a valid input)
+      if (tail) std::memcpy(ta[k], a[k] + m0, bytes);
+      pa[k] = tail ? ta[k] : a[k] + m0;
+      pu[k] = tail || !u ? tu[k] : u[k] + m0;
+      pv[k] = tail || !v ? tv[k] : v[k] + m0;
     }
-    svd_kernel(A, U, S, V);
-    if (u) {
-      for (int k = 0; k < 9; ++k) std::memcpy(u[k] + m0, &U[k], bytes);
+    for (int k = 0; k < 3; ++k) ps[k] = tail || !sigma ? ts[k] : sigma[k] + m0;
+    V A[9], U[9], S[3], W[9];
+    for (int k = 0; k < 9; ++k) std::memcpy(&A[k], pa[k], sizeof(V));
+    svd_kernel(A, U, S, W);
+    for (int k = 0; k < 9; ++k) {
+      if (u) std::memcpy(pu[k], &U[k], sizeof(V));
+      if (v) std::memcpy(pv[k], &W[k], sizeof(V));
     }
-    if (v) {
-      for (int k = 0; k < 9; ++k) std::memcpy(v[k] + m0, &V[k], bytes);
+    for (int k = 0; k < 3; ++k) {
+      if (sigma) std::memcpy(ps[k], &S[k], sizeof(V));
     }
-    if (sigma) {
-      for (int k = 0; k < 3; ++k) std::memcpy(sigma[k] + m0, &S[k], bytes);
+    if (!tail) continue;
+    for (int k = 0; k < 9; ++k) {
+      if (u) std::memcpy(u[k] + m0, tu[k], bytes);
+      if (v) std::memcpy(v[k] + m0, tv[k], bytes);
+    }
+    for (int k = 0; k < 3; ++k) {
+      if (sigma) std::memcpy(sigma[k] + m0, ts[k], bytes);
     }
   }
+}
+
+__attribute__((target("avx512f,avx512dq,avx512vl,avx512bw,fma"))) void svd_batch_avx512(
+    std::int64_t count, const float* const a[9], float* const u[9], float* const sigma[3],
+    float* const v[9]) {
+  svd_batch<f16>(count, a, u, sigma, v);
 }
 
 __attribute__((target("avx2,fma"))) void svd_batch_avx2(std::int64_t count, const float* const a[9],
                                                         float* const u[9], float* const sigma[3],
                                                         float* const v[9]) {
-  svd_batch<8>(count, a, u, sigma, v);
+  svd_batch<f8>(count, a, u, sigma, v);
 }
 
 void svd_batch_default(std::int64_t count, const float* const a[9], float* const u[9],
                        float* const sigma[3], float* const v[9]) {
-  svd_batch<8>(count, a, u, sigma, v);
-}
-
-bool cpu_has_avx2_fma() {
-  static const bool has = __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
-  return has;
+  svd_batch<f8>(count, a, u, sigma, v);
 }
 
 }  // namespace
@@ -347,14 +371,44 @@ Svd3x3 svd3x3(const Eigen::Matrix3f& A) {
   return out;
 }
 
+SimdLevel best_simd_level() {
+  static const SimdLevel best = [] {
+    __builtin_cpu_init();
+    if (__builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512dq") &&
+        __builtin_cpu_supports("avx512vl") && __builtin_cpu_supports("avx512bw") &&
+        __builtin_cpu_supports("fma")) {
+      return SimdLevel::kAvx512;
+    }
+    if (__builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma")) return SimdLevel::kAvx2;
+    return SimdLevel::kDefault;
+  }();
+  return best;
+}
+
+void svd3x3(std::int64_t count, const float* const a[9], float* const u[9], float* const sigma[3],
+            float* const v[9], SimdLevel level) {
+  if (level > best_simd_level()) {
+    throw InputError("svd3x3: SIMD level " + std::to_string(static_cast<int>(level)) +
+                     " requested, this CPU supports up to " +
+                     std::to_string(static_cast<int>(best_simd_level())));
+  }
+  if (count <= 0) return;
+  switch (level) {
+    case SimdLevel::kAvx512:
+      svd_batch_avx512(count, a, u, sigma, v);
+      break;
+    case SimdLevel::kAvx2:
+      svd_batch_avx2(count, a, u, sigma, v);
+      break;
+    case SimdLevel::kDefault:
+      svd_batch_default(count, a, u, sigma, v);
+      break;
+  }
+}
+
 void svd3x3(std::int64_t count, const float* const a[9], float* const u[9], float* const sigma[3],
             float* const v[9]) {
-  if (count <= 0) return;
-  if (cpu_has_avx2_fma()) {
-    svd_batch_avx2(count, a, u, sigma, v);
-  } else {
-    svd_batch_default(count, a, u, sigma, v);
-  }
+  svd3x3(count, a, u, sigma, v, best_simd_level());
 }
 
 }  // namespace arapd::geometry

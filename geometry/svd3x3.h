@@ -1,6 +1,7 @@
 #pragma once
 // Branch-light singular value decomposition of 3x3 matrices in float32, one at a time or batched
-// across matrices in structure-of-arrays layout (8 matrices per AVX2 register, chosen at run time).
+// across matrices in structure-of-arrays layout (16 matrices per AVX-512 register or 8 per AVX2
+// register, the instruction set chosen at run time).
 //
 // Algorithm (McAdams, Selle, Tamstorf, Teran, Sifakis 2011, "Computing the singular value
 // decomposition of 3x3 matrices with minimal branching and elementary floating point
@@ -36,12 +37,28 @@ struct Svd3x3 {
 // SVD of one 3x3 matrix (any units; sigma is in the units of A).
 Svd3x3 svd3x3(const Eigen::Matrix3f& A);
 
+// Instruction set of a batched path. All levels run the same algorithm; results agree to a few
+// float32 ulps (FMA contraction differs), within the accuracy stated above.
+enum class SimdLevel {
+  kDefault,  // baseline x86-64 (SSE2), 8 matrices per step
+  kAvx2,     // AVX2 + FMA, 8 matrices per step
+  kAvx512,   // AVX-512 F/DQ/VL/BW + FMA, 16 matrices per step
+};
+
+// The highest level this CPU runs (checked once, at the first call).
+SimdLevel best_simd_level();
+
 // Batched SVD of count matrices in structure-of-arrays layout: a[3 * r + c][m] is entry (r, c) of
 // matrix m (9 arrays of count floats each). Outputs use the same layout: u[3 * r + c][m],
 // v[3 * r + c][m], and sigma[k][m] (3 arrays). Any output array set may be null (u == nullptr or
 // v == nullptr or sigma == nullptr skips it). Output arrays must not alias input arrays.
-// Processes 8 matrices per step; uses AVX2+FMA when the CPU has them (checked once at run time).
+// Runs at best_simd_level().
 void svd3x3(std::int64_t count, const float* const a[9], float* const u[9], float* const sigma[3],
             float* const v[9]);
+
+// The same at a forced level (tests and benchmarks of each path). Throws InputError when
+// level > best_simd_level().
+void svd3x3(std::int64_t count, const float* const a[9], float* const u[9], float* const sigma[3],
+            float* const v[9], SimdLevel level);
 
 }  // namespace arapd::geometry

@@ -1,5 +1,5 @@
-// Tests of fit_rotations (float32 batched path) against known maps and against
-// fit_rotations_reference (double, Eigen::JacobiSVD).
+// Tests of fit_rotations (float32 batched path, every SIMD level the CPU has) against known maps
+// and against fit_rotations_reference (double, Eigen::JacobiSVD).
 #include "geometry/fit_rotations.h"
 
 #include <gtest/gtest.h>
@@ -7,6 +7,7 @@
 #include <algorithm>
 #include <cmath>
 #include <random>
+#include <string>
 #include <vector>
 
 #include <Eigen/Dense>
@@ -292,6 +293,126 @@ TEST(FitRotations, BareFitsMatchReference) {
   }
 }
 
+const char* level_name(SimdLevel level) {
+  switch (level) {
+    case SimdLevel::kDefault:
+      return "default";
+    case SimdLevel::kAvx2:
+      return "avx2";
+    case SimdLevel::kAvx512:
+      return "avx512";
+  }
+  return "?";
+}
+
+// A random symmetric graph on n vertices with rings of 0 to ~24 neighbours (isolated vertices,
+// single edges, and rings longer than a lane group's usual 6), sorted as adjacency() sorts them.
+Adjacency random_graph(Index n, std::mt19937_64& rng) {
+  std::vector<std::vector<Index>> ring(n);
+  std::uniform_int_distribution<Index> pick(0, n - 1);
+  std::uniform_int_distribution<int> degree(0, 12);
+  for (Index i = 0; i < n; ++i) {
+    for (int e = degree(rng); e > 0 && n > 1; --e) {
+      const Index j = pick(rng);
+      if (j == i) continue;
+      ring[i].push_back(j);
+      ring[j].push_back(i);
+    }
+  }
+  Adjacency adj;
+  adj.offsets.assign(1, 0);
+  for (std::vector<Index>& r : ring) {
+    std::sort(r.begin(), r.end());
+    r.erase(std::unique(r.begin(), r.end()), r.end());
+    adj.neighbors.insert(adj.neighbors.end(), r.begin(), r.end());
+    adj.offsets.push_back(static_cast<Index>(adj.neighbors.size()));
+  }
+  return adj;
+}
+
+class FitRotationsSimd : public ::testing::TestWithParam<SimdLevel> {};
+
+// Each SIMD path on vertex counts that are not multiples of the lane group (1, 7, 12, 17, 92,
+// 1002, 1003) and on irregular rings, all three modes: residuals against the double reference
+// within the documented 1e-5 l_i (so two paths may differ by 2e-5 l_i); rigid maps on the
+// icospheres (whose singular values are separated) within 1e-4 of the reference. Affine fits only
+// on the icospheres, whose rings are well conditioned.
+TEST_P(FitRotationsSimd, MatchesReferenceAndDefaultPath) {
+  const SimdLevel level = GetParam();
+  if (level > best_simd_level()) {
+    GTEST_SKIP() << "this CPU lacks SIMD level " << level_name(level) << " (best is "
+                 << level_name(best_simd_level()) << ")";
+  }
+  std::mt19937_64 rng(6);
+  std::normal_distribution<double> g;
+  struct Shape {
+    Adjacency adj;
+    MatrixX3d P, Q;
+    bool separated;  // rigid maps are unique: compare them
+  };
+  std::vector<Shape> shapes;
+  for (int freq : {1, 3, 10}) {
+    const TriMesh mesh = icosphere(freq);
+    const Index n = static_cast<Index>(mesh.V.rows());
+    shapes.push_back({adjacency(mesh.F, n), rounded(smooth_deform(mesh.V, rng, 0.3)),
+                      rounded(smooth_deform(mesh.V, rng, 0.3)), true});
+  }
+  for (Index n : {1, 7, 17, 1003}) {
+    MatrixX3d P(n, 3), Q(n, 3);
+    for (Index i = 0; i < n; ++i) {
+      for (int c = 0; c < 3; ++c) {
+        P(i, c) = g(rng);
+        Q(i, c) = P(i, c) + 0.3 * g(rng);
+      }
+    }
+    shapes.push_back({random_graph(n, rng), rounded(P), rounded(Q), false});
+  }
+  double worst_ref = 0, worst_default = 0;
+  for (const Shape& sh : shapes) {
+    const Index n = sh.adj.num_vertices();
+    const Eigen::VectorXd l = ring_scale(sh.P, sh.Q, sh.adj);
+    for (FitMode mode : {FitMode::kRigid, FitMode::kSimilarity, FitMode::kAffine}) {
+      // The affine bound needs well-conditioned C (see the header); random rings lack that.
+      if (mode == FitMode::kAffine && !sh.separated) continue;
+      SCOPED_TRACE("level " + std::string(level_name(level)) + ", n " + std::to_string(n) +
+                   ", mode " + std::to_string(static_cast<int>(mode)));
+      FitRotationsOptions opt, base;
+      opt.mode = base.mode = mode;
+      opt.simd = level;
+      base.simd = SimdLevel::kDefault;
+      std::vector<Eigen::Matrix3d> maps, base_maps, ref_maps;
+      Eigen::VectorXd r, base_r, ref_r;
+      fit_rotations(sh.P, sh.Q, sh.adj, opt, &maps, &r);
+      fit_rotations(sh.P, sh.Q, sh.adj, base, &base_maps, &base_r);
+      fit_rotations_reference(sh.P, sh.Q, sh.adj, opt, &ref_maps, &ref_r);
+      for (Index i = 0; i < n; ++i) {
+        const double scale = std::max(l(i), 1e-30);
+        const double e_ref = std::abs(r(i) - ref_r(i)) / scale;
+        const double e_default = std::abs(r(i) - base_r(i)) / scale;
+        EXPECT_LE(e_ref, 1e-5) << "vertex " << i << " degree " << sh.adj.degree(i);
+        EXPECT_LE(e_default, 2e-5) << "vertex " << i << " degree " << sh.adj.degree(i);
+        worst_ref = std::max(worst_ref, e_ref);
+        worst_default = std::max(worst_default, e_default);
+        if (mode != FitMode::kRigid) continue;
+        EXPECT_NEAR(maps[i].determinant(), 1.0, 1e-5);
+        if (sh.separated) {
+          EXPECT_LE((maps[i] - ref_maps[i]).cwiseAbs().maxCoeff(), 1e-4);
+          EXPECT_LE((maps[i] - base_maps[i]).cwiseAbs().maxCoeff(), 1e-4);
+        }
+      }
+    }
+  }
+  std::printf("%s: worst |r - r_ref| / l_i = %.3g, |r - r_default| / l_i = %.3g\n",
+              level_name(level), worst_ref, worst_default);
+}
+
+INSTANTIATE_TEST_SUITE_P(AllLevels, FitRotationsSimd,
+                         ::testing::Values(SimdLevel::kDefault, SimdLevel::kAvx2,
+                                           SimdLevel::kAvx512),
+                         [](const ::testing::TestParamInfo<SimdLevel>& info) {
+                           return std::string(level_name(info.param));
+                         });
+
 TEST(FitRotations, RejectsBadInput) {
   const TriMesh mesh = icosphere(2);
   const Index n = static_cast<Index>(mesh.V.rows());
@@ -304,6 +425,11 @@ TEST(FitRotations, RejectsBadInput) {
   const ShapeStackView wrong{x.data(), 1, n - 1};
   EXPECT_THROW(fit_rotations(wrong, S, {0}, adj, {}, nullptr, r.data()), InputError);
   EXPECT_NO_THROW(fit_rotations(S, S, {1, 0}, adj, {}, nullptr, r.data()));
+  if (best_simd_level() != SimdLevel::kAvx512) {
+    FitRotationsOptions too_high;
+    too_high.simd = SimdLevel::kAvx512;
+    EXPECT_THROW(fit_rotations(S, S, {1, 0}, adj, too_high, nullptr, r.data()), InputError);
+  }
 }
 
 }  // namespace

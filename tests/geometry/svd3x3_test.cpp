@@ -1,18 +1,20 @@
-// Tests of svd3x3 (scalar and batched) against Eigen::JacobiSVD in double on a corpus of awkward
-// matrices: random, near-singular, rank 1 and 0, rotations, reflections, repeated singular
-// values, and scales 1e-6 / 1e6.
+// Tests of svd3x3 (scalar and batched, every SIMD level the CPU has) against Eigen::JacobiSVD in
+// double on a corpus of awkward matrices: random, near-singular, rank 1 and 0, rotations,
+// reflections, repeated singular values, and scales 1e-6 / 1e6.
 #include "geometry/svd3x3.h"
 
 #include <gtest/gtest.h>
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <random>
 #include <string>
 #include <vector>
 
 #include <Eigen/Dense>
 
+#include "geometry/error.h"
 #include "geometry/test_shapes.h"
 
 namespace arapd::geometry {
@@ -132,8 +134,8 @@ TEST(Svd3x3, ZeroGivesIdentityFactors) {
   EXPECT_TRUE(r.sigma.isZero(0));
 }
 
-// The batched path over awkward counts (1, 7, 8, 9, whole corpus): same properties, and close to
-// the scalar path (they may differ by FMA contraction only).
+// The batched path at best_simd_level() over awkward counts (1, 7, 8, 9, whole corpus): same
+// properties, and close to the scalar path (they may differ by FMA contraction only).
 TEST(Svd3x3, BatchedMatchesScalar) {
   const std::vector<Case> cases = corpus();
   for (std::int64_t count : {std::int64_t{1}, std::int64_t{7}, std::int64_t{8}, std::int64_t{9},
@@ -172,6 +174,141 @@ TEST(Svd3x3, BatchedMatchesScalar) {
                   worst_recon, worst_sigma);
     }
   }
+}
+
+const char* level_name(SimdLevel level) {
+  switch (level) {
+    case SimdLevel::kDefault:
+      return "default";
+    case SimdLevel::kAvx2:
+      return "avx2";
+    case SimdLevel::kAvx512:
+      return "avx512";
+  }
+  return "?";
+}
+
+// Batched outputs in structure-of-arrays layout, each array padded past count with a NaN sentinel
+// that must survive (the tail group must not write past count).
+struct Batch {
+  static constexpr int kGuard = 16;
+  std::int64_t count = 0;
+  std::vector<std::vector<float>> u, s, v;
+
+  Eigen::Matrix3f U(std::int64_t m) const { return matrix(u, m); }
+  Eigen::Matrix3f V(std::int64_t m) const { return matrix(v, m); }
+  Eigen::Vector3f sigma(std::int64_t m) const { return {s[0][m], s[1][m], s[2][m]}; }
+  static Eigen::Matrix3f matrix(const std::vector<std::vector<float>>& x, std::int64_t m) {
+    Eigen::Matrix3f X;
+    for (int k = 0; k < 9; ++k) X(k / 3, k % 3) = x[k][m];
+    return X;
+  }
+  bool guards_intact() const {
+    for (const auto* set : {&u, &s, &v}) {
+      for (const std::vector<float>& x : *set) {
+        for (std::int64_t m = count; m < count + kGuard; ++m) {
+          if (!std::isnan(x[m])) return false;
+        }
+      }
+    }
+    return true;
+  }
+};
+
+Batch run_batched(const std::vector<Case>& cases, std::int64_t count, SimdLevel level) {
+  const std::size_t padded = static_cast<std::size_t>(count) + Batch::kGuard;
+  const float nan = std::numeric_limits<float>::quiet_NaN();
+  std::vector<std::vector<float>> a(9, std::vector<float>(padded, 0.f));
+  Batch out;
+  out.count = count;
+  out.u.assign(9, std::vector<float>(padded, nan));
+  out.v.assign(9, std::vector<float>(padded, nan));
+  out.s.assign(3, std::vector<float>(padded, nan));
+  for (std::int64_t m = 0; m < count; ++m) {
+    for (int k = 0; k < 9; ++k) a[k][m] = static_cast<float>(cases[m].A(k / 3, k % 3));
+  }
+  const float* ap[9];
+  float *up[9], *vp[9], *sp[3];
+  for (int k = 0; k < 9; ++k) {
+    ap[k] = a[k].data();
+    up[k] = out.u[k].data();
+    vp[k] = out.v[k].data();
+  }
+  for (int k = 0; k < 3; ++k) sp[k] = out.s[k].data();
+  svd3x3(count, ap, up, sp, vp, level);
+  return out;
+}
+
+// The corpus in a fixed shuffled order (so that small counts mix kinds) followed by fresh random
+// Gaussian matrices: 2408 matrices in all.
+std::vector<Case> shuffled_corpus() {
+  std::vector<Case> cases = corpus();
+  std::mt19937_64 rng(11);
+  std::shuffle(cases.begin(), cases.end(), rng);
+  std::normal_distribution<double> g;
+  for (int k = 0; k < 1000; ++k) {
+    Eigen::Matrix3d A;
+    for (int i = 0; i < 9; ++i) A(i / 3, i % 3) = g(rng);
+    cases.push_back({"fresh_random", A});
+  }
+  return cases;
+}
+
+class Svd3x3Simd : public ::testing::TestWithParam<SimdLevel> {};
+
+// Each SIMD path on awkward counts (not multiples of 8 or 16): against the double reference, and
+// against the default path on the same inputs (same algorithm; FMA contraction may move the last
+// bits). Factors are compared only where the singular values are separated, where they are unique.
+TEST_P(Svd3x3Simd, MatchesReferenceAndDefaultPath) {
+  const SimdLevel level = GetParam();
+  if (level > best_simd_level()) {
+    GTEST_SKIP() << "this CPU lacks SIMD level " << level_name(level) << " (best is "
+                 << level_name(best_simd_level()) << ")";
+  }
+  const std::vector<Case> cases = shuffled_corpus();
+  for (std::int64_t count : {std::int64_t{1}, std::int64_t{7}, std::int64_t{15}, std::int64_t{17},
+                             std::int64_t{1001}, static_cast<std::int64_t>(cases.size())}) {
+    SCOPED_TRACE("level " + std::string(level_name(level)) + ", count " + std::to_string(count));
+    const Batch got = run_batched(cases, count, level);
+    const Batch base = run_batched(cases, count, SimdLevel::kDefault);
+    EXPECT_TRUE(got.guards_intact()) << "wrote past count";
+    double worst_recon = 0, worst_sigma = 0, worst_vs_default = 0;
+    for (std::int64_t m = 0; m < count; ++m) {
+      check(cases[m], got.U(m), got.sigma(m), got.V(m), &worst_recon, &worst_sigma);
+      const float scale = std::max(static_cast<float>(cases[m].A.cwiseAbs().maxCoeff()), 1e-30f);
+      const Eigen::Vector3f s = got.sigma(m);
+      const float ds = (s - base.sigma(m)).cwiseAbs().maxCoeff() / scale;
+      EXPECT_LE(ds, 2e-6f) << cases[m].name;
+      worst_vs_default = std::max(worst_vs_default, static_cast<double>(ds));
+      if (s(0) - s(1) > 1e-2f * scale && s(1) - std::abs(s(2)) > 1e-2f * scale) {
+        EXPECT_LE((got.U(m) - base.U(m)).cwiseAbs().maxCoeff(), 1e-4f) << cases[m].name;
+        EXPECT_LE((got.V(m) - base.V(m)).cwiseAbs().maxCoeff(), 1e-4f) << cases[m].name;
+      }
+    }
+    if (count == static_cast<std::int64_t>(cases.size())) {
+      std::printf("%s: worst relative reconstruction %.3g, singular values %.3g, vs default %.3g\n",
+                  level_name(level), worst_recon, worst_sigma, worst_vs_default);
+    }
+  }
+}
+
+INSTANTIATE_TEST_SUITE_P(AllLevels, Svd3x3Simd,
+                         ::testing::Values(SimdLevel::kDefault, SimdLevel::kAvx2,
+                                           SimdLevel::kAvx512),
+                         [](const ::testing::TestParamInfo<SimdLevel>& info) {
+                           return std::string(level_name(info.param));
+                         });
+
+TEST(Svd3x3, BestLevelIsSupportedAndHigherLevelsThrow) {
+  const SimdLevel best = best_simd_level();
+  std::vector<float> a(9, 1.f), s(3);
+  const float* ap[9];
+  float* sp[3];
+  for (int k = 0; k < 9; ++k) ap[k] = a.data() + k;
+  for (int k = 0; k < 3; ++k) sp[k] = s.data() + k;
+  EXPECT_NO_THROW(svd3x3(1, ap, nullptr, sp, nullptr, best));
+  if (best == SimdLevel::kAvx512) GTEST_SKIP() << "this CPU runs every level";
+  EXPECT_THROW(svd3x3(1, ap, nullptr, sp, nullptr, SimdLevel::kAvx512), InputError);
 }
 
 TEST(Svd3x3, BatchedSkipsNullOutputs) {
