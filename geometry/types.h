@@ -21,6 +21,8 @@ using MatrixX3d = Eigen::Matrix<double, Eigen::Dynamic, 3, Eigen::RowMajor>;
 using MatrixX3f = Eigen::Matrix<float, Eigen::Dynamic, 3, Eigen::RowMajor>;
 using MatrixX3i = Eigen::Matrix<Index, Eigen::Dynamic, 3, Eigen::RowMajor>;
 using MatrixX2i = Eigen::Matrix<Index, Eigen::Dynamic, 2, Eigen::RowMajor>;
+// Row-major dense matrix, e.g. an S_a x S_b cost matrix (rows are the first collection).
+using RowMatrixXd = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
 
 // A triangle mesh: V is #V by 3 positions, F is #F by 3 vertex indices.
 struct TriMesh {
