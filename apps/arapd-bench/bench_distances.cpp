@@ -12,37 +12,15 @@
 
 #include "bench.h"
 #include "geometry/chamfer_hausdorff.h"
+#include "geometry/random_shapes.h"
 
 namespace arapd::bench {
 namespace {
 
 using geometry::MatrixX3d;
 using geometry::MatrixX3f;
-
-MatrixX3d sphere_points(Eigen::Index n, std::mt19937_64& rng) {
-  std::normal_distribution<double> g;
-  MatrixX3d p(n, 3);
-  for (Eigen::Index i = 0; i < n; ++i) {
-    p.row(i) = Eigen::RowVector3d(g(rng), g(rng), g(rng)).normalized();
-  }
-  return p;
-}
-
-// q = p + sum_k (amp / waves) sin(w_k . p + phi_k) d_k: peers.py smooth_deform without rotation.
-MatrixX3d smooth_deform(const MatrixX3d& p, std::mt19937_64& rng, double amp, int waves = 5) {
-  std::normal_distribution<double> g;
-  std::uniform_real_distribution<double> u(0.0, 2.0 * M_PI);
-  MatrixX3d q = p;
-  for (int k = 0; k < waves; ++k) {
-    const Eigen::RowVector3d w(1.5 * g(rng), 1.5 * g(rng), 1.5 * g(rng));
-    const Eigen::RowVector3d d = Eigen::RowVector3d(g(rng), g(rng), g(rng)).normalized();
-    const double phase = u(rng);
-    for (Eigen::Index i = 0; i < p.rows(); ++i) {
-      q.row(i) += (amp / waves) * std::sin(p.row(i).dot(w) + phase) * d;
-    }
-  }
-  return q;
-}
+using geometry::smooth_deform;
+using geometry::sphere_points;
 
 double max_abs_err(const geometry::ChamferHausdorff& r, const geometry::ChamferHausdorff& e) {
   return std::max({std::abs(r.chamfer - e.chamfer), std::abs(r.chamfer_squared - e.chamfer_squared),
@@ -55,8 +33,8 @@ void bench_distances(Bench& bench) {
       bench.quick() ? std::vector<Eigen::Index>{512, 2048} : std::vector<Eigen::Index>{2048, 6890};
   for (Eigen::Index n : sizes) {
     std::mt19937_64 rng(10 + n);
-    const MatrixX3f A = smooth_deform(sphere_points(n, rng), rng, 0.15).cast<float>();
-    const MatrixX3f B = smooth_deform(sphere_points(n, rng), rng, 0.15).cast<float>();
+    const MatrixX3f A = smooth_deform(sphere_points(n, rng), rng, 0.15, 5, false).cast<float>();
+    const MatrixX3f B = smooth_deform(sphere_points(n, rng), rng, 0.15, 5, false).cast<float>();
     geometry::ChamferHausdorff r;
     const double t = bench.time([&] { r = geometry::chamfer_hausdorff(A, B); }, 21);
     const auto e =
@@ -75,7 +53,7 @@ void bench_distances(Bench& bench) {
   std::vector<float> stack(std::size_t(3 * n * S));
   std::vector<MatrixX3f> shapes;
   for (int s = 0; s < S; ++s) {
-    shapes.push_back(smooth_deform(sphere_points(n, rng), rng, 0.3).cast<float>());
+    shapes.push_back(smooth_deform(sphere_points(n, rng), rng, 0.3, 5, false).cast<float>());
     std::copy_n(shapes.back().data(), 3 * n, stack.data() + 3 * n * s);
   }
   const geometry::ShapeStackView view{stack.data(), S, n};

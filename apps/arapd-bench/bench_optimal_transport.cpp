@@ -12,29 +12,16 @@
 
 #include "bench.h"
 #include "geometry/optimal_transport.h"
+#include "geometry/random_shapes.h"
 
 namespace arapd::bench {
 namespace {
 
 using geometry::MatrixX3d;
 
+// Points on a sphere, smoothly deformed: peers.py case e.
 MatrixX3d deformed_sphere(Eigen::Index n, std::mt19937_64& rng) {
-  std::normal_distribution<double> g;
-  std::uniform_real_distribution<double> u(0.0, 2.0 * M_PI);
-  MatrixX3d p(n, 3);
-  for (Eigen::Index i = 0; i < n; ++i) {
-    p.row(i) = Eigen::RowVector3d(g(rng), g(rng), g(rng)).normalized();
-  }
-  MatrixX3d q = p;
-  for (int k = 0; k < 5; ++k) {  // peers.py smooth_deform(amp=0.15, rotate=False)
-    const Eigen::RowVector3d w(1.5 * g(rng), 1.5 * g(rng), 1.5 * g(rng));
-    const Eigen::RowVector3d d = Eigen::RowVector3d(g(rng), g(rng), g(rng)).normalized();
-    const double phase = u(rng);
-    for (Eigen::Index i = 0; i < n; ++i) {
-      q.row(i) += (0.15 / 5) * std::sin(p.row(i).dot(w) + phase) * d;
-    }
-  }
-  return q;
+  return geometry::smooth_deform(geometry::sphere_points(n, rng), rng, 0.15, 5, false);
 }
 
 void bench_optimal_transport(Bench& bench) {

@@ -15,6 +15,7 @@
 #include "geometry/adjacency.h"
 #include "geometry/fit_rotations.h"
 #include "geometry/icosphere.h"
+#include "geometry/random_shapes.h"
 
 namespace arapd::bench {
 namespace {
@@ -22,28 +23,8 @@ namespace {
 using geometry::FitMode;
 using geometry::Index;
 using geometry::MatrixX3d;
-
-Eigen::Matrix3d random_rotation(std::mt19937_64& rng) {
-  std::normal_distribution<double> g;
-  return Eigen::Quaterniond(g(rng), g(rng), g(rng), g(rng)).normalized().toRotationMatrix();
-}
-
-// q = R (p + sum_k (amp / waves) sin(w_k . p + phi_k) d_k): peers.py smooth_deform.
-MatrixX3d smooth_deform(const MatrixX3d& p, std::mt19937_64& rng, double amp = 0.15,
-                        int waves = 5) {
-  std::normal_distribution<double> g;
-  std::uniform_real_distribution<double> u(0.0, 2.0 * M_PI);
-  MatrixX3d q = p;
-  for (int k = 0; k < waves; ++k) {
-    const Eigen::RowVector3d w(1.5 * g(rng), 1.5 * g(rng), 1.5 * g(rng));
-    const Eigen::RowVector3d d = Eigen::RowVector3d(g(rng), g(rng), g(rng)).normalized();
-    const double phase = u(rng);
-    for (Eigen::Index i = 0; i < p.rows(); ++i) {
-      q.row(i) += (amp / waves) * std::sin(p.row(i).dot(w) + phase) * d;
-    }
-  }
-  return (q * random_rotation(rng).transpose()).eval();
-}
+using geometry::random_rotation;
+using geometry::smooth_deform;
 
 void append(std::vector<float>& out, const MatrixX3d& X) {
   for (Eigen::Index i = 0; i < X.rows(); ++i) {

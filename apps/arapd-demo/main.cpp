@@ -30,8 +30,10 @@
 #include "geometry/genus0_check.h"
 #include "geometry/icosphere.h"
 #include "geometry/marching_cubes.h"
+#include "geometry/optimal_transport.h"
 #include "geometry/percentile.h"
 #include "geometry/r_deform.h"
+#include "geometry/sample_surface.h"
 #include "geometry/surface_area.h"
 #include "geometry/validate_mesh.h"
 #include "geometry/write_mesh.h"
@@ -190,6 +192,16 @@ int main(int argc, char** argv) {
     const g::ChamferHausdorff ch =
         g::chamfer_hausdorff(to_float_matrix(rest.V), to_float_matrix(bent.V));
 
+    // Exact optimal transport between 400 surface samples of each shape (squared distances):
+    // the d_W machinery at point level, independent of the vertex correspondence.
+    const g::PointSet sa = g::sample_surface(rest, 400, {1});
+    const g::PointSet sb_pts = g::sample_surface(bent, 400, {2});
+    g::RowMatrixXd C(sa.P.rows(), sb_pts.P.rows());
+    for (Eigen::Index i = 0; i < C.rows(); ++i) {
+      C.row(i) = (sb_pts.P.rowwise() - sa.P.row(i)).rowwise().squaredNorm().transpose();
+    }
+    const g::OptimalTransport ot = g::optimal_transport(C);
+
     const g::ScalarGrid tgrid = torus_grid(96, 0.55, 0.2);
     const g::TriMesh torus = g::marching_cubes(tgrid);
     g::write_mesh((fs::path(out_dir) / "torus.ply").string(), torus);
@@ -234,10 +246,11 @@ int main(int argc, char** argv) {
               << "  stretch (same rms): rms displacement " << ss.rms_displacement * 1e3
               << " mm, r_deform (p80) " << ss.r_deform * 1e3 << " mm, linearized ARAP energy "
               << ss.arap_energy << " m^2\n"
-              << "  -> the stretch scores " << ss.r_deform / std::max(sb.r_deform, 1e-30)
-              << "x worse than the articulation\n"
+              << "  -> mean r_i: bend " << sb.mean_r * 1e3
+              << " mm (only the joint deforms), stretch " << ss.mean_r * 1e3 << " mm\n"
               << "  rest vs bent: Chamfer " << ch.chamfer * 1e3 << " mm, Hausdorff "
-              << ch.hausdorff * 1e3 << " mm\n"
+              << ch.hausdorff * 1e3 << " mm; exact OT of 400 surface samples "
+              << std::sqrt(ot.cost) * 1e3 << " mm (root mean squared transport distance)\n"
               << "  marching cubes torus (96^3): " << torus.V.rows() << " vertices, chi "
               << torus_check.euler_characteristic << ", genus " << torus_check.genus
               << ", genus-0 check: " << (torus_check.ok ? "ok" : torus_check.reason) << "\n"

@@ -15,7 +15,7 @@
 #include "geometry/adjacency.h"
 #include "geometry/error.h"
 #include "geometry/icosphere.h"
-#include "geometry/test_shapes.h"
+#include "test_shapes.h"
 
 namespace arapd::geometry {
 namespace {

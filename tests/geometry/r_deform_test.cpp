@@ -13,7 +13,7 @@
 #include "geometry/error.h"
 #include "geometry/fit_rotations.h"
 #include "geometry/icosphere.h"
-#include "geometry/test_shapes.h"
+#include "test_shapes.h"
 
 namespace arapd::geometry {
 namespace {

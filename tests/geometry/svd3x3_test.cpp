@@ -15,7 +15,7 @@
 #include <Eigen/Dense>
 
 #include "geometry/error.h"
-#include "geometry/test_shapes.h"
+#include "test_shapes.h"
 
 namespace arapd::geometry {
 namespace {
