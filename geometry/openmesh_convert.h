@@ -23,20 +23,28 @@ struct DoubleTraits : public OpenMesh::DefaultTraits {
 };
 using OmMesh = OpenMesh::TriMesh_ArrayKernelT<DoubleTraits>;
 
-// OpenMesh reports problems on its global error stream; capture them while one call runs.
-// OpenMesh's streams are global, so captures are serialized.
+// OpenMesh reports problems on its global error stream and chats on its log stream (e.g.
+// "[OBJWriter] : write file"); while one call runs, errors are captured for the caller to turn
+// into InputErrors and the log is dropped. OpenMesh's streams are global, so captures are
+// serialized.
 class OpenMeshErrorCapture {
  public:
-  // The messages go to our buffer instead of stderr; callers turn them into InputErrors.
   OpenMeshErrorCapture() : lock_(mutex()) {
     omerr().flush();
+    omlog().flush();
     omerr().disconnect(std::cerr);
     omerr().connect(text_);
+    omlog().disconnect(std::cerr);
+    omlog().disconnect(std::cout);
+    omlog().connect(log_);
   }
   ~OpenMeshErrorCapture() {
     omerr().flush();
+    omlog().flush();
     omerr().disconnect(text_);
     omerr().connect(std::cerr);
+    omlog().disconnect(log_);
+    omlog().connect(std::cerr);
   }
   std::string text() {
     omerr().flush();
@@ -50,6 +58,7 @@ class OpenMeshErrorCapture {
   }
   std::lock_guard<std::mutex> lock_;
   std::ostringstream text_;
+  std::ostringstream log_;
 };
 
 }  // namespace arapd::geometry::detail

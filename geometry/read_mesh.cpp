@@ -57,6 +57,32 @@ std::optional<DeclaredCounts> declared_counts(const std::string& path, const std
   return std::nullopt;
 }
 
+// OpenMesh's ASCII readers stop at a "nan" or "inf" token and then report the faces that use the
+// missing vertices, which hides the cause; find such tokens first and name their line.
+void reject_non_finite_tokens(const std::string& path, const std::string& ext) {
+  std::ifstream in(path, std::ios::binary);
+  std::string line;
+  bool in_ply_header = ext == ".ply";
+  for (long lineno = 1; std::getline(in, line); ++lineno) {
+    if (in_ply_header) {
+      if (line.rfind("format binary", 0) == 0) return;  // binary PLY: checked after reading
+      if (line.rfind("end_header", 0) == 0) in_ply_header = false;
+      continue;
+    }
+    if (!line.empty() && line[0] == '#') continue;
+    std::istringstream words(line);
+    std::string word;
+    while (words >> word) {
+      char* end = nullptr;
+      const double v = std::strtod(word.c_str(), &end);
+      if (end != word.c_str() && *end == '\0' && !std::isfinite(v)) {
+        throw InputError("read_mesh: '" + path + "' line " + std::to_string(lineno) + ": '" + word +
+                         "' is not a finite coordinate");
+      }
+    }
+  }
+}
+
 }  // namespace
 
 TriMesh read_mesh(const std::string& path) {
@@ -66,6 +92,7 @@ TriMesh read_mesh(const std::string& path) {
                      "', expected .obj, .ply or .off");
   }
   detail::require_nonempty_file("read_mesh", path);
+  reject_non_finite_tokens(path, ext);
   detail::OmMesh om;
   OpenMesh::IO::Options opt;
   std::string errors;

@@ -1,6 +1,8 @@
 #!/usr/bin/env bash
-# Configures and builds arapd in build/ (Release, ccache when installed). Extra arguments go to
-# the CMake configure step, e.g. scripts/build.sh -DARAPD_BUILD_TESTS=OFF.
+# Configures and builds arapd in build/ (Release, ccache when installed).
+#   scripts/build.sh              build everything (libraries, programs, tests)
+#   scripts/build.sh T1 T2 ...    build only these targets (e.g. arapd-demo)
+# The configure step always enables tests and programs, so one build folder serves every script.
 set -euo pipefail
 root=$(cd "$(dirname "$0")/.." && pwd)
 build="${ARAPD_BUILD_DIR:-$root/build}"
@@ -8,5 +10,10 @@ jobs="${ARAPD_JOBS:-$(nproc)}"
 # ccache keys on the compiler command line; relative paths let clones elsewhere share the cache.
 export CCACHE_BASEDIR="${CCACHE_BASEDIR:-$root}"
 export CCACHE_NOHASHDIR="${CCACHE_NOHASHDIR:-1}"
-cmake -S "$root" -B "$build" -DCMAKE_BUILD_TYPE=Release "$@" >/dev/null
-cmake --build "$build" -j "$jobs"
+cmake -S "$root" -B "$build" -DCMAKE_BUILD_TYPE=Release -DARAPD_BUILD_TESTS=ON \
+  -DARAPD_BUILD_APPS=ON >/dev/null
+if [[ $# -gt 0 ]]; then
+  cmake --build "$build" -j "$jobs" --target "$@"
+else
+  cmake --build "$build" -j "$jobs"
+fi

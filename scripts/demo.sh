@@ -6,6 +6,6 @@ set -euo pipefail
 root=$(cd "$(dirname "$0")/.." && pwd)
 out="${1:-$root/out/demo}"
 "$root/scripts/install-deps.sh"
-"$root/scripts/build.sh" -DARAPD_BUILD_TESTS=OFF
+"$root/scripts/build.sh" arapd-demo
 build="${ARAPD_BUILD_DIR:-$root/build}"
 "$build/apps/arapd-demo" --out "$out"

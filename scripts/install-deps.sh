@@ -14,9 +14,11 @@ packages=(
   libopenmesh-dev    # geometry: mesh I/O (OBJ/PLY/OFF), later quadric decimation
   libnanoflann-dev   # geometry: KD-trees for Chamfer/Hausdorff
   liblemon-dev       # geometry: network simplex for exact optimal transport
+  libassimp-dev      # geometry: MD2 (vertex-animated) import
+  assimp-testmodels  # built-in human family: CMU motion capture BVH clips; MD2 test models
   libgtest-dev       # tests
   libcli11-dev       # apps: command-line parsing
-  nlohmann-json3-dev # apps: JSON output
+  nlohmann-json3-dev # geometry + apps: manifests, JSON output
 )
 peers=(python3 python3-numpy python3-scipy python3-skimage python3-pot python3-torch)
 

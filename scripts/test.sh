@@ -5,4 +5,4 @@ root=$(cd "$(dirname "$0")/.." && pwd)
 "$root/scripts/install-deps.sh"
 "$root/scripts/build.sh"
 build="${ARAPD_BUILD_DIR:-$root/build}"
-ctest --test-dir "$build" --output-on-failure -j "${ARAPD_JOBS:-$(nproc)}"
+ctest --test-dir "$build" --output-on-failure --no-tests=error -j "${ARAPD_JOBS:-$(nproc)}"

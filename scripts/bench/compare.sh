@@ -20,7 +20,7 @@ done
 peers="$root/../shared/bench/peers.py"
 [[ -f "$peers" ]] || { echo "compare.sh: $peers not found (shared/ must sit beside the repo)" >&2; exit 1; }
 "$root/scripts/install-deps.sh" --peers
-"$root/scripts/build.sh" -DARAPD_BUILD_TESTS=OFF >/dev/null
+"$root/scripts/build.sh" arapd-bench >/dev/null
 mkdir -p "$out"
 for r in $(seq 1 "$rounds"); do
   echo "# round $r: arapd-bench"

@@ -110,12 +110,14 @@ TEST_F(MeshIo, NonManifoldEdgeIsRejected) {
 
 TEST_F(MeshIo, NonFiniteCoordinatesAreRejected) {
   write_text("nan.off", "OFF\n3 1 0\nnan 0 0\n1 0 0\n0 1 0\n3 0 1 2\n");
-  EXPECT_THROW(read_mesh(path("nan.off")), InputError);
+  expect_input_error([&] { read_mesh(path("nan.off")); }, "nan.off", "line 3");
+  write_text("inf.obj", "v 0 0 0\nv 1 -inf 0\nv 0 1 0\nf 1 2 3\n");
+  expect_input_error([&] { read_mesh(path("inf.obj")); }, "inf.obj", "not a finite coordinate");
   TriMesh m = icosphere(1);
   m.V(3, 1) = std::numeric_limits<double>::infinity();
   expect_input_error([&] { write_mesh(path("inf.ply"), m); }, "inf.ply", "NaN/Inf");
   EXPECT_FALSE(fs::exists(path("inf.ply")));
-  EXPECT_EQ(files_in_dir(), 1u);
+  EXPECT_EQ(files_in_dir(), 2u);  // the two inputs, nothing else
 }
 
 TEST_F(MeshIo, UnwritableFolderLeavesNothing) {
