@@ -25,12 +25,13 @@ include(arapd_openmesh)
 include(arapd_openmp)
 include(arapd_nanoflann)
 include(arapd_lemon)
+include(arapd_assimp)
+include(arapd_json)
 
 add_subdirectory(geometry)
 
 if(ARAPD_BUILD_APPS)
   include(arapd_cli11)
-  include(arapd_json)
   add_subdirectory(apps)
 endif()
 

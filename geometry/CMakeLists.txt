@@ -6,7 +6,8 @@ arapd_target_defaults(arapd_geometry)
 target_include_directories(arapd_geometry PUBLIC "${PROJECT_SOURCE_DIR}")
 target_link_libraries(arapd_geometry
   PUBLIC Eigen3::Eigen
-  PRIVATE OpenMeshCore OpenMeshTools OpenMP::OpenMP_CXX nanoflann::nanoflann arapd::lemon)
+  PRIVATE OpenMeshCore OpenMeshTools OpenMP::OpenMP_CXX nanoflann::nanoflann arapd::lemon
+          assimp::assimp nlohmann_json::nlohmann_json)
 # OpenMesh's headers define min/max macros on some platforms and want _USE_MATH_DEFINES.
 target_compile_definitions(arapd_geometry PRIVATE _USE_MATH_DEFINES)
 # GCC 12 reports false maybe-uninitialized warnings inside OpenMesh's property templates.

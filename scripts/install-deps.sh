@@ -17,10 +17,11 @@ packages=(
   libassimp-dev      # geometry: MD2 (vertex-animated) import
   assimp-testmodels  # built-in human family: CMU motion capture BVH clips; MD2 test models
   libgtest-dev       # tests
+  python3-numpy      # tests: .npy files must round-trip with numpy
   libcli11-dev       # apps: command-line parsing
   nlohmann-json3-dev # geometry + apps: manifests, JSON output
 )
-peers=(python3 python3-numpy python3-scipy python3-skimage python3-pot python3-torch)
+peers=(python3 python3-scipy python3-skimage python3-pot python3-torch)
 
 want=("${packages[@]}")
 if [[ "${1:-}" == "--peers" ]]; then want+=("${peers[@]}"); fi
