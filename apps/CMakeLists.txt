@@ -8,3 +8,9 @@ target_link_libraries(arapd-bench PRIVATE arapd::geometry CLI11::CLI11 nlohmann_
 add_executable(arapd-demo arapd-demo/main.cpp)
 arapd_target_defaults(arapd-demo)
 target_link_libraries(arapd-demo PRIVATE arapd::geometry CLI11::CLI11 OpenMP::OpenMP_CXX)
+
+# arapd-data: make built-in datasets, import collections, validate, summarize and export them.
+file(GLOB ARAPD_DATA_SOURCES CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/arapd-data/*.cpp")
+add_executable(arapd-data ${ARAPD_DATA_SOURCES})
+arapd_target_defaults(arapd-data)
+target_link_libraries(arapd-data PRIVATE arapd::geometry CLI11::CLI11 OpenMP::OpenMP_CXX)

@@ -31,4 +31,5 @@ if(ARAPD_BUILD_APPS)
            COMMAND arapd-bench --quick --only marching_cubes
                    --json "${CMAKE_CURRENT_BINARY_DIR}/bench-smoke.json")
   set_tests_properties(apps.bench_quick_json PROPERTIES PASS_REGULAR_EXPRESSION "wrote [1-9][0-9]* rows")
+  add_subdirectory(apps)
 endif()

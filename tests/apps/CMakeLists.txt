@@ -1,0 +1,173 @@
+# End-to-end tests of arapd-data (apps.data_*): every subcommand on tiny inputs, and every bad
+# input of issue 3 ("## Bad input") exits 2 with a message naming the file, leaving no output
+# folder. Each test runs one command through run_data_check.cmake; fixtures chain the ones that
+# read a folder another test wrote, so `ctest -R apps.data_info_human` makes the folder first.
+set(ARAPD_DATA_IN "${PROJECT_SOURCE_DIR}/tests/data/arapd-data")
+set(ARAPD_DATA_WORK "${CMAKE_CURRENT_BINARY_DIR}/data-work")
+file(MAKE_DIRECTORY "${ARAPD_DATA_WORK}")
+
+# arapd_data_test(<name> ARGS <arapd-data arguments...> [EXPECT code] [REGEX re] [FORBID re]
+#                 [ABSENT path] [COUNT_DIR dir COUNT n] [COPY_FROM dir COPY_TO dir]
+#                 [DELETE file] [SETUP fixture] [REQUIRES fixtures...] [SKIP_UNLESS file])
+function(arapd_data_test name)
+  cmake_parse_arguments(T ""
+                        "EXPECT;REGEX;FORBID;ABSENT;COUNT_DIR;COUNT;COPY_FROM;COPY_TO;DELETE;SETUP;SKIP_UNLESS"
+                        "ARGS;REQUIRES" ${ARGN})
+  set(defs "-DEXE=$<TARGET_FILE:arapd-data>")
+  foreach(var EXPECT REGEX FORBID ABSENT COUNT_DIR COUNT COPY_FROM COPY_TO DELETE)
+    if(DEFINED T_${var})
+      list(APPEND defs "-D${var}=${T_${var}}")
+    endif()
+  endforeach()
+  set(check ${CMAKE_COMMAND} ${defs} -P "${CMAKE_CURRENT_SOURCE_DIR}/run_data_check.cmake" --
+            ${T_ARGS})
+  if(DEFINED T_SKIP_UNLESS)
+    # Exit 77 (skipped) when an optional system file (assimp-testmodels) is not installed.
+    add_test(NAME apps.data_${name}
+             COMMAND sh -c "test -f \"$0\" || { echo \"skipped: $0 is not installed\"; exit 77; }; exec \"$@\""
+                     "${T_SKIP_UNLESS}" ${check})
+    set_tests_properties(apps.data_${name} PROPERTIES SKIP_RETURN_CODE 77)
+  else()
+    add_test(NAME apps.data_${name} COMMAND ${check})
+  endif()
+  set_tests_properties(apps.data_${name} PROPERTIES TIMEOUT 120)
+  if(DEFINED T_SETUP)
+    set_tests_properties(apps.data_${name} PROPERTIES FIXTURES_SETUP ${T_SETUP})
+  endif()
+  if(DEFINED T_REQUIRES)
+    set_tests_properties(apps.data_${name} PROPERTIES FIXTURES_REQUIRED "${T_REQUIRES}")
+  endif()
+endfunction()
+
+set(in "${ARAPD_DATA_IN}")
+set(work "${ARAPD_DATA_WORK}")
+
+# ---- usage ----
+arapd_data_test(help ARGS --help REGEX "make.*import.*points.*info.*validate.*export")
+arapd_data_test(help_make ARGS make --help REGEX "--count.*--vertices.*--seed.*--out.*--bvh")
+arapd_data_test(no_subcommand ARGS EXPECT 2 REGEX "subcommand is required")
+
+# ---- built-in families: make, info, validate, export, points ----
+arapd_data_test(make_human SETUP data_human
+                ARGS make human --count 4 --vertices 300 --seed 1 --out "${work}/human" --overwrite
+                REGEX "wrote 4 shapes \\(mesh")
+arapd_data_test(info_human REQUIRES data_human ARGS info "${work}/human"
+                REGEX "kind: +mesh.*family: +human.*shapes: +4.*body model: +yes")
+arapd_data_test(validate_human REQUIRES data_human ARGS validate "${work}/human"
+                REGEX "OK: .*\\(4 mesh shapes of [0-9]+ points, body model")
+arapd_data_test(export_human REQUIRES data_human
+                ARGS export "${work}/human" --format ply --out "${work}/human-ply" --overwrite
+                REGEX "wrote 4 ply meshes" COUNT_DIR "${work}/human-ply" COUNT 4)
+arapd_data_test(make_animal SETUP data_animal
+                ARGS make animal --count 4 --vertices 300 --seed 2 --test-fraction 0.25
+                     --out "${work}/animal" --overwrite
+                REGEX "wrote 4 shapes \\(mesh.*3 train / 1 test")
+arapd_data_test(info_animal REQUIRES data_animal ARGS info "${work}/animal"
+                REGEX "kind: +mesh.*family: +animal.*split: +3 train, 1 test.*body model: +yes")
+arapd_data_test(validate_animal REQUIRES data_animal ARGS validate "${work}/animal"
+                REGEX "OK: ")
+arapd_data_test(export_animal_train REQUIRES data_animal
+                ARGS export "${work}/animal" --format obj --split train --out "${work}/animal-obj"
+                     --overwrite
+                REGEX "wrote 3 obj meshes" COUNT_DIR "${work}/animal-obj" COUNT 3)
+arapd_data_test(points_human SETUP data_human_points REQUIRES data_human
+                ARGS points --in "${work}/human" --out "${work}/human-points" --points 256
+                     --seed 3 --overwrite
+                REGEX "wrote 4 shapes \\(points, 256 points, normals")
+arapd_data_test(info_points REQUIRES data_human_points ARGS info "${work}/human-points"
+                REGEX "kind: +points.*family: +human.*points: +256 per shape, with normals")
+arapd_data_test(validate_points REQUIRES data_human_points ARGS validate "${work}/human-points"
+                REGEX "OK: ")
+arapd_data_test(export_points REQUIRES data_human_points
+                ARGS export "${work}/human-points" --format xyz --shapes 0,2-3
+                     --out "${work}/human-xyz" --overwrite
+                COUNT_DIR "${work}/human-xyz" COUNT 3)
+arapd_data_test(points_partial_noise REQUIRES data_animal
+                ARGS points --in "${work}/animal" --out "${work}/animal-partial" --points 128
+                     --partial --noise 0.001 --overwrite
+                REGEX "wrote 4 shapes \\(points, 128 points")
+
+# ---- importers ----
+arapd_data_test(import_obj_folder SETUP data_tetra
+                ARGS import --in "${in}/tetra_folder" --out "${work}/tetra" --overwrite
+                REGEX "import \\(obj-folder\\): wrote 3 shapes \\(mesh, 4 vertices, 4 faces")
+arapd_data_test(validate_tetra REQUIRES data_tetra ARGS validate "${work}/tetra" REGEX "OK: ")
+arapd_data_test(export_tetra REQUIRES data_tetra
+                ARGS export "${work}/tetra" --format obj --out "${work}/tetra-obj" --overwrite
+                COUNT_DIR "${work}/tetra-obj" COUNT 3)
+arapd_data_test(import_normalized
+                ARGS import --in "${in}/tetra_folder" --out "${work}/tetra-normalized"
+                     --normalize-height 1.7 --up-axis z --overwrite
+                REGEX "wrote 3 shapes")
+arapd_data_test(import_npy
+                ARGS import --in "${in}/stack.npy" --template "${in}/tetra.obj"
+                     --out "${work}/stack" --overwrite
+                REGEX "import \\(npy\\): wrote 2 shapes \\(mesh, 4 vertices")
+arapd_data_test(import_xyz_folder
+                ARGS import --in "${in}/point_folder" --out "${work}/xyz" --overwrite
+                REGEX "import \\(points\\): wrote 2 shapes \\(points, 6 points")
+arapd_data_test(import_ply_points_auto
+                ARGS import --in "${in}/ply_points" --out "${work}/ply-points" --overwrite
+                REGEX "import \\(points\\): wrote 2 shapes \\(points, 5 points")
+arapd_data_test(import_md2_sydney SKIP_UNLESS "/usr/share/assimp/models/MD2/sydney.md2"
+                ARGS import --in /usr/share/assimp/models/MD2/sydney.md2 --out "${work}/sydney"
+                     --overwrite
+                REGEX "import \\(md2\\): wrote 198 shapes \\(mesh")
+
+# ---- bad input: exit 2, a message naming the file, no output folder ----
+arapd_data_test(bad_empty_file
+                ARGS import --in "${in}/empty_file" --out "${work}/bad-empty"
+                EXPECT 2 REGEX "shape_1\\.obj' is empty" ABSENT "${work}/bad-empty")
+arapd_data_test(bad_truncated_npy
+                ARGS import --in "${in}/truncated.npy" --template "${in}/tetra.obj"
+                     --out "${work}/bad-truncated"
+                EXPECT 2 REGEX "truncated\\.npy' is truncated" ABSENT "${work}/bad-truncated")
+arapd_data_test(bad_nan_obj
+                ARGS import --in "${in}/nan_obj" --out "${work}/bad-nan"
+                EXPECT 2 REGEX "nan_obj/shape_1\\.obj" ABSENT "${work}/bad-nan")
+arapd_data_test(bad_mixed_connectivity
+                ARGS import --in "${in}/mixed_connectivity" --out "${work}/bad-mixed"
+                EXPECT 2 REGEX "shape_2\\.obj' face [0-9]+ is .*expected" FORBID "shape_3"
+                ABSENT "${work}/bad-mixed")
+arapd_data_test(bad_missing_vertices_validate REQUIRES data_tetra
+                COPY_FROM "${work}/tetra" COPY_TO "${work}/missing-vertices-1"
+                DELETE "${work}/missing-vertices-1/vertices.npy"
+                ARGS validate "${work}/missing-vertices-1"
+                EXPECT 2 REGEX "missing-vertices-1/vertices\\.npy")
+arapd_data_test(bad_missing_vertices_export REQUIRES data_tetra
+                COPY_FROM "${work}/tetra" COPY_TO "${work}/missing-vertices-2"
+                DELETE "${work}/missing-vertices-2/vertices.npy"
+                ARGS export "${work}/missing-vertices-2" --out "${work}/bad-export"
+                EXPECT 2 REGEX "missing-vertices-2/vertices\\.npy" ABSENT "${work}/bad-export")
+arapd_data_test(bad_missing_vertices_points REQUIRES data_tetra
+                COPY_FROM "${work}/tetra" COPY_TO "${work}/missing-vertices-3"
+                DELETE "${work}/missing-vertices-3/vertices.npy"
+                ARGS points --in "${work}/missing-vertices-3" --out "${work}/bad-points"
+                EXPECT 2 REGEX "missing-vertices-3/vertices\\.npy" ABSENT "${work}/bad-points")
+arapd_data_test(bad_bvh_no_frames
+                ARGS make human --count 4 --vertices 300 --bvh "${in}/no_frames.bvh"
+                     --out "${work}/bad-bvh"
+                EXPECT 2 REGEX "no_frames\\.bvh" ABSENT "${work}/bad-bvh")
+arapd_data_test(bad_unknown_format
+                ARGS import --in "${in}/tetra_folder" --format stl --out "${work}/bad-format"
+                EXPECT 2 REGEX "--format: stl not in" ABSENT "${work}/bad-format")
+arapd_data_test(bad_unknown_export_format REQUIRES data_tetra
+                ARGS export "${work}/tetra" --format stl --out "${work}/bad-export-format"
+                EXPECT 2 REGEX "--format: stl not in" ABSENT "${work}/bad-export-format")
+arapd_data_test(bad_npy_without_template
+                ARGS import --in "${in}/stack.npy" --out "${work}/bad-no-template"
+                EXPECT 2 REGEX "--template.*stack\\.npy" ABSENT "${work}/bad-no-template")
+arapd_data_test(bad_shape_index REQUIRES data_tetra
+                ARGS export "${work}/tetra" --shapes 0,7 --out "${work}/bad-shapes"
+                EXPECT 2 REGEX "--shapes: shape 7 is out of range" ABSENT "${work}/bad-shapes")
+arapd_data_test(bad_out_not_empty REQUIRES data_tetra
+                ARGS import --in "${in}/tetra_folder" --out "${work}/tetra"
+                EXPECT 2 REGEX "tetra' exists and is not empty; pass --overwrite")
+arapd_data_test(bad_missing_input_folder
+                ARGS points --in "${in}/../arapd-data-missing" --out "${work}/bad-points-in"
+                EXPECT 2 REGEX "arapd-data-missing' is not a folder" ABSENT "${work}/bad-points-in")
+arapd_data_test(bad_body_model REQUIRES data_human
+                COPY_FROM "${work}/human" COPY_TO "${work}/bad-body-model"
+                DELETE "${work}/bad-body-model/skin_weights.npy"
+                ARGS validate "${work}/bad-body-model"
+                EXPECT 2 REGEX "1 problem:.*bad-body-model/skin_weights\\.npy")
