@@ -12,7 +12,7 @@
 #include <vector>
 
 #include "geometry/validate_mesh.h"
-#include "import_test_util.h"
+#include "temp_folder_test.h"
 
 namespace arapd::geometry {
 namespace {

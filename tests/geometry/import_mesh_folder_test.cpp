@@ -9,7 +9,7 @@
 
 #include "geometry/icosphere.h"
 #include "geometry/write_mesh.h"
-#include "import_test_util.h"
+#include "temp_folder_test.h"
 
 namespace arapd::geometry {
 namespace {

@@ -10,7 +10,7 @@
 #include "geometry/icosphere.h"
 #include "geometry/npy.h"
 #include "geometry/write_mesh.h"
-#include "import_test_util.h"
+#include "temp_folder_test.h"
 
 namespace arapd::geometry {
 namespace {

@@ -9,7 +9,7 @@
 #include <string>
 
 #include "geometry/write_point_set.h"
-#include "import_test_util.h"
+#include "temp_folder_test.h"
 
 namespace arapd::geometry {
 namespace {

@@ -13,47 +13,14 @@
 #include "geometry/read_point_set.h"
 #include "geometry/write_mesh.h"
 #include "geometry/write_point_set.h"
+#include "temp_folder_test.h"
 
 namespace arapd::geometry {
 namespace {
 
 namespace fs = std::filesystem;
 
-class MeshIo : public ::testing::Test {
- protected:
-  void SetUp() override {
-    dir_ = fs::path(::testing::TempDir()) /
-           ("arapd_mesh_io_" + std::to_string(::testing::UnitTest::GetInstance()->random_seed()) +
-            "_" + ::testing::UnitTest::GetInstance()->current_test_info()->name());
-    fs::remove_all(dir_);
-    fs::create_directories(dir_);
-  }
-  void TearDown() override { fs::remove_all(dir_); }
-
-  std::string path(const std::string& name) const { return (dir_ / name).string(); }
-  void write_text(const std::string& name, const std::string& text) const {
-    std::ofstream(path(name)) << text;
-  }
-  // Throws and names the file in the message.
-  template <typename F>
-  void expect_input_error(F f, const std::string& file, const std::string& fragment = "") {
-    try {
-      f();
-      FAIL() << "expected InputError for " << file;
-    } catch (const InputError& e) {
-      const std::string what = e.what();
-      EXPECT_NE(what.find(file), std::string::npos) << what;
-      if (!fragment.empty()) {
-        EXPECT_NE(what.find(fragment), std::string::npos) << what;
-      }
-    }
-  }
-  std::size_t files_in_dir() const {
-    return static_cast<std::size_t>(std::distance(fs::directory_iterator(dir_), {}));
-  }
-
-  fs::path dir_;
-};
+class MeshIo : public testing::TempFolderTest {};
 
 TEST_F(MeshIo, RoundTripsEveryFormat) {
   TriMesh m = icosphere(3);
@@ -121,7 +88,7 @@ TEST_F(MeshIo, NonFiniteCoordinatesAreRejected) {
 }
 
 TEST_F(MeshIo, UnwritableFolderLeavesNothing) {
-  EXPECT_THROW(write_mesh(path("no/such/dir/a.obj"), icosphere(1)), std::runtime_error);
+  EXPECT_THROW(write_mesh((dir_ / "no/such/dir/a.obj").string(), icosphere(1)), std::runtime_error);
   EXPECT_EQ(files_in_dir(), 0u);
 }
 

@@ -3,6 +3,8 @@
 // when /usr/bin/python3 has no numpy), and an InputError naming the file for every bad input.
 #include "geometry/npy.h"
 
+#include "temp_folder_test.h"
+
 #include <gtest/gtest.h>
 
 #include <cstdlib>
@@ -25,19 +27,8 @@ bool python_has_numpy() {
   return has;
 }
 
-class Npy : public ::testing::Test {
+class Npy : public testing::TempFolderTest {
  protected:
-  void SetUp() override {
-    dir_ = fs::path(::testing::TempDir()) /
-           ("arapd_npy_" + std::to_string(::testing::UnitTest::GetInstance()->random_seed()) + "_" +
-            ::testing::UnitTest::GetInstance()->current_test_info()->name());
-    fs::remove_all(dir_);
-    fs::create_directories(dir_);
-  }
-  void TearDown() override { fs::remove_all(dir_); }
-
-  std::string path(const std::string& name) const { return (dir_ / name).string(); }
-
   void write_bytes(const std::string& name, const std::string& bytes) const {
     std::ofstream(path(name), std::ios::binary) << bytes;
   }
@@ -67,29 +58,10 @@ class Npy : public ::testing::Test {
     return std::string(reinterpret_cast<const char*>(v.data()), v.size() * sizeof(T));
   }
 
-  // f() throws InputError whose message names the file (and contains fragment).
-  template <typename F>
-  void expect_input_error(F f, const std::string& file, const std::string& fragment = "") {
-    try {
-      f();
-      FAIL() << "expected InputError for " << file;
-    } catch (const InputError& e) {
-      const std::string what = e.what();
-      EXPECT_NE(what.find(file), std::string::npos) << what;
-      if (!fragment.empty()) {
-        EXPECT_NE(what.find(fragment), std::string::npos) << what;
-      }
-    }
-  }
-  std::size_t files_in_dir() const {
-    return static_cast<std::size_t>(std::distance(fs::directory_iterator(dir_), {}));
-  }
   int python(const std::string& code) const {
     const std::string cmd = "cd '" + dir_.string() + "' && /usr/bin/python3 -c \"" + code + "\"";
     return std::system(cmd.c_str());
   }
-
-  fs::path dir_;
 };
 
 template <typename T>

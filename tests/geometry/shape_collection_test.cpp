@@ -18,6 +18,7 @@
 #include "geometry/error.h"
 #include "geometry/icosphere.h"
 #include "geometry/npy.h"
+#include "temp_folder_test.h"
 
 namespace arapd::geometry {
 namespace {
@@ -68,29 +69,9 @@ ShapeCollection point_collection() {
   return c;
 }
 
-class ShapeCollectionFolder : public ::testing::Test {
+class ShapeCollectionFolder : public testing::TempFolderTest {
  protected:
-  void SetUp() override {
-    dir_ =
-        fs::path(::testing::TempDir()) /
-        ("arapd_collection_" + std::to_string(::testing::UnitTest::GetInstance()->random_seed()) +
-         "_" + ::testing::UnitTest::GetInstance()->current_test_info()->name());
-    fs::remove_all(dir_);
-    fs::create_directories(dir_);
-  }
-  void TearDown() override { fs::remove_all(dir_); }
-
-  std::string path(const std::string& name) const { return (dir_ / name).string(); }
-  std::size_t entries() const {
-    return static_cast<std::size_t>(std::distance(fs::directory_iterator(dir_), {}));
-  }
-  std::string read_text(const std::string& name) const {
-    std::ifstream in(path(name), std::ios::binary);
-    return std::string((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
-  }
-  void write_text(const std::string& name, const std::string& text) const {
-    std::ofstream(path(name), std::ios::binary | std::ios::trunc) << text;
-  }
+  std::size_t entries() const { return files_in_dir(); }
   // Replaces the first occurrence of from in file name (which must contain it).
   void edit(const std::string& name, const std::string& from, const std::string& to) const {
     std::string text = read_text(name);
@@ -99,22 +80,6 @@ class ShapeCollectionFolder : public ::testing::Test {
     text.replace(at, from.size(), to);
     write_text(name, text);
   }
-
-  template <typename F>
-  void expect_input_error(F f, const std::string& fragment1, const std::string& fragment2 = "") {
-    try {
-      f();
-      FAIL() << "expected InputError mentioning " << fragment1;
-    } catch (const InputError& e) {
-      const std::string what = e.what();
-      EXPECT_NE(what.find(fragment1), std::string::npos) << what;
-      if (!fragment2.empty()) {
-        EXPECT_NE(what.find(fragment2), std::string::npos) << what;
-      }
-    }
-  }
-
-  fs::path dir_;
 };
 
 void expect_same(const ShapeCollection& a, const ShapeCollection& b) {
@@ -234,7 +199,8 @@ TEST_F(ShapeCollectionFolder, OverwriteRules) {
 
   write_text("file", "x");
   expect_input_error([&] { write_shape_collection(path("file"), c, options); }, "not a folder");
-  expect_input_error([&] { write_shape_collection(path("no/such/parent"), c); }, "parent");
+  expect_input_error([&] { write_shape_collection((dir_ / "no/such/parent").string(), c); },
+                     "parent");
 }
 
 TEST_F(ShapeCollectionFolder, FailedWriteLeavesNoPartialOutput) {

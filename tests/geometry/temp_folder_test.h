@@ -1,11 +1,13 @@
 #pragma once
-// Shared fixture of the importer tests: a fresh temporary folder per test and an expectation
-// that an InputError names the file.
+// Shared fixture of the file-handling tests (I/O, .npy, dataset folders, importers): a fresh
+// temporary folder per test, small file helpers, and an expectation that an InputError names
+// the file.
 
 #include <gtest/gtest.h>
 
 #include <filesystem>
 #include <fstream>
+#include <iterator>
 #include <string>
 
 #include "geometry/error.h"
@@ -16,7 +18,7 @@ class TempFolderTest : public ::testing::Test {
  protected:
   void SetUp() override {
     dir_ = std::filesystem::path(::testing::TempDir()) /
-           ("arapd_import_" + std::to_string(::testing::UnitTest::GetInstance()->random_seed()) +
+           ("arapd_test_" + std::to_string(::testing::UnitTest::GetInstance()->random_seed()) +
             "_" + ::testing::UnitTest::GetInstance()->current_test_info()->test_suite_name() + "_" +
             ::testing::UnitTest::GetInstance()->current_test_info()->name());
     std::filesystem::remove_all(dir_);
@@ -32,6 +34,15 @@ class TempFolderTest : public ::testing::Test {
   void write_text(const std::string& name, const std::string& text) const {
     std::filesystem::create_directories((dir_ / name).parent_path());
     std::ofstream(path(name), std::ios::binary | std::ios::trunc) << text;
+  }
+  std::string read_text(const std::string& name) const {
+    std::ifstream in(path(name), std::ios::binary);
+    return std::string((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  }
+  // Entries directly in the test's folder (files and folders).
+  std::size_t files_in_dir() const {
+    return static_cast<std::size_t>(std::distance(std::filesystem::directory_iterator(dir_),
+                                                  std::filesystem::directory_iterator()));
   }
 
   // f() throws InputError whose message contains fragment1 (and fragment2).
