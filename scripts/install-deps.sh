@@ -20,6 +20,10 @@ packages=(
   python3-numpy      # tests: .npy files must round-trip with numpy
   libcli11-dev       # apps: command-line parsing
   nlohmann-json3-dev # geometry + apps: manifests, JSON output
+  libvulkan-dev      # gpu: Vulkan loader, headers and the vk::raii C++ bindings
+  mesa-vulkan-drivers # gpu: lavapipe, the CPU Vulkan device the GPU tests run on
+  glslang-tools      # gpu: glslangValidator compiles shaders/*.comp to SPIR-V at build time
+  libglm-dev         # gpu: GLM vector types for push-constant mirrors (vec3/mat3 kernels of issue 6)
 )
 peers=(python3 python3-scipy python3-skimage python3-pot python3-torch)
 

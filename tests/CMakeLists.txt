@@ -16,6 +16,9 @@ function(arapd_add_tests layer library)
 endfunction()
 
 arapd_add_tests(geometry arapd::geometry)
+if(TARGET arapd_gpu)
+  arapd_add_tests(gpu arapd::gpu)
+endif()
 
 # Smoke tests of the programs: they run end to end and write what they promise.
 if(ARAPD_BUILD_APPS)

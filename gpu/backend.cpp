@@ -1,0 +1,94 @@
+#include "gpu/backend.h"
+
+#include <cstdlib>
+#include <stdexcept>
+
+#include "gpu/cpu_backend.h"
+#if ARAPD_WITH_VULKAN
+#include "gpu/vulkan_backend.h"
+#endif
+
+namespace arapd::gpu {
+
+BackendKind parse_backend_kind(const std::string& name) {
+  if (name == "cpu") return BackendKind::kCpu;
+  if (name == "vulkan") return BackendKind::kVulkan;
+  if (name == "auto") return BackendKind::kAuto;
+  throw std::invalid_argument("unknown GPU backend '" + name + "', expected cpu, vulkan or auto");
+}
+
+const char* backend_kind_name(BackendKind kind) {
+  switch (kind) {
+    case BackendKind::kCpu:
+      return "cpu";
+    case BackendKind::kVulkan:
+      return "vulkan";
+    case BackendKind::kAuto:
+      return "auto";
+  }
+  return "?";
+}
+
+#if !ARAPD_WITH_VULKAN
+std::vector<VulkanDeviceInfo> list_vulkan_devices() {
+  return {};
+}
+#endif
+
+namespace {
+
+std::unique_ptr<Backend> make_cpu(const std::string& why) {
+  auto backend = std::make_unique<CpuBackend>();
+  backend->set_selection_message(why + ": cpu backend on " + backend->device_name());
+  return backend;
+}
+
+std::unique_ptr<Backend> make_vulkan(const std::string& why) {
+#if ARAPD_WITH_VULKAN
+  auto backend = std::make_unique<VulkanBackend>();
+  backend->set_selection_message(why + ": vulkan backend on " + backend->device_name() + ", " +
+                                 backend->selection_reason());
+  return backend;
+#else
+  throw std::runtime_error(
+      "vulkan backend: this build of arapd has no Vulkan (ARAPD_WITH_VULKAN was OFF at configure "
+      "time: the Vulkan loader/headers or glslangValidator were not found)");
+#endif
+}
+
+}  // namespace
+
+std::unique_ptr<Backend> make_backend(BackendKind kind) {
+  switch (kind) {
+    case BackendKind::kCpu:
+      return make_cpu("asked for cpu");
+    case BackendKind::kVulkan:
+      return make_vulkan("asked for vulkan");
+    case BackendKind::kAuto: {
+#if ARAPD_WITH_VULKAN
+      const char* forced = std::getenv("ARAPD_VK_DEVICE");
+      if (forced != nullptr && *forced != '\0') {
+        return make_vulkan(std::string("auto with ARAPD_VK_DEVICE=") + forced);
+      }
+      const std::vector<VulkanDeviceInfo> devices = list_vulkan_devices();
+      std::string seen;
+      for (const auto& d : devices) {
+        if (d.usable && (d.type == "discrete" || d.type == "integrated")) {
+          return make_vulkan("auto found a " + d.type + " GPU");
+        }
+        seen += (seen.empty() ? "" : ", ") + d.name + " (" + d.type + ")";
+      }
+      return make_cpu(devices.empty()
+                          ? std::string("auto found no Vulkan device")
+                          : "auto found no discrete or integrated GPU (only " + seen +
+                                "; a CPU Vulkan device such as lavapipe is no faster than the "
+                                "cpu backend)");
+#else
+      return make_cpu("auto in a build without Vulkan");
+#endif
+    }
+  }
+  throw std::invalid_argument("make_backend: invalid BackendKind");
+}
+
+}  // namespace arapd::gpu

@@ -1,0 +1,112 @@
+#pragma once
+// The kernel backend interface (DESIGN.md section 3): the four batched float32 kernel families
+// of the method, with one implementation per compute target. A backend is chosen once, from a
+// closed enum (`--gpu-backend cpu|vulkan|auto`), and passed down to whatever runs kernels.
+//
+// Every method takes the arguments of its CPU reference in geometry/ (same shapes, units and
+// conventions; see geometry/percentile.h, fit_rotations.h, marching_cubes.h,
+// chamfer_hausdorff.h) and gives the same result within the tolerance documented there.
+// Per-backend status (issue 6):
+//   cpu     all four kernels (forwards to geometry/).
+//   vulkan  percentile, bit-exact with the cpu backend. fit_rotations, marching_cubes and
+//           chamfer_hausdorff throw std::runtime_error("<kernel>: not implemented on the Vulkan
+//           backend yet (issue 6)").
+// A backend object is not thread-safe: one caller at a time.
+
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "geometry/adjacency.h"
+#include "geometry/chamfer_hausdorff.h"
+#include "geometry/fit_rotations.h"
+#include "geometry/scalar_grid.h"
+#include "geometry/types.h"
+
+namespace arapd::gpu {
+
+enum class BackendKind {
+  kCpu,     // geometry/ on the host's OpenMP threads
+  kVulkan,  // Vulkan compute (device picked as in vulkan_context.h; ARAPD_VK_DEVICE forces one)
+  kAuto,    // Vulkan on a discrete or integrated GPU if there is one, else cpu
+};
+
+// "cpu" | "vulkan" | "auto" -> BackendKind; anything else throws std::invalid_argument naming
+// the text and the choices.
+BackendKind parse_backend_kind(const std::string& name);
+// Inverse of parse_backend_kind.
+const char* backend_kind_name(BackendKind kind);
+
+class Backend {
+ public:
+  virtual ~Backend() = default;
+  Backend() = default;
+  Backend(const Backend&) = delete;
+  Backend& operator=(const Backend&) = delete;
+
+  // "cpu" or "vulkan".
+  virtual std::string name() const = 0;
+  // What runs the kernels, e.g. "host CPU" or the Vulkan device name and type.
+  virtual std::string device_name() const = 0;
+  // How make_backend arrived at this backend (which kind was asked for, which device was
+  // picked and why); make_backend fills it in.
+  const std::string& selection_message() const { return selection_message_; }
+  void set_selection_message(std::string message) { selection_message_ = std::move(message); }
+  // Device buffer allocations made so far (0 for backends without device memory). Repeated
+  // calls with the same sizes must not raise it; tests check that.
+  virtual std::int64_t device_allocations() const { return 0; }
+
+  // Per-row nearest-rank percentile; see geometry/percentile.h for the exact definition
+  // (k = max(1, ceil(p n / 100)), order -inf < finite < +inf < NaN, -0 before +0).
+  // values: rows by cols float32, row-major; p in [0, 100]; out: rows floats.
+  virtual void percentile(const float* values, std::int64_t rows, std::int64_t cols, double p,
+                          float* out) = 0;
+
+  // Batched per-vertex map fits and residuals r_i; see geometry/fit_rotations.h.
+  virtual void fit_rotations(const geometry::ShapeStackView& P, const geometry::ShapeStackView& Q,
+                             const std::vector<geometry::Index>& pairs,
+                             const geometry::Adjacency& adjacency,
+                             const geometry::FitRotationsOptions& options, float* maps,
+                             float* residuals) = 0;
+
+  // Batched marching cubes: meshes[s] extracts {value = iso} of grids[s]; see
+  // geometry/marching_cubes.h (welded, ordered and oriented as documented there).
+  virtual std::vector<geometry::TriMesh> marching_cubes(
+      const std::vector<geometry::ScalarGridView>& grids, float iso) = 0;
+
+  // Chamfer/Hausdorff of shape pairs[k].a of A against shape pairs[k].b of B; see
+  // geometry/chamfer_hausdorff.h.
+  virtual std::vector<geometry::ChamferHausdorff> chamfer_hausdorff(
+      const geometry::ShapeStackView& A, const geometry::ShapeStackView& B,
+      const std::vector<geometry::ShapePair>& pairs) = 0;
+  // All pairs: the S_a by S_b matrix of `measure` (the cost matrix of d_W).
+  virtual geometry::RowMatrixXd chamfer_hausdorff(const geometry::ShapeStackView& A,
+                                                  const geometry::ShapeStackView& B,
+                                                  geometry::ChamferMeasure measure) = 0;
+
+ private:
+  std::string selection_message_;
+};
+
+// One Vulkan physical device as the loader reports it.
+struct VulkanDeviceInfo {
+  int index = 0;  // position in vkEnumeratePhysicalDevices order (what ARAPD_VK_DEVICE=<n> means)
+  std::string
+      name;  // VkPhysicalDeviceProperties::deviceName, e.g. "llvmpipe (LLVM 15.0.6, 256 bits)"
+  std::string type;     // "discrete", "integrated", "virtual", "cpu" or "other"
+  bool usable = false;  // Vulkan >= 1.1 with a compute queue family
+};
+
+// The Vulkan devices present; empty when the build has no Vulkan, the loader or an ICD is
+// missing, or no device exists. Never throws.
+std::vector<VulkanDeviceInfo> list_vulkan_devices();
+
+// Makes the backend of `kind`. kVulkan throws std::runtime_error when the build has no Vulkan or
+// no usable Vulkan device exists (the message says what was looked for and what was found);
+// kAuto never fails for lack of a GPU: it falls back to cpu when only a cpu-type device
+// (lavapipe) or none exists, unless ARAPD_VK_DEVICE forces a device. selection_message() says
+// what was picked and why.
+std::unique_ptr<Backend> make_backend(BackendKind kind);
+
+}  // namespace arapd::gpu

@@ -1,0 +1,59 @@
+#pragma once
+// The vulkan backend: kernels as compute shaders (shaders/*.comp, embedded SPIR-V) over the
+// runtime in vulkan_context.h / vulkan_buffer.h / vulkan_pipeline.h. This header is free of
+// Vulkan types so callers need not see the Vulkan headers; it exists only in builds with
+// ARAPD_WITH_VULKAN (make_backend is the usual way in).
+//
+// Kernels (issue 6): percentile is implemented (bit-exact with the cpu backend); fit_rotations,
+// marching_cubes and chamfer_hausdorff are not yet and throw std::runtime_error naming the
+// kernel.
+
+#include <cstdint>
+#include <memory>
+
+#include "gpu/backend.h"
+
+namespace arapd::gpu {
+
+struct VulkanBackendOptions {
+  // Upper bound on rows per percentile dispatch; 0 = as many as maxComputeWorkGroupCount[0] and
+  // maxStorageBufferRange allow. Tests set it small to exercise the chunking.
+  std::int64_t max_rows_per_dispatch = 0;
+};
+
+class VulkanBackend final : public Backend {
+ public:
+  // Picks the device (vulkan_context.h) and builds every pipeline once. Throws
+  // std::runtime_error when no usable device exists.
+  explicit VulkanBackend(const VulkanBackendOptions& options = {});
+  ~VulkanBackend() override;
+
+  std::string name() const override { return "vulkan"; }
+  std::string device_name() const override;
+  std::int64_t device_allocations() const override;
+
+  void percentile(const float* values, std::int64_t rows, std::int64_t cols, double p,
+                  float* out) override;
+  void fit_rotations(const geometry::ShapeStackView& P, const geometry::ShapeStackView& Q,
+                     const std::vector<geometry::Index>& pairs,
+                     const geometry::Adjacency& adjacency,
+                     const geometry::FitRotationsOptions& options, float* maps,
+                     float* residuals) override;
+  std::vector<geometry::TriMesh> marching_cubes(const std::vector<geometry::ScalarGridView>& grids,
+                                                float iso) override;
+  std::vector<geometry::ChamferHausdorff> chamfer_hausdorff(
+      const geometry::ShapeStackView& A, const geometry::ShapeStackView& B,
+      const std::vector<geometry::ShapePair>& pairs) override;
+  geometry::RowMatrixXd chamfer_hausdorff(const geometry::ShapeStackView& A,
+                                          const geometry::ShapeStackView& B,
+                                          geometry::ChamferMeasure measure) override;
+
+  // Why this device was picked (ARAPD_VK_DEVICE or the type ranking).
+  std::string selection_reason() const;
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace arapd::gpu

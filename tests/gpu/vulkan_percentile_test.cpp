@@ -1,0 +1,212 @@
+// The Vulkan percentile kernel (shaders/percentile.comp via gpu/vulkan_backend.h) against the
+// cpu backend, bit for bit, on fresh random rows of awkward sizes with ties, +-inf, NaN and
+// -0/+0. Skipped with a message only where no Vulkan device exists at all (lavapipe counts).
+
+#include "gpu/backend.h"
+
+#include <cmath>
+#include <cstdio>
+#include <cstring>
+#include <limits>
+#include <memory>
+#include <random>
+#include <stdexcept>
+#include <vector>
+
+#include <gtest/gtest.h>
+
+#include "geometry/error.h"
+#include "gpu/cpu_backend.h"
+#if ARAPD_WITH_VULKAN
+#include "gpu/vulkan_backend.h"
+#endif
+
+namespace arapd::gpu {
+namespace {
+
+constexpr float kInf = std::numeric_limits<float>::infinity();
+
+std::uint32_t bits(float x) {
+  std::uint32_t u;
+  std::memcpy(&u, &x, sizeof u);
+  return u;
+}
+
+float from_bits(std::uint32_t u) {
+  float x;
+  std::memcpy(&x, &u, sizeof x);
+  return x;
+}
+
+// Rows mixing continuous values, heavy ties (small integers), +-inf, NaNs of several payloads and
+// signs, and both zeros. `special_rate` in [0, 1] is the share of special values.
+std::vector<float> awkward_rows(std::int64_t rows, std::int64_t cols, std::uint64_t seed,
+                                double special_rate = 0.15) {
+  std::mt19937_64 rng(seed);
+  std::uniform_real_distribution<float> u(-3.0f, 3.0f);
+  std::uniform_real_distribution<double> coin(0.0, 1.0);
+  std::uniform_int_distribution<int> kind(0, 7);
+  const float specials[] = {kInf,
+                            -kInf,
+                            std::numeric_limits<float>::quiet_NaN(),
+                            from_bits(0xffc00001u),  // negative NaN with a payload
+                            from_bits(0x7f800001u),  // signalling-pattern NaN
+                            0.0f,
+                            -0.0f,
+                            std::numeric_limits<float>::denorm_min()};
+  std::vector<float> v(static_cast<std::size_t>(rows * cols));
+  for (float& x : v) {
+    const double c = coin(rng);
+    if (c < special_rate) {
+      x = specials[kind(rng)];
+    } else if (c < special_rate + 0.3) {
+      x = std::round(u(rng));  // ties
+    } else {
+      x = u(rng);
+    }
+  }
+  return v;
+}
+
+class VulkanPercentile : public ::testing::Test {
+ protected:
+  void SetUp() override {
+#if !ARAPD_WITH_VULKAN
+    GTEST_SKIP() << "built without Vulkan (ARAPD_WITH_VULKAN=OFF); Vulkan kernels not tested";
+#endif
+    bool any = false;
+    for (const auto& d : list_vulkan_devices()) any = any || d.usable;
+    if (!any) GTEST_SKIP() << "no Vulkan device (not even lavapipe); Vulkan kernels not tested";
+    vulkan_ = make_backend(BackendKind::kVulkan);
+  }
+
+  // Expects the Vulkan result to equal the cpu one bit for bit.
+  void expect_same(const std::vector<float>& v, std::int64_t rows, std::int64_t cols, double p,
+                   Backend* backend = nullptr) {
+    if (backend == nullptr) backend = vulkan_.get();
+    std::vector<float> want(rows), got(rows, from_bits(0xdeadbeefu));
+    cpu_.percentile(v.data(), rows, cols, p, want.data());
+    backend->percentile(v.data(), rows, cols, p, got.data());
+    int shown = 0;
+    for (std::int64_t r = 0; r < rows; ++r) {
+      if (bits(want[r]) != bits(got[r]) && shown++ < 3) {
+        ADD_FAILURE() << rows << " x " << cols << ", p = " << p << ": row " << r << " vulkan "
+                      << got[r] << " (0x" << std::hex << bits(got[r]) << ") cpu " << want[r]
+                      << " (0x" << bits(want[r]) << std::dec << ")";
+      }
+    }
+  }
+
+  CpuBackend cpu_;
+  std::unique_ptr<Backend> vulkan_;
+};
+
+TEST_F(VulkanPercentile, MatchesCpuOnAwkwardSizes) {
+  std::uint64_t seed = 1;
+  for (std::int64_t rows : {1, 7, 1003}) {
+    for (std::int64_t cols : {1, 7, 1000, 1001, 6890, 8192}) {
+      const auto v = awkward_rows(rows, cols, seed++);
+      for (double p : {0.0, 50.0, 80.0, 100.0}) expect_same(v, rows, cols, p);
+    }
+  }
+}
+
+TEST_F(VulkanPercentile, MatchesCpuOnOddPercentiles) {
+  const auto v = awkward_rows(37, 6890, 99);
+  for (double p : {0.01, 1e-7, 12.5, 33.333, 99.99, 100.0 - 1e-9}) expect_same(v, 37, 6890, p);
+}
+
+TEST_F(VulkanPercentile, LongerRowsThanTheBriefAsks) {
+  const auto v = awkward_rows(3, 50001, 5);
+  for (double p : {0.0, 50.0, 80.0, 100.0}) expect_same(v, 3, 50001, p);
+}
+
+TEST_F(VulkanPercentile, SpecialRows) {
+  const float nan = std::numeric_limits<float>::quiet_NaN();
+  const std::vector<std::vector<float>> rows = {
+      {0.0f, -0.0f, 0.0f},                         // -0 before +0
+      {-0.0f, -0.0f, 0.0f, 0.0f},                  //
+      {nan, nan, nan},                             // all NaN -> NaN
+      {from_bits(0xffc00001u), 1.0f, kInf},        // NaN after +inf
+      {-kInf, kInf, -kInf, kInf, 2.0f},            //
+      {5.0f, 5.0f, 5.0f, 5.0f, 5.0f, 5.0f, 5.0f},  // all tied
+      {std::numeric_limits<float>::denorm_min(), -std::numeric_limits<float>::denorm_min(), 0.0f,
+       -0.0f},
+      {std::numeric_limits<float>::max(), std::numeric_limits<float>::lowest(), 0.0f},
+  };
+  for (const auto& row : rows) {
+    const auto cols = static_cast<std::int64_t>(row.size());
+    for (double p : {0.0, 20.0, 50.0, 60.0, 80.0, 100.0}) expect_same(row, 1, cols, p);
+  }
+  // Mostly-NaN rows: the result is NaN exactly when k lands in the NaN tail.
+  const auto v = awkward_rows(50, 1001, 7, 0.9);
+  for (double p : {0.0, 50.0, 80.0, 100.0}) expect_same(v, 50, 1001, p);
+}
+
+TEST_F(VulkanPercentile, SameErrorsAsCpu) {
+  std::vector<float> v(10, 1.0f), out(10);
+  EXPECT_THROW(vulkan_->percentile(v.data(), 1, 10, -1.0, out.data()), geometry::InputError);
+  EXPECT_THROW(vulkan_->percentile(v.data(), 1, 10, 100.5, out.data()), geometry::InputError);
+  EXPECT_THROW(vulkan_->percentile(v.data(), 1, 10, std::nan(""), out.data()),
+               geometry::InputError);
+  EXPECT_THROW(vulkan_->percentile(v.data(), 2, 0, 50.0, out.data()), geometry::InputError);
+  EXPECT_NO_THROW(vulkan_->percentile(v.data(), 0, 10, 50.0, out.data()));
+}
+
+TEST_F(VulkanPercentile, RepeatedCallsReuseBuffers) {
+  const auto v = awkward_rows(100, 1001, 3);
+  std::vector<float> out(100);
+  vulkan_->percentile(v.data(), 100, 1001, 50.0, out.data());
+  const std::int64_t after_first = vulkan_->device_allocations();
+  EXPECT_EQ(after_first, 4);  // upload, device in, device out, readback
+  for (int i = 0; i < 5; ++i) vulkan_->percentile(v.data(), 100, 1001, 80.0, out.data());
+  vulkan_->percentile(v.data(), 50, 1001, 80.0, out.data());  // smaller: fits the same buffers
+  EXPECT_EQ(vulkan_->device_allocations(), after_first);
+  expect_same(v, 50, 1001, 80.0);
+  EXPECT_EQ(vulkan_->device_allocations(), after_first);
+}
+
+#if ARAPD_WITH_VULKAN
+TEST_F(VulkanPercentile, ChunkedDispatchesMatch) {
+  VulkanBackendOptions options;
+  options.max_rows_per_dispatch = 3;
+  VulkanBackend chunked(options);
+  const auto v = awkward_rows(17, 1001, 11);
+  for (double p : {0.0, 50.0, 100.0}) expect_same(v, 17, 1001, p, &chunked);
+}
+#endif
+
+TEST_F(VulkanPercentile, UnimplementedKernelsSaySo) {
+  const auto expect_clear = [](const auto& call, const std::string& kernel) {
+    try {
+      call();
+      ADD_FAILURE() << kernel << " did not throw";
+    } catch (const std::runtime_error& e) {
+      EXPECT_EQ(std::string(e.what()).rfind(kernel + ": not implemented on the Vulkan backend yet "
+                                                     "(issue 6)",
+                                            0),
+                0u)
+          << e.what();
+    }
+  };
+  const geometry::ShapeStackView none;
+  expect_clear([&] { vulkan_->fit_rotations(none, none, {}, {}, {}, nullptr, nullptr); },
+               "fit_rotations");
+  expect_clear([&] { vulkan_->marching_cubes({}, 0.0f); }, "marching_cubes");
+  expect_clear([&] { vulkan_->chamfer_hausdorff(none, none, std::vector<geometry::ShapePair>{}); },
+               "chamfer_hausdorff");
+  expect_clear([&] { vulkan_->chamfer_hausdorff(none, none, geometry::ChamferMeasure::kChamfer); },
+               "chamfer_hausdorff (all pairs)");
+}
+
+// The size of the issue's GPU target (2000 x 6890, p = 80), timed on whatever device this is.
+// The benchmark size (2000 x 6890, Stage III at SMPL scale), for correctness only: timings
+// belong to arapd-bench, not to tests.
+TEST_F(VulkanPercentile, BenchmarkSize2000x6890) {
+  const std::int64_t rows = 2000, cols = 6890;
+  const auto v = awkward_rows(rows, cols, 2026, 0.0);
+  expect_same(v, rows, cols, 80.0);
+}
+
+}  // namespace
+}  // namespace arapd::gpu
