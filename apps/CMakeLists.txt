@@ -2,7 +2,7 @@
 file(GLOB ARAPD_BENCH_SOURCES CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/arapd-bench/*.cpp")
 add_executable(arapd-bench ${ARAPD_BENCH_SOURCES})
 arapd_target_defaults(arapd-bench)
-target_link_libraries(arapd-bench PRIVATE arapd::geometry CLI11::CLI11 nlohmann_json::nlohmann_json
+target_link_libraries(arapd-bench PRIVATE arapd::geometry arapd::gpu CLI11::CLI11 nlohmann_json::nlohmann_json
                                           OpenMP::OpenMP_CXX)
 
 add_executable(arapd-demo arapd-demo/main.cpp)

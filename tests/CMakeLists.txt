@@ -28,7 +28,7 @@ if(ARAPD_BUILD_APPS)
            COMMAND ${CMAKE_COMMAND} -E cat "${CMAKE_CURRENT_BINARY_DIR}/demo-smoke/summary.json")
   set_tests_properties(apps.demo_wrote_summary PROPERTIES DEPENDS apps.demo_runs
                        PASS_REGULAR_EXPRESSION "\"limb_is_genus0\": true")
-  add_test(NAME apps.bench_rejects_unknown_backend COMMAND arapd-bench --gpu-backend vulkan)
+  add_test(NAME apps.bench_rejects_unknown_backend COMMAND arapd-bench --gpu-backend nosuch)
   set_tests_properties(apps.bench_rejects_unknown_backend PROPERTIES WILL_FAIL TRUE)
   add_test(NAME apps.bench_quick_json
            COMMAND arapd-bench --quick --only marching_cubes

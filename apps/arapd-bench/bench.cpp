@@ -4,7 +4,12 @@
 #include <chrono>
 #include <cstdio>
 
+#include "gpu/backend.h"
+
 namespace arapd::bench {
+
+Bench::Bench(bool quick, gpu::Backend& backend, std::vector<std::string> only)
+    : quick_(quick), backend_(backend), backend_name_(backend.name()), only_(std::move(only)) {}
 
 double Bench::time(const std::function<void()>& fn, int repeats) const {
   using clock = std::chrono::steady_clock;
@@ -25,8 +30,8 @@ double Bench::time(const std::function<void()>& fn, int repeats) const {
 
 void Bench::add(const std::string& kernel, const std::string& size, double median_s, double work,
                 const std::string& unit, double max_abs_err, const std::string& note) {
-  Row r{kernel, backend_,    size, median_s, median_s > 0 ? work / median_s : 0.0,
-        unit,   max_abs_err, note};
+  Row r{kernel, backend_name_, size, median_s, median_s > 0 ? work / median_s : 0.0,
+        unit,   max_abs_err,   note};
   std::printf("%-22s %-7s %-34s %12.6g s %12.4g %-14s err %.3g%s%s\n", r.kernel.c_str(),
               r.backend.c_str(), r.size.c_str(), r.median_s, r.throughput, r.unit.c_str(),
               r.max_abs_err, r.note.empty() ? "" : "  # ", r.note.c_str());

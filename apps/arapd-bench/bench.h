@@ -5,8 +5,13 @@
 // ARAPD_REGISTER_BENCH, so adding a family touches no other file.
 
 #include <functional>
+#include <memory>
 #include <string>
 #include <vector>
+
+namespace arapd::gpu {
+class Backend;
+}
 
 namespace arapd::bench {
 
@@ -24,12 +29,14 @@ struct Row {
 
 class Bench {
  public:
-  Bench(bool quick, std::string backend, std::vector<std::string> only)
-      : quick_(quick), backend_(std::move(backend)), only_(std::move(only)) {}
+  // backend: the kernel backend the rows time (families that go through gpu::Backend use it;
+  // the others call geometry/ directly and run for the cpu backend only).
+  Bench(bool quick, gpu::Backend& backend, std::vector<std::string> only);
 
   // Small sizes and fewer repeats (the whole --quick run stays under a minute on 2 cores).
   bool quick() const { return quick_; }
-  const std::string& backend() const { return backend_; }
+  const std::string& backend_name() const { return backend_name_; }
+  gpu::Backend& backend() const { return backend_; }
 
   // Runs fn once to warm up, then repeatedly (at least `repeats` times, 3 in quick mode, and at
   // least 0.2 s in total unless one call is slower) and returns the median seconds per call.
@@ -45,7 +52,8 @@ class Bench {
 
  private:
   bool quick_;
-  std::string backend_;
+  gpu::Backend& backend_;
+  std::string backend_name_;
   std::vector<std::string> only_;
   std::vector<Row> rows_;
 };

@@ -1,4 +1,5 @@
-// Benchmark of percentile (family "percentile"): the 80th percentile of every row of a
+// Benchmark of percentile (family "percentile", through the chosen gpu::Backend): the 80th
+// percentile of every row of a
 // (2000, 6890) float32 array (peers.py case b; 6890 = SMPL vertex count), residual-like positive
 // values. Error: against sorting, on a subsample of rows (exact selection, so 0 expected).
 #include <algorithm>
@@ -8,7 +9,7 @@
 #include <vector>
 
 #include "bench.h"
-#include "geometry/percentile.h"
+#include "gpu/backend.h"
 
 namespace arapd::bench {
 namespace {
@@ -22,7 +23,7 @@ void bench_percentile(Bench& bench) {
   std::vector<float> out(rows);
   for (double p : {80.0, 50.0}) {
     const double t =
-        bench.time([&] { geometry::percentile(values.data(), rows, cols, p, out.data()); });
+        bench.time([&] { bench.backend().percentile(values.data(), rows, cols, p, out.data()); });
     double err = 0;
     const std::int64_t k = std::clamp<std::int64_t>(
         static_cast<std::int64_t>(std::ceil(p * cols / 100.0 - 1e-9)), 1, cols);

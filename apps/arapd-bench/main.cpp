@@ -8,6 +8,8 @@
 #include <filesystem>
 #include <fstream>
 #include <iostream>
+#include <memory>
+#include <set>
 #include <sstream>
 #include <string>
 #include <thread>
@@ -17,8 +19,13 @@
 #include <nlohmann/json.hpp>
 
 #include "bench.h"
+#include "geometry/error.h"
+#include "gpu/backend.h"
 
 namespace {
+
+// Kernel families whose bench goes through gpu::Backend and so runs on every backend.
+const std::set<std::string> kBackendFamilies = {"percentile"};
 
 std::vector<std::string> split_commas(const std::string& s) {
   std::vector<std::string> out;
@@ -55,7 +62,8 @@ int main(int argc, char** argv) {
   std::string only;
   int threads = 0;
   app.add_option("--gpu-backend", backends,
-                 "comma-separated backends to time: cpu (vulkan and cuda arrive with their issues)")
+                 "comma-separated backends to time: cpu, vulkan, auto (cuda is issue 7). Kernel "
+                 "families not yet on a backend are skipped for it with a note")
       ->capture_default_str();
   app.add_flag("--quick", quick, "small sizes only (under a minute on 2 cores)");
   app.add_option("--json", json_path, "write the rows as JSON to FILE");
@@ -86,18 +94,28 @@ int main(int argc, char** argv) {
 
   nlohmann::json rows = nlohmann::json::array();
   for (const std::string& backend : split_commas(backends)) {
-    if (backend != "cpu") {
-      std::cerr << "arapd-bench: --gpu-backend '" << backend
-                << "' is not available in this build: only 'cpu' exists so far (the Vulkan and "
-                   "CUDA backends are separate issues)\n";
+    std::unique_ptr<arapd::gpu::Backend> be;
+    try {
+      be = arapd::gpu::make_backend(arapd::gpu::parse_backend_kind(backend));
+    } catch (const std::exception& e) {
+      std::cerr << "arapd-bench: --gpu-backend " << backend << ": " << e.what() << "\n";
       return 2;
     }
-    arapd::bench::Bench bench(quick, backend, only_list);
-    std::printf("# backend %s, %d threads%s\n", backend.c_str(), nthreads, quick ? ", quick" : "");
+    arapd::bench::Bench bench(quick, *be, only_list);
+    std::printf("# backend %s (%s), %d threads%s\n", be->name().c_str(), be->device_name().c_str(),
+                nthreads, quick ? ", quick" : "");
+    std::printf("# %s\n", be->selection_message().c_str());
     std::printf("%-22s %-7s %-34s %14s %12s %-14s %s\n", "kernel", "backend", "size", "median",
                 "throughput", "unit", "max_abs_err");
     for (const auto& r : reg) {
       if (!bench.selected(r.family)) continue;
+      // Families that call geometry/ directly time the CPU reference only; the others go
+      // through the backend (so far: percentile).
+      if (be->name() != "cpu" && kBackendFamilies.count(r.family) == 0) {
+        std::printf("# %s: not on the %s backend yet (issue 6); skipped\n", r.family.c_str(),
+                    be->name().c_str());
+        continue;
+      }
       try {
         r.fn(bench);
       } catch (const std::exception& e) {
