@@ -10,6 +10,7 @@
 #include "gpu/vulkan_buffer.h"
 #include "gpu/vulkan_context.h"
 #include "gpu/vulkan_pipeline.h"
+#include "shaders/chamfer_hausdorff_spv.h"
 #include "shaders/percentile_spv.h"
 
 namespace arapd::gpu {
@@ -30,6 +31,62 @@ constexpr std::uint32_t kPercentileGroup = 256;  // local_size_x of percentile.c
 // device buffer of maxStorageBufferRange each (up to 4 GiB on desktop GPUs).
 constexpr std::int64_t kMaxChunkBytes = std::int64_t{256} << 20;
 
+// Host mirror of the push-constant block of shaders/chamfer_hausdorff.comp.
+struct ChamferPush {
+  std::uint32_t groups_per_job;  // workgroups per directed job: ceil(largest set / kChamferGroup)
+  std::uint32_t num_jobs;        // directed jobs in this dispatch
+  std::uint32_t pad0;
+  std::uint32_t pad1;
+};
+static_assert(sizeof(ChamferPush) == 16,
+              "must match the push_constant block of chamfer_hausdorff.comp");
+
+// Host mirror of `struct Job` of shaders/chamfer_hausdorff.comp (std430: 8 uints).
+struct ChamferJob {
+  std::uint32_t query_offset;  // in points
+  std::uint32_t query_count;
+  std::uint32_t target_offset;  // in points
+  std::uint32_t target_count;
+  std::uint32_t out_offset;  // in floats of the result buffer
+  std::uint32_t pad[3];
+};
+static_assert(sizeof(ChamferJob) == 32, "must match struct Job of chamfer_hausdorff.comp");
+
+constexpr std::uint32_t kChamferGroup = 128;  // local_size_x of chamfer_hausdorff.comp
+
+// The checks of geometry/chamfer_hausdorff.cpp, with the same error kind (InputError).
+void check_stack(const geometry::ShapeStackView& s, const std::string& what) {
+  if (s.num_shapes < 0 || s.num_points < 0) {
+    throw geometry::InputError(what + ": negative shape stack dimensions");
+  }
+}
+
+void check_shape(const geometry::ShapeStackView& s, std::int64_t k, const std::string& what) {
+  if (s.num_points == 0) {
+    throw geometry::InputError(what + ": empty point set (expected at least one point)");
+  }
+  if (s.data == nullptr) throw geometry::InputError(what + ": null data pointer");
+  const float* p = s.shape(k);
+  for (std::int64_t i = 0; i < 3 * s.num_points; ++i) {
+    if (!std::isfinite(p[i])) {
+      throw geometry::InputError(what + ": non-finite coordinate at point " +
+                                 std::to_string(i / 3));
+    }
+  }
+}
+
+double pick(const geometry::ChamferHausdorff& r, geometry::ChamferMeasure m) {
+  switch (m) {
+    case geometry::ChamferMeasure::kChamfer:
+      return r.chamfer;
+    case geometry::ChamferMeasure::kChamferSquared:
+      return r.chamfer_squared;
+    case geometry::ChamferMeasure::kHausdorff:
+      return r.hausdorff;
+  }
+  return r.chamfer;
+}
+
 [[noreturn]] void not_implemented(const char* kernel) {
   throw std::runtime_error(std::string(kernel) +
                            ": not implemented on the Vulkan backend yet (issue 6)");
@@ -49,6 +106,7 @@ struct VulkanBackend::Impl {
   VulkanContext context;
   BufferPool pool{context};
   ComputePipeline percentile{context, shaders::kPercentileSpv, 2, sizeof(PercentilePush)};
+  ComputePipeline chamfer{context, shaders::kChamferHausdorffSpv, 3, sizeof(ChamferPush)};
 
   explicit Impl(const VulkanBackendOptions& o) : options(o) {
     if (context.limits().maxComputeWorkGroupSize[0] < kPercentileGroup ||
@@ -57,7 +115,147 @@ struct VulkanBackend::Impl {
                                std::to_string(kPercentileGroup) + " invocations");
     }
   }
+
+  // Both directions of every pair (validated by the caller); see chamfer_pairs below.
+  std::vector<geometry::ChamferHausdorff> chamfer_pairs(
+      const geometry::ShapeStackView& A, const geometry::ShapeStackView& B,
+      const std::vector<geometry::ShapePair>& pairs);
 };
+
+// Directed job 2k is pairs[k].a of A -> pairs[k].b of B, job 2k + 1 the reverse. Both stacks
+// are uploaded once per call into one device buffer (A then B) and stay resident; the jobs go in
+// chunks bounded by maxComputeWorkGroupCount[0], maxStorageBufferRange (result buffer) and
+// kMaxChunkBytes, one submission each. The shader writes each query's float32 min squared
+// distance; the host reduces them in double (mean of sqrt, mean of squares, max). Host reduction
+// is the simple first version: it reads back one float per query point.
+std::vector<geometry::ChamferHausdorff> VulkanBackend::Impl::chamfer_pairs(
+    const geometry::ShapeStackView& A, const geometry::ShapeStackView& B,
+    const std::vector<geometry::ShapePair>& pairs) {
+  if (pairs.empty()) return {};
+  const vk::PhysicalDeviceLimits& limits = context.limits();
+  const std::int64_t range = limits.maxStorageBufferRange;
+  const std::int64_t na = A.num_points, nb = B.num_points;
+  const std::int64_t a_points = A.num_shapes * na, b_points = B.num_shapes * nb;
+  const std::int64_t point_bytes = 3 * (a_points + b_points) * std::int64_t{sizeof(float)};
+  if (point_bytes > range) {
+    throw geometry::InputError("chamfer_hausdorff: the two shape stacks take " +
+                               std::to_string(point_bytes) +
+                               " bytes, more than the device's maxStorageBufferRange of " +
+                               std::to_string(range) + " bytes on the Vulkan backend");
+  }
+  const std::int64_t n_max = std::max(na, nb);
+  const std::int64_t groups_per_job = (n_max + kChamferGroup - 1) / kChamferGroup;
+  const std::int64_t max_groups = limits.maxComputeWorkGroupCount[0];
+  if (groups_per_job > max_groups || n_max * std::int64_t{sizeof(float)} > range) {
+    throw geometry::InputError("chamfer_hausdorff: sets of " + std::to_string(n_max) +
+                               " points exceed the device's dispatch limits on the Vulkan "
+                               "backend");
+  }
+  const std::int64_t total_jobs = 2 * static_cast<std::int64_t>(pairs.size());
+  const std::int64_t out_cap = std::min(range, kMaxChunkBytes) / std::int64_t{sizeof(float)};
+  std::int64_t chunk = std::min<std::int64_t>(
+      {total_jobs, max_groups / groups_per_job, std::max<std::int64_t>(1, out_cap / n_max)});
+  if (options.max_chamfer_jobs_per_dispatch > 0) {
+    chunk = std::min(chunk, options.max_chamfer_jobs_per_dispatch);
+  }
+
+  const vk::DeviceSize points_size = static_cast<vk::DeviceSize>(point_bytes);
+  const vk::DeviceSize jobs_size = static_cast<vk::DeviceSize>(chunk) * sizeof(ChamferJob);
+  const vk::DeviceSize out_size = static_cast<vk::DeviceSize>(chunk * n_max) * sizeof(float);
+  BufferPool::Lease points_upload = pool.acquire(points_size, MemoryKind::kUpload);
+  BufferPool::Lease points_device = pool.acquire(points_size, MemoryKind::kDevice);
+  BufferPool::Lease jobs_upload = pool.acquire(jobs_size, MemoryKind::kUpload);
+  BufferPool::Lease jobs_device = pool.acquire(jobs_size, MemoryKind::kDevice);
+  BufferPool::Lease out_device = pool.acquire(out_size, MemoryKind::kDevice);
+  BufferPool::Lease readback = pool.acquire(out_size, MemoryKind::kReadback);
+  chamfer.bind(
+      {{&*points_device, points_size}, {&*jobs_device, jobs_size}, {&*out_device, out_size}});
+  auto* staged = static_cast<float*>(points_upload->mapped);
+  if (a_points > 0) std::memcpy(staged, A.data, 3 * a_points * sizeof(float));
+  if (b_points > 0) std::memcpy(staged + 3 * a_points, B.data, 3 * b_points * sizeof(float));
+
+  // Per directed job: sum of distances, sum of squared distances, max distance (double).
+  struct Sums {
+    double sum = 0, sum_sq = 0, max = 0;
+  };
+  std::vector<Sums> sums(static_cast<std::size_t>(total_jobs));
+  bool points_copied = false;
+  for (std::int64_t first = 0; first < total_jobs; first += chunk) {
+    const std::int64_t n = std::min(chunk, total_jobs - first);
+    auto* jobs = static_cast<ChamferJob*>(jobs_upload->mapped);
+    std::uint32_t out_offset = 0;
+    for (std::int64_t k = 0; k < n; ++k) {
+      const std::int64_t g = first + k;
+      const geometry::ShapePair& p = pairs[static_cast<std::size_t>(g / 2)];
+      const std::int64_t a_first = p.a * na, b_first = a_points + p.b * nb;
+      ChamferJob& job = jobs[k];
+      job = {};
+      if (g % 2 == 0) {
+        job.query_offset = static_cast<std::uint32_t>(a_first);
+        job.query_count = static_cast<std::uint32_t>(na);
+        job.target_offset = static_cast<std::uint32_t>(b_first);
+        job.target_count = static_cast<std::uint32_t>(nb);
+      } else {
+        job.query_offset = static_cast<std::uint32_t>(b_first);
+        job.query_count = static_cast<std::uint32_t>(nb);
+        job.target_offset = static_cast<std::uint32_t>(a_first);
+        job.target_count = static_cast<std::uint32_t>(na);
+      }
+      job.out_offset = out_offset;
+      out_offset += job.query_count;
+    }
+    const vk::DeviceSize n_jobs = static_cast<vk::DeviceSize>(n) * sizeof(ChamferJob);
+    const vk::DeviceSize n_out = static_cast<vk::DeviceSize>(out_offset) * sizeof(float);
+    const ChamferPush push{static_cast<std::uint32_t>(groups_per_job),
+                           static_cast<std::uint32_t>(n), 0u, 0u};
+    context.submit_and_wait([&](const vk::raii::CommandBuffer& cmd) {
+      if (!points_copied) {
+        cmd.copyBuffer(*points_upload->buffer, *points_device->buffer,
+                       vk::BufferCopy(0, 0, points_size));
+      }
+      cmd.copyBuffer(*jobs_upload->buffer, *jobs_device->buffer, vk::BufferCopy(0, 0, n_jobs));
+      memory_barrier(cmd, vk::PipelineStageFlagBits::eTransfer, vk::AccessFlagBits::eTransferWrite,
+                     vk::PipelineStageFlagBits::eComputeShader, vk::AccessFlagBits::eShaderRead);
+      chamfer.record(cmd, push, static_cast<std::uint32_t>(n * groups_per_job));
+      memory_barrier(cmd, vk::PipelineStageFlagBits::eComputeShader,
+                     vk::AccessFlagBits::eShaderWrite, vk::PipelineStageFlagBits::eTransfer,
+                     vk::AccessFlagBits::eTransferRead);
+      cmd.copyBuffer(*out_device->buffer, *readback->buffer, vk::BufferCopy(0, 0, n_out));
+      memory_barrier(cmd, vk::PipelineStageFlagBits::eTransfer, vk::AccessFlagBits::eTransferWrite,
+                     vk::PipelineStageFlagBits::eHost, vk::AccessFlagBits::eHostRead);
+    });
+    points_copied = true;
+    const auto* result = static_cast<const float*>(readback->mapped);
+    for (std::int64_t k = 0; k < n; ++k) {
+      const ChamferJob& job = jobs[k];
+      Sums& s = sums[static_cast<std::size_t>(first + k)];
+      for (std::uint32_t q = 0; q < job.query_count; ++q) {
+        const double d2 = result[job.out_offset + q];
+        const double d = std::sqrt(d2);
+        s.sum += d;
+        s.sum_sq += d2;
+        s.max = std::max(s.max, d);
+      }
+    }
+  }
+
+  std::vector<geometry::ChamferHausdorff> out(pairs.size());
+  for (std::size_t k = 0; k < pairs.size(); ++k) {
+    const Sums& ab = sums[2 * k];
+    const Sums& ba = sums[2 * k + 1];
+    geometry::ChamferHausdorff& r = out[k];
+    r.mean_a_to_b = ab.sum / double(na);
+    r.mean_b_to_a = ba.sum / double(nb);
+    r.mean_sq_a_to_b = ab.sum_sq / double(na);
+    r.mean_sq_b_to_a = ba.sum_sq / double(nb);
+    r.hausdorff_a_to_b = ab.max;
+    r.hausdorff_b_to_a = ba.max;
+    r.chamfer = r.mean_a_to_b + r.mean_b_to_a;
+    r.chamfer_squared = r.mean_sq_a_to_b + r.mean_sq_b_to_a;
+    r.hausdorff = std::max(r.hausdorff_a_to_b, r.hausdorff_b_to_a);
+  }
+  return out;
+}
 
 VulkanBackend::VulkanBackend(const VulkanBackendOptions& options)
     : impl_(std::make_unique<Impl>(options)) {}
@@ -151,15 +349,49 @@ std::vector<geometry::TriMesh> VulkanBackend::marching_cubes(
 }
 
 std::vector<geometry::ChamferHausdorff> VulkanBackend::chamfer_hausdorff(
-    const geometry::ShapeStackView&, const geometry::ShapeStackView&,
-    const std::vector<geometry::ShapePair>&) {
-  not_implemented("chamfer_hausdorff");
+    const geometry::ShapeStackView& A, const geometry::ShapeStackView& B,
+    const std::vector<geometry::ShapePair>& pairs) {
+  // Checks in the order of geometry::chamfer_hausdorff: every reference shape (B), then the
+  // pair indices, then the query shapes (A) that some pair uses.
+  check_stack(B, "reference collection");
+  for (std::int64_t k = 0; k < B.num_shapes; ++k) check_shape(B, k, "reference collection");
+  check_stack(A, "query collection");
+  std::vector<char> needed(static_cast<std::size_t>(A.num_shapes), 0);
+  for (const geometry::ShapePair& p : pairs) {
+    if (p.a < 0 || p.a >= A.num_shapes || p.b < 0 || p.b >= B.num_shapes) {
+      throw geometry::InputError("shape pair (" + std::to_string(p.a) + ", " + std::to_string(p.b) +
+                                 ") out of range: query collection has " +
+                                 std::to_string(A.num_shapes) + " shapes, reference collection " +
+                                 std::to_string(B.num_shapes));
+    }
+    needed[static_cast<std::size_t>(p.a)] = 1;
+  }
+  for (std::int64_t k = 0; k < A.num_shapes; ++k) {
+    if (needed[static_cast<std::size_t>(k)]) check_shape(A, k, "query collection");
+  }
+  return impl_->chamfer_pairs(A, B, pairs);
 }
 
-geometry::RowMatrixXd VulkanBackend::chamfer_hausdorff(const geometry::ShapeStackView&,
-                                                       const geometry::ShapeStackView&,
-                                                       geometry::ChamferMeasure) {
-  not_implemented("chamfer_hausdorff (all pairs)");
+geometry::RowMatrixXd VulkanBackend::chamfer_hausdorff(const geometry::ShapeStackView& A,
+                                                       const geometry::ShapeStackView& B,
+                                                       geometry::ChamferMeasure measure) {
+  check_stack(B, "reference collection");
+  for (std::int64_t k = 0; k < B.num_shapes; ++k) check_shape(B, k, "reference collection");
+  check_stack(A, "query collection");
+  for (std::int64_t k = 0; k < A.num_shapes; ++k) check_shape(A, k, "query collection");
+  std::vector<geometry::ShapePair> pairs;
+  pairs.reserve(static_cast<std::size_t>(A.num_shapes * B.num_shapes));
+  for (std::int64_t a = 0; a < A.num_shapes; ++a) {
+    for (std::int64_t b = 0; b < B.num_shapes; ++b) {
+      pairs.push_back({static_cast<geometry::Index>(a), static_cast<geometry::Index>(b)});
+    }
+  }
+  const std::vector<geometry::ChamferHausdorff> r = impl_->chamfer_pairs(A, B, pairs);
+  geometry::RowMatrixXd m(A.num_shapes, B.num_shapes);
+  for (std::size_t k = 0; k < r.size(); ++k) {
+    m(pairs[k].a, pairs[k].b) = pick(r[k], measure);
+  }
+  return m;
 }
 
 }  // namespace arapd::gpu

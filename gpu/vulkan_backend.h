@@ -4,9 +4,12 @@
 // Vulkan types so callers need not see the Vulkan headers; it exists only in builds with
 // ARAPD_WITH_VULKAN (make_backend is the usual way in).
 //
-// Kernels (issue 6): percentile is implemented (bit-exact with the cpu backend); fit_rotations,
-// marching_cubes and chamfer_hausdorff are not yet and throw std::runtime_error naming the
-// kernel.
+// Kernels (issue 6): percentile is implemented (bit-exact with the cpu backend);
+// chamfer_hausdorff (both forms) is implemented by brute force (shaders/chamfer_hausdorff.comp:
+// per-point float32 min squared distances, reduced on the host in double), equal to the cpu
+// backend within a relative ~1e-6 of each distance (float32 rounding of the squared distance and
+// of near-ties between candidates); fit_rotations and marching_cubes are not yet and throw
+// std::runtime_error naming the kernel.
 
 #include <cstdint>
 #include <memory>
@@ -19,6 +22,9 @@ struct VulkanBackendOptions {
   // Upper bound on rows per percentile dispatch; 0 = as many as maxComputeWorkGroupCount[0] and
   // maxStorageBufferRange allow. Tests set it small to exercise the chunking.
   std::int64_t max_rows_per_dispatch = 0;
+  // Upper bound on directed chamfer_hausdorff jobs (one set against another; two per pair) per
+  // dispatch; 0 = as many as maxComputeWorkGroupCount[0] and maxStorageBufferRange allow.
+  std::int64_t max_chamfer_jobs_per_dispatch = 0;
 };
 
 class VulkanBackend final : public Backend {

@@ -13,6 +13,7 @@
 #include "bench.h"
 #include "geometry/chamfer_hausdorff.h"
 #include "geometry/random_shapes.h"
+#include "gpu/backend.h"
 
 namespace arapd::bench {
 namespace {
@@ -27,7 +28,49 @@ double max_abs_err(const geometry::ChamferHausdorff& r, const geometry::ChamferH
                    std::abs(r.hausdorff - e.hausdorff)});
 }
 
+// The rows a non-cpu backend runs through gpu::Backend (brute force there, so smaller sizes).
+void bench_distances_backend(Bench& bench) {
+  std::mt19937_64 rng(10);
+  for (Eigen::Index n : {Eigen::Index(2048), Eigen::Index(6890)}) {
+    const MatrixX3f A = smooth_deform(sphere_points(n, rng), rng, 0.15, 5, false).cast<float>();
+    const MatrixX3f B = smooth_deform(sphere_points(n, rng), rng, 0.15, 5, false).cast<float>();
+    const geometry::ShapeStackView a{A.data(), 1, n}, b{B.data(), 1, n};
+    std::vector<geometry::ChamferHausdorff> r;
+    const double t = bench.time([&] { r = bench.backend().chamfer_hausdorff(a, b, {{0, 0}}); }, 3);
+    const auto e =
+        geometry::chamfer_hausdorff_reference(A.cast<double>().eval(), B.cast<double>().eval());
+    bench.add("chamfer+hausdorff", "N=" + std::to_string(n), t, double(n) * double(n), "pairs/s",
+              max_abs_err(r.at(0), e), "brute force on the device; err vs double brute force");
+  }
+  const int S = 10;
+  const Eigen::Index n = 2048;
+  std::vector<float> stack(std::size_t(3 * n * S));
+  std::vector<MatrixX3f> shapes;
+  for (int s = 0; s < S; ++s) {
+    shapes.push_back(smooth_deform(sphere_points(n, rng), rng, 0.3, 5, false).cast<float>());
+    std::copy_n(shapes.back().data(), 3 * n, stack.data() + 3 * n * s);
+  }
+  const geometry::ShapeStackView view{stack.data(), S, n};
+  geometry::RowMatrixXd C;
+  const double t = bench.time(
+      [&] {
+        C = bench.backend().chamfer_hausdorff(view, view,
+                                              geometry::ChamferMeasure::kChamferSquared);
+      },
+      3);
+  const auto e = geometry::chamfer_hausdorff_reference(shapes[1].cast<double>().eval(),
+                                                       shapes[2].cast<double>().eval());
+  bench.add("chamfer_costmatrix",
+            std::to_string(S) + "x" + std::to_string(S) + " N=" + std::to_string(n), t,
+            double(S) * S, "shape-pairs/s", std::abs(C(1, 2) - e.chamfer_squared),
+            "chamfer_sq; err on entry (1, 2)");
+}
+
 void bench_distances(Bench& bench) {
+  if (bench.backend_name() != "cpu") {
+    bench_distances_backend(bench);
+    return;
+  }
   // (a) one pair, trees built inside the timed call (as peers' cKDTree build+query).
   const std::vector<Eigen::Index> sizes =
       bench.quick() ? std::vector<Eigen::Index>{512, 2048} : std::vector<Eigen::Index>{2048, 6890};

@@ -193,10 +193,6 @@ TEST_F(VulkanPercentile, UnimplementedKernelsSaySo) {
   expect_clear([&] { vulkan_->fit_rotations(none, none, {}, {}, {}, nullptr, nullptr); },
                "fit_rotations");
   expect_clear([&] { vulkan_->marching_cubes({}, 0.0f); }, "marching_cubes");
-  expect_clear([&] { vulkan_->chamfer_hausdorff(none, none, std::vector<geometry::ShapePair>{}); },
-               "chamfer_hausdorff");
-  expect_clear([&] { vulkan_->chamfer_hausdorff(none, none, geometry::ChamferMeasure::kChamfer); },
-               "chamfer_hausdorff (all pairs)");
 }
 
 // The size of the GPU target (2000 x 6890, p = 80), timed on whatever device this is.
