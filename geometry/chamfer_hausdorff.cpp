@@ -36,21 +36,6 @@ struct CloudAdaptor {
 using Metric = nanoflann::L2_Simple_Adaptor<float, CloudAdaptor, float, std::uint32_t>;
 using KdTree = nanoflann::KDTreeSingleIndexAdaptor<Metric, CloudAdaptor, 3, std::uint32_t>;
 
-// Sums over the query points of one (query shape, tree) job: enough for every directed measure.
-struct DirectedSums {
-  double sum = 0;     // sum of NN distances
-  double sum_sq = 0;  // sum of squared NN distances
-  double max = 0;     // largest NN distance
-  std::size_t count = 0;
-
-  void merge(const DirectedSums& o) {
-    sum += o.sum;
-    sum_sq += o.sum_sq;
-    max = std::max(max, o.max);
-    count += o.count;
-  }
-};
-
 // Queries are answered kBlock at a time: consecutive points of a shape in KD-tree leaf order are
 // spatial neighbours, so one traversal serves all of them, and the leaf scans become kBlock-wide
 // vector operations (GCC vector extensions: one AVX-512, two AVX2 or four SSE registers).
@@ -265,9 +250,9 @@ __attribute__((always_inline)) inline void nearest(
 
 // NN statistics of points [begin, end) of `queries` against the set `target`. Compiled for
 // AVX-512, AVX2 and the baseline, chosen at load time (no -march flags in this project).
-__attribute__((target_clones("avx512f", "avx2", "default"))) DirectedSums query_points(
+__attribute__((target_clones("avx512f", "avx2", "default"))) DirectedDistanceSums query_points(
     const IndexedShape& target, const IndexedShape& queries, std::size_t begin, std::size_t end) {
-  DirectedSums s;
+  DirectedDistanceSums s;
   QueryBlock b;
   std::vector<std::pair<float, std::int32_t>> stack;
   stack.reserve(64);
@@ -359,7 +344,8 @@ struct Job {
 
 // Runs the jobs (grouped by target tree so a thread keeps one tree hot in cache). Large query
 // sets are cut into fixed-size chunks so the result does not depend on the thread count.
-std::vector<DirectedSums> run(const std::vector<Job>& jobs, const ChamferHausdorffOptions& o) {
+std::vector<DirectedDistanceSums> run(const std::vector<Job>& jobs,
+                                      const ChamferHausdorffOptions& o) {
   constexpr std::size_t kChunk = 8192;
   struct Piece {
     std::size_t job, begin, end;
@@ -369,19 +355,22 @@ std::vector<DirectedSums> run(const std::vector<Job>& jobs, const ChamferHausdor
     const std::size_t m = jobs[j].queries->size();
     for (std::size_t b = 0; b < m; b += kChunk) pieces.push_back({j, b, std::min(m, b + kChunk)});
   }
-  std::vector<DirectedSums> partial(pieces.size());
+  std::vector<DirectedDistanceSums> partial(pieces.size());
   const auto np = static_cast<std::int64_t>(pieces.size());
 #pragma omp parallel for schedule(dynamic, 1) num_threads(thread_count(o))
   for (std::int64_t p = 0; p < np; ++p) {
     const Job& job = jobs[pieces[p].job];
     partial[p] = query_points(*job.target, *job.queries, pieces[p].begin, pieces[p].end);
   }
-  std::vector<DirectedSums> out(jobs.size());
+  std::vector<DirectedDistanceSums> out(jobs.size());
   for (std::size_t p = 0; p < pieces.size(); ++p) out[pieces[p].job].merge(partial[p]);
   return out;
 }
 
-ChamferHausdorff combine(const DirectedSums& ab, const DirectedSums& ba) {
+}  // namespace
+
+ChamferHausdorff chamfer_hausdorff_from_sums(const DirectedDistanceSums& ab,
+                                             const DirectedDistanceSums& ba) {
   ChamferHausdorff r;
   r.mean_a_to_b = ab.sum / double(ab.count);
   r.mean_b_to_a = ba.sum / double(ba.count);
@@ -395,7 +384,7 @@ ChamferHausdorff combine(const DirectedSums& ab, const DirectedSums& ba) {
   return r;
 }
 
-double pick(const ChamferHausdorff& r, ChamferMeasure m) {
+double chamfer_measure(const ChamferHausdorff& r, ChamferMeasure m) {
   switch (m) {
     case ChamferMeasure::kChamfer:
       return r.chamfer;
@@ -406,8 +395,6 @@ double pick(const ChamferHausdorff& r, ChamferMeasure m) {
   }
   return r.chamfer;
 }
-
-}  // namespace
 
 struct ChamferHausdorffSolver::Impl {
   ChamferHausdorffOptions options;
@@ -445,9 +432,10 @@ struct ChamferHausdorffSolver::Impl {
       jobs.push_back({queries[p.a].get(), reference[p.b].get()});
       jobs.push_back({reference[p.b].get(), queries[p.a].get()});
     }
-    const std::vector<DirectedSums> sums = run(jobs, options);
+    const std::vector<DirectedDistanceSums> sums = run(jobs, options);
     std::vector<ChamferHausdorff> out(pairs.size());
-    for (std::size_t k = 0; k < pairs.size(); ++k) out[k] = combine(sums[2 * k], sums[2 * k + 1]);
+    for (std::size_t k = 0; k < pairs.size(); ++k)
+      out[k] = chamfer_hausdorff_from_sums(sums[2 * k], sums[2 * k + 1]);
     return out;
   }
 
@@ -462,15 +450,16 @@ struct ChamferHausdorffSolver::Impl {
         if (a != b) jobs.push_back({reference[a].get(), reference[b].get()});
       }
     }
-    const std::vector<DirectedSums> sums = run(jobs, options);
+    const std::vector<DirectedDistanceSums> sums = run(jobs, options);
     // sums of job (a -> b), b-major with the diagonal left out.
-    auto directed = [&](std::size_t a, std::size_t b) -> const DirectedSums& {
+    auto directed = [&](std::size_t a, std::size_t b) -> const DirectedDistanceSums& {
       return sums[b * (s - 1) + (a < b ? a : a - 1)];
     };
     RowMatrixXd out = RowMatrixXd::Zero(s, s);
     for (std::size_t a = 0; a < s; ++a) {
       for (std::size_t b = a + 1; b < s; ++b) {
-        out(a, b) = out(b, a) = pick(combine(directed(a, b), directed(b, a)), measure);
+        out(a, b) = out(b, a) =
+            chamfer_measure(chamfer_hausdorff_from_sums(directed(a, b), directed(b, a)), measure);
       }
     }
     return out;
@@ -490,11 +479,12 @@ struct ChamferHausdorffSolver::Impl {
     for (std::size_t a = 0; a < sa; ++a) {
       for (std::size_t b = 0; b < sb; ++b) jobs.push_back({reference[b].get(), queries[a].get()});
     }
-    const std::vector<DirectedSums> sums = run(jobs, options);
+    const std::vector<DirectedDistanceSums> sums = run(jobs, options);
     RowMatrixXd out(sa, sb);
     for (std::size_t a = 0; a < sa; ++a) {
       for (std::size_t b = 0; b < sb; ++b) {
-        out(a, b) = pick(combine(sums[b * sa + a], sums[sa * sb + a * sb + b]), measure);
+        out(a, b) = chamfer_measure(
+            chamfer_hausdorff_from_sums(sums[b * sa + a], sums[sa * sb + a * sb + b]), measure);
       }
     }
     return out;
@@ -604,7 +594,7 @@ ChamferHausdorff chamfer_hausdorff_reference(const Eigen::Ref<const MatrixX3d>& 
       }
       d_sq[i] = best;
     }
-    DirectedSums s;
+    DirectedDistanceSums s;
     for (double v : d_sq) {
       s.sum += std::sqrt(v);
       s.sum_sq += v;
@@ -613,7 +603,7 @@ ChamferHausdorff chamfer_hausdorff_reference(const Eigen::Ref<const MatrixX3d>& 
     s.count = std::size_t(n);
     return s;
   };
-  return combine(directed(A, B), directed(B, A));
+  return chamfer_hausdorff_from_sums(directed(A, B), directed(B, A));
 }
 
 }  // namespace arapd::geometry

@@ -30,7 +30,6 @@
 
 namespace arapd::geometry {
 
-
 // All distances between one pair (A, B); see the definitions at the top of this file.
 struct ChamferHausdorff {
   double mean_a_to_b = 0;       // units
@@ -64,6 +63,29 @@ struct ChamferHausdorffOptions {
   // OpenMP threads; 0 uses omp_get_max_threads().
   int num_threads = 0;
 };
+
+// Sums over the query points of one direction (query set -> target set): what a kernel
+// accumulates per direction; every directed and symmetric measure follows from two of them.
+struct DirectedDistanceSums {
+  double sum = 0;         // sum of nearest-neighbour distances, units
+  double sum_sq = 0;      // sum of squared nearest-neighbour distances, units^2
+  double max = 0;         // largest nearest-neighbour distance (directed Hausdorff), units
+  std::size_t count = 0;  // query points summed
+
+  void merge(const DirectedDistanceSums& o) {
+    sum += o.sum;
+    sum_sq += o.sum_sq;
+    max = o.max > max ? o.max : max;
+    count += o.count;
+  }
+};
+
+// The measures of a pair from the sums of its two directions (a -> b and b -> a; counts > 0).
+ChamferHausdorff chamfer_hausdorff_from_sums(const DirectedDistanceSums& a_to_b,
+                                             const DirectedDistanceSums& b_to_a);
+
+// The entry of r that `measure` names.
+double chamfer_measure(const ChamferHausdorff& r, ChamferMeasure measure);
 
 // Precomputes one KD-tree per shape of a reference collection B (for instance the training
 // shapes of d_W and d_n), then answers queries against it many times. Each solve also builds the
