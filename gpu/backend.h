@@ -8,10 +8,11 @@
 // chamfer_hausdorff.h) and gives the same result within the tolerance documented there.
 // Per-backend status (issue 6):
 //   cpu     all four kernels (forwards to geometry/).
-//   vulkan  percentile (bit-exact with the cpu backend) and chamfer_hausdorff (tiled brute
-//           force, float32 distances reduced on the host in double). fit_rotations and
-//           marching_cubes throw std::runtime_error("<kernel>: not implemented on the Vulkan
-//           backend yet (issue 6)").
+//   vulkan  percentile (bit-exact with the cpu backend), chamfer_hausdorff (tiled brute
+//           force, float32 distances reduced on the host in double) and fit_rotations (rigid,
+//           similarity, affine; residuals within 2e-5 l_i of the cpu backend). marching_cubes
+//           throws std::runtime_error("marching_cubes: not implemented on the Vulkan backend yet
+//           (issue 6)").
 // A backend object is not thread-safe: one caller at a time.
 
 #include <cstdint>

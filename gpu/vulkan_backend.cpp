@@ -11,6 +11,7 @@
 #include "gpu/vulkan_context.h"
 #include "gpu/vulkan_pipeline.h"
 #include "shaders/chamfer_hausdorff_spv.h"
+#include "shaders/fit_rotations_spv.h"
 #include "shaders/percentile_spv.h"
 
 namespace arapd::gpu {
@@ -54,6 +55,33 @@ static_assert(sizeof(ChamferJob) == 32, "must match struct Job of chamfer_hausdo
 
 constexpr std::uint32_t kChamferGroup = 128;  // local_size_x of chamfer_hausdorff.comp
 
+// Host mirror of the push-constant block of shaders/fit_rotations.comp.
+struct FitPush {
+  std::uint32_t n;           // points per shape
+  std::uint32_t num_p;       // P shapes (the Q set follows them in the points buffer)
+  std::uint32_t first;       // first (pair, vertex) item of this dispatch
+  std::uint32_t count;       // items in this dispatch
+  std::uint32_t mode;        // 0 rigid, 1 similarity, 2 affine
+  std::uint32_t outputs;     // bit 0 maps, bit 1 residuals
+  float rcond;               // affine_rcond
+  std::uint32_t nbr_base;    // neighbours at topology word nbr_base (= n + 1)
+  std::uint32_t pairs_base;  // pairs at topology word pairs_base
+  std::uint32_t pad[3];
+};
+static_assert(sizeof(FitPush) == 48, "must match the push_constant block of fit_rotations.comp");
+
+constexpr std::uint32_t kFitGroup = 64;  // local_size_x of fit_rotations.comp
+
+// The argument checks of geometry::fit_rotations, with the same error kind (InputError) and
+// messages. (options.simd concerns the CPU path only and is ignored here.)
+void check_fit_sizes(const char* what, std::int64_t n, const geometry::Adjacency& adjacency) {
+  if (n != adjacency.num_vertices()) {
+    throw geometry::InputError(std::string("fit_rotations: ") + what + " has " + std::to_string(n) +
+                               " points per shape, the adjacency has " +
+                               std::to_string(adjacency.num_vertices()) + " vertices");
+  }
+}
+
 // The checks of geometry/chamfer_hausdorff.cpp, with the same error kind (InputError).
 void check_stack(const geometry::ShapeStackView& s, const std::string& what) {
   if (s.num_shapes < 0 || s.num_points < 0) {
@@ -73,18 +101,6 @@ void check_shape(const geometry::ShapeStackView& s, std::int64_t k, const std::s
                                  std::to_string(i / 3));
     }
   }
-}
-
-double pick(const geometry::ChamferHausdorff& r, geometry::ChamferMeasure m) {
-  switch (m) {
-    case geometry::ChamferMeasure::kChamfer:
-      return r.chamfer;
-    case geometry::ChamferMeasure::kChamferSquared:
-      return r.chamfer_squared;
-    case geometry::ChamferMeasure::kHausdorff:
-      return r.hausdorff;
-  }
-  return r.chamfer;
 }
 
 [[noreturn]] void not_implemented(const char* kernel) {
@@ -107,6 +123,7 @@ struct VulkanBackend::Impl {
   BufferPool pool{context};
   ComputePipeline percentile{context, shaders::kPercentileSpv, 2, sizeof(PercentilePush)};
   ComputePipeline chamfer{context, shaders::kChamferHausdorffSpv, 3, sizeof(ChamferPush)};
+  ComputePipeline fit{context, shaders::kFitRotationsSpv, 4, sizeof(FitPush)};
 
   explicit Impl(const VulkanBackendOptions& o) : options(o) {
     if (context.limits().maxComputeWorkGroupSize[0] < kPercentileGroup ||
@@ -175,10 +192,7 @@ std::vector<geometry::ChamferHausdorff> VulkanBackend::Impl::chamfer_pairs(
   if (b_points > 0) std::memcpy(staged + 3 * a_points, B.data, 3 * b_points * sizeof(float));
 
   // Per directed job: sum of distances, sum of squared distances, max distance (double).
-  struct Sums {
-    double sum = 0, sum_sq = 0, max = 0;
-  };
-  std::vector<Sums> sums(static_cast<std::size_t>(total_jobs));
+  std::vector<geometry::DirectedDistanceSums> sums(static_cast<std::size_t>(total_jobs));
   bool points_copied = false;
   for (std::int64_t first = 0; first < total_jobs; first += chunk) {
     const std::int64_t n = std::min(chunk, total_jobs - first);
@@ -228,7 +242,7 @@ std::vector<geometry::ChamferHausdorff> VulkanBackend::Impl::chamfer_pairs(
     const auto* result = static_cast<const float*>(readback->mapped);
     for (std::int64_t k = 0; k < n; ++k) {
       const ChamferJob& job = jobs[k];
-      Sums& s = sums[static_cast<std::size_t>(first + k)];
+      geometry::DirectedDistanceSums& s = sums[static_cast<std::size_t>(first + k)];
       for (std::uint32_t q = 0; q < job.query_count; ++q) {
         const double d2 = result[job.out_offset + q];
         const double d = std::sqrt(d2);
@@ -236,23 +250,13 @@ std::vector<geometry::ChamferHausdorff> VulkanBackend::Impl::chamfer_pairs(
         s.sum_sq += d2;
         s.max = std::max(s.max, d);
       }
+      s.count += job.query_count;
     }
   }
 
   std::vector<geometry::ChamferHausdorff> out(pairs.size());
   for (std::size_t k = 0; k < pairs.size(); ++k) {
-    const Sums& ab = sums[2 * k];
-    const Sums& ba = sums[2 * k + 1];
-    geometry::ChamferHausdorff& r = out[k];
-    r.mean_a_to_b = ab.sum / double(na);
-    r.mean_b_to_a = ba.sum / double(nb);
-    r.mean_sq_a_to_b = ab.sum_sq / double(na);
-    r.mean_sq_b_to_a = ba.sum_sq / double(nb);
-    r.hausdorff_a_to_b = ab.max;
-    r.hausdorff_b_to_a = ba.max;
-    r.chamfer = r.mean_a_to_b + r.mean_b_to_a;
-    r.chamfer_squared = r.mean_sq_a_to_b + r.mean_sq_b_to_a;
-    r.hausdorff = std::max(r.hausdorff_a_to_b, r.hausdorff_b_to_a);
+    out[k] = geometry::chamfer_hausdorff_from_sums(sums[2 * k], sums[2 * k + 1]);
   }
   return out;
 }
@@ -337,10 +341,148 @@ void VulkanBackend::percentile(const float* values, std::int64_t rows, std::int6
   }
 }
 
-void VulkanBackend::fit_rotations(const geometry::ShapeStackView&, const geometry::ShapeStackView&,
-                                  const std::vector<geometry::Index>&, const geometry::Adjacency&,
-                                  const geometry::FitRotationsOptions&, float*, float*) {
-  not_implemented("fit_rotations");
+// One invocation per (pair, vertex) item, item g = pair g / n, vertex g % n. P, the whole Q set
+// (one points buffer, P then Q) and the CSR adjacency are uploaded once per call and stay
+// resident; the items go in chunks bounded by maxComputeWorkGroupCount[0] * kFitGroup,
+// maxStorageBufferRange and kMaxChunkBytes (of the maps output), one submission each.
+void VulkanBackend::fit_rotations(const geometry::ShapeStackView& P,
+                                  const geometry::ShapeStackView& Q,
+                                  const std::vector<geometry::Index>& pairs,
+                                  const geometry::Adjacency& adjacency,
+                                  const geometry::FitRotationsOptions& options, float* maps,
+                                  float* residuals) {
+  check_fit_sizes("P", P.num_points, adjacency);
+  check_fit_sizes("Q", Q.num_points, adjacency);
+  if (static_cast<std::int64_t>(pairs.size()) != P.num_shapes) {
+    throw geometry::InputError("fit_rotations: pairs has " + std::to_string(pairs.size()) +
+                               " entries, expected one per P shape (" +
+                               std::to_string(P.num_shapes) + ")");
+  }
+  for (std::size_t b = 0; b < pairs.size(); ++b) {
+    if (pairs[b] < 0 || pairs[b] >= Q.num_shapes) {
+      throw geometry::InputError("fit_rotations: pairs[" + std::to_string(b) +
+                                 "] = " + std::to_string(pairs[b]) + ", expected [0, " +
+                                 std::to_string(Q.num_shapes) + ")");
+    }
+  }
+  if (!(options.affine_rcond >= 0 && options.affine_rcond < 1)) {
+    throw geometry::InputError("fit_rotations: affine_rcond must be in [0, 1)");
+  }
+  const std::int64_t n = P.num_points;
+  if (n == 0 || P.num_shapes == 0 || (!maps && !residuals)) return;
+
+  const vk::PhysicalDeviceLimits& limits = impl_->context.limits();
+  const std::int64_t range = limits.maxStorageBufferRange;
+  const std::int64_t total = P.num_shapes * n;
+  const std::int64_t point_bytes =
+      3 * (P.num_shapes + Q.num_shapes) * n * std::int64_t{sizeof(float)};
+  const std::int64_t topo_bytes =
+      4 * static_cast<std::int64_t>(adjacency.offsets.size() + adjacency.neighbors.size() +
+                                    pairs.size());
+  if (point_bytes > range || topo_bytes > range || total > std::int64_t{0xffffffff}) {
+    throw geometry::InputError(
+        "fit_rotations: P and the Q set take " + std::to_string(point_bytes) + " bytes, the " +
+        "adjacency and pairs " + std::to_string(topo_bytes) + " bytes, over " +
+        std::to_string(total) + " (pair, vertex) items; the Vulkan backend needs each buffer " +
+        "within the device's maxStorageBufferRange of " + std::to_string(range) +
+        " bytes and fewer than 2^32 items");
+  }
+  const std::int64_t item_bytes = 9 * std::int64_t{sizeof(float)};
+  std::int64_t chunk =
+      std::min<std::int64_t>({total, std::int64_t{limits.maxComputeWorkGroupCount[0]} * kFitGroup,
+                              range / item_bytes, kMaxChunkBytes / item_bytes});
+  if (impl_->options.max_fit_items_per_dispatch > 0) {
+    chunk = std::min(chunk, impl_->options.max_fit_items_per_dispatch);
+  }
+
+  // Buffers: one upload staging buffer (points then topology), points and topology (int32
+  // words: CSR offsets | neighbours | pairs) on the device, maps and residuals on the device
+  // (a 16-byte placeholder when not asked for) and their readback buffers: at most 7, within
+  // BufferPool::kMaxFree so repeated calls reuse them all.
+  BufferPool& pool = impl_->pool;
+  const std::int64_t nbr_base = static_cast<std::int64_t>(adjacency.offsets.size());
+  const std::int64_t pairs_base = nbr_base + static_cast<std::int64_t>(adjacency.neighbors.size());
+  const std::int64_t topo_words = pairs_base + static_cast<std::int64_t>(pairs.size());
+  const vk::DeviceSize points_size = static_cast<vk::DeviceSize>(point_bytes);
+  const vk::DeviceSize topo_size = static_cast<vk::DeviceSize>(topo_words) * 4;
+  const vk::DeviceSize maps_size =
+      maps ? static_cast<vk::DeviceSize>(chunk * item_bytes) : vk::DeviceSize{16};
+  const vk::DeviceSize res_size =
+      residuals ? static_cast<vk::DeviceSize>(chunk) * sizeof(float) : vk::DeviceSize{16};
+  BufferPool::Lease upload = pool.acquire(points_size + topo_size, MemoryKind::kUpload);
+  BufferPool::Lease points_device = pool.acquire(points_size, MemoryKind::kDevice);
+  BufferPool::Lease topo_device = pool.acquire(topo_size, MemoryKind::kDevice);
+  BufferPool::Lease maps_device = pool.acquire(maps_size, MemoryKind::kDevice);
+  BufferPool::Lease res_device = pool.acquire(res_size, MemoryKind::kDevice);
+  BufferPool::Lease maps_back, res_back;
+  if (maps) maps_back = pool.acquire(maps_size, MemoryKind::kReadback);
+  if (residuals) res_back = pool.acquire(res_size, MemoryKind::kReadback);
+  impl_->fit.bind({{&*points_device, points_size},
+                   {&*topo_device, topo_size},
+                   {&*maps_device, maps_size},
+                   {&*res_device, res_size}});
+
+  auto* staged = static_cast<char*>(upload->mapped);
+  const std::int64_t p_floats = 3 * P.num_shapes * n, q_floats = 3 * Q.num_shapes * n;
+  std::memcpy(staged, P.data, static_cast<std::size_t>(p_floats) * sizeof(float));
+  if (q_floats > 0) {
+    std::memcpy(staged + p_floats * sizeof(float), Q.data,
+                static_cast<std::size_t>(q_floats) * sizeof(float));
+  }
+  auto* topo = reinterpret_cast<std::int32_t*>(staged + points_size);
+  static_assert(sizeof(geometry::Index) == 4, "topology words are int32");
+  std::memcpy(topo, adjacency.offsets.data(), adjacency.offsets.size() * 4);
+  if (!adjacency.neighbors.empty()) {
+    std::memcpy(topo + nbr_base, adjacency.neighbors.data(), adjacency.neighbors.size() * 4);
+  }
+  std::copy(pairs.begin(), pairs.end(), topo + pairs_base);
+
+  std::uint32_t mode = 0;
+  if (options.mode == geometry::FitMode::kSimilarity) mode = 1;
+  if (options.mode == geometry::FitMode::kAffine) mode = 2;
+  const std::uint32_t outputs = (maps ? 1u : 0u) | (residuals ? 2u : 0u);
+  bool inputs_copied = false;
+  for (std::int64_t first = 0; first < total; first += chunk) {
+    const std::int64_t count = std::min(chunk, total - first);
+    const FitPush push{static_cast<std::uint32_t>(n),
+                       static_cast<std::uint32_t>(P.num_shapes),
+                       static_cast<std::uint32_t>(first),
+                       static_cast<std::uint32_t>(count),
+                       mode,
+                       outputs,
+                       static_cast<float>(options.affine_rcond),
+                       static_cast<std::uint32_t>(nbr_base),
+                       static_cast<std::uint32_t>(pairs_base),
+                       {0u, 0u, 0u}};
+    const vk::DeviceSize n_maps = static_cast<vk::DeviceSize>(count * item_bytes);
+    const vk::DeviceSize n_res = static_cast<vk::DeviceSize>(count) * sizeof(float);
+    const std::uint32_t groups = static_cast<std::uint32_t>((count + kFitGroup - 1) / kFitGroup);
+    impl_->context.submit_and_wait([&](const vk::raii::CommandBuffer& cmd) {
+      if (!inputs_copied) {
+        cmd.copyBuffer(*upload->buffer, *points_device->buffer, vk::BufferCopy(0, 0, points_size));
+        cmd.copyBuffer(*upload->buffer, *topo_device->buffer,
+                       vk::BufferCopy(points_size, 0, topo_size));
+        memory_barrier(cmd, vk::PipelineStageFlagBits::eTransfer,
+                       vk::AccessFlagBits::eTransferWrite,
+                       vk::PipelineStageFlagBits::eComputeShader, vk::AccessFlagBits::eShaderRead);
+      }
+      impl_->fit.record(cmd, push, groups);
+      memory_barrier(cmd, vk::PipelineStageFlagBits::eComputeShader,
+                     vk::AccessFlagBits::eShaderWrite, vk::PipelineStageFlagBits::eTransfer,
+                     vk::AccessFlagBits::eTransferRead);
+      if (maps) {
+        cmd.copyBuffer(*maps_device->buffer, *maps_back->buffer, vk::BufferCopy(0, 0, n_maps));
+      }
+      if (residuals) {
+        cmd.copyBuffer(*res_device->buffer, *res_back->buffer, vk::BufferCopy(0, 0, n_res));
+      }
+      memory_barrier(cmd, vk::PipelineStageFlagBits::eTransfer, vk::AccessFlagBits::eTransferWrite,
+                     vk::PipelineStageFlagBits::eHost, vk::AccessFlagBits::eHostRead);
+    });
+    inputs_copied = true;
+    if (maps) std::memcpy(maps + 9 * first, maps_back->mapped, n_maps);
+    if (residuals) std::memcpy(residuals + first, res_back->mapped, n_res);
+  }
 }
 
 std::vector<geometry::TriMesh> VulkanBackend::marching_cubes(
@@ -389,7 +531,7 @@ geometry::RowMatrixXd VulkanBackend::chamfer_hausdorff(const geometry::ShapeStac
   const std::vector<geometry::ChamferHausdorff> r = impl_->chamfer_pairs(A, B, pairs);
   geometry::RowMatrixXd m(A.num_shapes, B.num_shapes);
   for (std::size_t k = 0; k < r.size(); ++k) {
-    m(pairs[k].a, pairs[k].b) = pick(r[k], measure);
+    m(pairs[k].a, pairs[k].b) = geometry::chamfer_measure(r[k], measure);
   }
   return m;
 }

@@ -8,8 +8,10 @@
 // chamfer_hausdorff (both forms) is implemented by brute force (shaders/chamfer_hausdorff.comp:
 // per-point float32 min squared distances, reduced on the host in double), equal to the cpu
 // backend within a relative ~1e-6 of each distance (float32 rounding of the squared distance and
-// of near-ties between candidates); fit_rotations and marching_cubes are not yet and throw
-// std::runtime_error naming the kernel.
+// of near-ties between candidates); fit_rotations (shaders/fit_rotations.comp: one invocation
+// per (pair, vertex), ring sums and the svd3x3.cpp algorithm in float32, all three modes) is
+// within 2e-5 l_i of the cpu backend in residual and 1e-4 in rigid/similarity map entries;
+// marching_cubes is not yet and throws std::runtime_error naming the kernel.
 
 #include <cstdint>
 #include <memory>
@@ -25,6 +27,9 @@ struct VulkanBackendOptions {
   // Upper bound on directed chamfer_hausdorff jobs (one set against another; two per pair) per
   // dispatch; 0 = as many as maxComputeWorkGroupCount[0] and maxStorageBufferRange allow.
   std::int64_t max_chamfer_jobs_per_dispatch = 0;
+  // Upper bound on (pair, vertex) items per fit_rotations dispatch; 0 = as many as
+  // maxComputeWorkGroupCount[0] and maxStorageBufferRange allow. Tests set it small.
+  std::int64_t max_fit_items_per_dispatch = 0;
 };
 
 class VulkanBackend final : public Backend {

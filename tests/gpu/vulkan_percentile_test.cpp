@@ -189,9 +189,6 @@ TEST_F(VulkanPercentile, UnimplementedKernelsSaySo) {
           << e.what();
     }
   };
-  const geometry::ShapeStackView none;
-  expect_clear([&] { vulkan_->fit_rotations(none, none, {}, {}, {}, nullptr, nullptr); },
-               "fit_rotations");
   expect_clear([&] { vulkan_->marching_cubes({}, 0.0f); }, "marching_cubes");
 }
 
