@@ -5,6 +5,7 @@
 // (Eigen::JacobiSVD), on a subsample where noted.
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <random>
 #include <string>
 #include <vector>
@@ -16,6 +17,7 @@
 #include "geometry/fit_rotations.h"
 #include "geometry/icosphere.h"
 #include "geometry/random_shapes.h"
+#include "gpu/backend.h"
 
 namespace arapd::bench {
 namespace {
@@ -80,10 +82,12 @@ void bench_per_vertex(Bench& bench) {
     int freq;
     std::vector<int> pairs;
   };
+  const bool cpu = bench.backend_name() == "cpu";
   const std::vector<Size> sizes = bench.quick() ? std::vector<Size>{{10, {1, 10}}, {26, {1, 10}}}
-                                                : std::vector<Size>{{10, {1, 10, 100, 1000}},
+                                  : cpu         ? std::vector<Size>{{10, {1, 10, 100, 1000}},
                                                                     {16, {1, 10, 100, 1000}},
-                                                                    {26, {1, 10, 100, 1000}}};
+                                                                    {26, {1, 10, 100, 1000}}}
+                                                : std::vector<Size>{{26, {1, 100}}};
   for (const Size& size : sizes) {
     const geometry::TriMesh mesh = geometry::icosphere(size.freq);
     const std::int64_t n = mesh.V.rows();
@@ -103,8 +107,8 @@ void bench_per_vertex(Bench& bench) {
       for (int b = 0; b < B; ++b) pairs[b] = (b * 7) % T;
       std::vector<float> r(static_cast<std::size_t>(n) * B);
       const geometry::ShapeStackView P{pdata.data(), B, n}, Q{qdata.data(), T, n};
-      const double t =
-          bench.time([&] { geometry::fit_rotations(P, Q, pairs, adj, {}, nullptr, r.data()); });
+      const double t = bench.time(
+          [&] { bench.backend().fit_rotations(P, Q, pairs, adj, {}, nullptr, r.data()); });
       const int checked = std::min(B, 2);
       double err = 0;
       for (int b = 0; b < checked; ++b) {
@@ -123,7 +127,7 @@ void bench_per_vertex(Bench& bench) {
           geometry::FitRotationsOptions opt;
           opt.mode = mode;
           const double tm = bench.time(
-              [&] { geometry::fit_rotations(P, Q, pairs, adj, opt, maps.data(), r.data()); });
+              [&] { bench.backend().fit_rotations(P, Q, pairs, adj, opt, maps.data(), r.data()); });
           Eigen::VectorXd ref;
           geometry::fit_rotations_reference(shape_of(pdata, 0, n), shape_of(qdata, pairs[0], n),
                                             adj, opt, nullptr, &ref);
@@ -140,8 +144,15 @@ void bench_per_vertex(Bench& bench) {
   }
 }
 
+// The bare 3x3 fits time geometry/'s SoA kernel directly (no backend has that entry point); the
+// per-vertex fits go through the chosen gpu::Backend.
 void bench_rotations(Bench& bench) {
-  bench_bare(bench);
+  if (bench.backend_name() == "cpu") {
+    bench_bare(bench);
+  } else {
+    std::printf("# rotation_fit_3x3: geometry/ kernel only; skipped for the %s backend\n",
+                bench.backend_name().c_str());
+  }
   bench_per_vertex(bench);
 }
 
