@@ -30,6 +30,12 @@ if(ARAPD_BUILD_APPS)
                        PASS_REGULAR_EXPRESSION "\"limb_is_genus0\": true")
   add_test(NAME apps.bench_rejects_unknown_backend COMMAND arapd-bench --gpu-backend nosuch)
   set_tests_properties(apps.bench_rejects_unknown_backend PROPERTIES WILL_FAIL TRUE)
+  # Every backend in one run prints the ratio table; skipped where no Vulkan exists at all.
+  add_test(NAME apps.bench_vulkan_ratio_table
+           COMMAND arapd-bench --gpu-backend cpu,vulkan --quick --only percentile)
+  set_tests_properties(apps.bench_vulkan_ratio_table PROPERTIES
+                       PASS_REGULAR_EXPRESSION "percentile +vulkan .*[0-9]x"
+                       SKIP_REGULAR_EXPRESSION "no usable Vulkan device;has no Vulkan;loader supports only")
   add_test(NAME apps.bench_quick_json
            COMMAND arapd-bench --quick --only marching_cubes
                    --json "${CMAKE_CURRENT_BINARY_DIR}/bench-smoke.json")

@@ -8,6 +8,7 @@
 #include <filesystem>
 #include <fstream>
 #include <iostream>
+#include <map>
 #include <memory>
 #include <set>
 #include <sstream>
@@ -47,6 +48,29 @@ void write_json_atomically(const std::string& path, const nlohmann::json& j) {
     if (!out) throw std::runtime_error("failed writing '" + tmp + "'");
   }
   std::filesystem::rename(tmp, path);
+}
+
+// With more than one backend: for every (kernel, size) timed on the cpu backend and another one,
+// the other's median time over the cpu's (above 1: slower than the cpu backend).
+void print_ratio_table(const nlohmann::json& rows) {
+  std::map<std::pair<std::string, std::string>, double> cpu;
+  for (const auto& r : rows) {
+    if (r["backend"] == "cpu") cpu[{r["kernel"], r["size"]}] = r["median_s"].get<double>();
+  }
+  bool header = false;
+  for (const auto& r : rows) {
+    if (r["backend"] == "cpu") continue;
+    const auto it = cpu.find({r["kernel"], r["size"]});
+    if (it == cpu.end() || it->second <= 0) continue;
+    if (!header) {
+      std::printf("\n# time ratio to the cpu backend (same run)\n%-22s %-7s %-34s %10s\n", "kernel",
+                  "backend", "size", "ratio");
+      header = true;
+    }
+    std::printf("%-22s %-7s %-34s %9.2fx\n", r["kernel"].get<std::string>().c_str(),
+                r["backend"].get<std::string>().c_str(), r["size"].get<std::string>().c_str(),
+                r["median_s"].get<double>() / it->second);
+  }
 }
 
 }  // namespace
@@ -134,6 +158,7 @@ int main(int argc, char** argv) {
                       {"note", r.note}});
     }
   }
+  print_ratio_table(rows);
   if (!json_path.empty()) {
     try {
       write_json_atomically(json_path, rows);
