@@ -15,5 +15,6 @@ if(ARAPD_WITH_VULKAN)
   target_link_libraries(arapd_gpu PRIVATE Vulkan::Vulkan)
   arapd_add_shaders(arapd_gpu "${PROJECT_SOURCE_DIR}/shaders/percentile.comp"
                               "${PROJECT_SOURCE_DIR}/shaders/chamfer_hausdorff.comp"
-                              "${PROJECT_SOURCE_DIR}/shaders/fit_rotations.comp")
+                              "${PROJECT_SOURCE_DIR}/shaders/fit_rotations.comp"
+                              "${PROJECT_SOURCE_DIR}/shaders/marching_cubes.comp")
 endif()

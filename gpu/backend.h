@@ -10,9 +10,9 @@
 //   cpu     all four kernels (forwards to geometry/).
 //   vulkan  percentile (bit-exact with the cpu backend), chamfer_hausdorff (tiled brute
 //           force, float32 distances reduced on the host in double) and fit_rotations (rigid,
-//           similarity, affine; residuals within 2e-5 l_i of the cpu backend). marching_cubes
-//           throws std::runtime_error("marching_cubes: not implemented on the Vulkan backend yet
-//           (issue 6)").
+//           similarity, affine; residuals within 2e-5 l_i of the cpu backend) and
+//           marching_cubes (F identical to the cpu backend, V within 1e-5 spacing: the
+//           interpolation parameter t is float32 on the device; prefix scans on the host).
 // A backend object is not thread-safe: one caller at a time.
 
 #include <cstdint>

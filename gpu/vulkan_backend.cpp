@@ -3,15 +3,19 @@
 #include <algorithm>
 #include <cmath>
 #include <cstring>
+#include <limits>
+#include <sstream>
 #include <stdexcept>
 #include <string>
 
 #include "geometry/error.h"
+#include "geometry/marching_cubes_table.h"
 #include "gpu/vulkan_buffer.h"
 #include "gpu/vulkan_context.h"
 #include "gpu/vulkan_pipeline.h"
 #include "shaders/chamfer_hausdorff_spv.h"
 #include "shaders/fit_rotations_spv.h"
+#include "shaders/marching_cubes_spv.h"
 #include "shaders/percentile_spv.h"
 
 namespace arapd::gpu {
@@ -103,9 +107,62 @@ void check_shape(const geometry::ShapeStackView& s, std::int64_t k, const std::s
   }
 }
 
-[[noreturn]] void not_implemented(const char* kernel) {
-  throw std::runtime_error(std::string(kernel) +
-                           ": not implemented on the Vulkan backend yet (issue 6)");
+// Host mirror of the push-constant block of shaders/marching_cubes.comp.
+struct MarchingCubesPush {
+  std::uint32_t nx, ny, nz;
+  std::uint32_t mode;  // 0 classify, 1 generate
+  float iso;
+  std::uint32_t first;  // first sample of this dispatch
+  std::uint32_t count;  // samples in this dispatch
+  std::uint32_t pad;
+};
+static_assert(sizeof(MarchingCubesPush) == 32,
+              "must match the push_constant block of marching_cubes.comp");
+
+constexpr std::uint32_t kMarchingCubesGroup = 64;  // local_size_x of marching_cubes.comp
+// Table words: num_triangles[256], triangles[256][15], kCubeEdgeCorner[e][0] for 12 edges.
+constexpr std::size_t kMcTableWords = 256 + 256 * 15 + 12;
+
+// The checks of geometry/marching_cubes.cpp (check_grid and the non-finite sample scan), with
+// the same error kind (InputError) and messages.
+void check_mc_grid(const geometry::ScalarGridView& g, float iso) {
+  if (g.nx < 0 || g.ny < 0 || g.nz < 0) {
+    throw geometry::InputError("marching_cubes: grid size " + std::to_string(g.nx) + "x" +
+                               std::to_string(g.ny) + "x" + std::to_string(g.nz) +
+                               " has a negative extent; expected nx, ny, nz >= 0");
+  }
+  if (g.num_values() > 0 && g.values == nullptr) {
+    throw geometry::InputError("marching_cubes: grid values are null for a non-empty grid");
+  }
+  for (int a = 0; a < 3; ++a) {
+    if (!std::isfinite(g.box.origin[a])) {
+      throw geometry::InputError(
+          "marching_cubes: box origin is not finite; expected finite coordinates");
+    }
+    if (!(std::isfinite(g.box.spacing[a]) && g.box.spacing[a] > 0)) {
+      std::ostringstream s;
+      s << "marching_cubes: box spacing along axis " << a << " is " << g.box.spacing[a]
+        << "; expected a finite value > 0";
+      throw geometry::InputError(s.str());
+    }
+  }
+  if (!std::isfinite(iso)) throw geometry::InputError("marching_cubes: iso value is not finite");
+}
+
+void check_mc_values(const geometry::ScalarGridView& g) {
+  for (geometry::Index i = 0; i < g.nx; ++i) {
+    for (geometry::Index j = 0; j < g.ny; ++j) {
+      for (geometry::Index k = 0; k < g.nz; ++k) {
+        const float x = g.at(i, j, k);
+        if (!std::isfinite(x)) {
+          std::ostringstream s;
+          s << "marching_cubes: grid value [" << i << ", " << j << ", " << k << "] of the " << g.nx
+            << "x" << g.ny << "x" << g.nz << " grid is " << x << "; expected a finite float";
+          throw geometry::InputError(s.str());
+        }
+      }
+    }
+  }
 }
 
 // Transfer writes -> shader reads, or shader writes -> transfer reads, on the whole device.
@@ -124,6 +181,7 @@ struct VulkanBackend::Impl {
   ComputePipeline percentile{context, shaders::kPercentileSpv, 2, sizeof(PercentilePush)};
   ComputePipeline chamfer{context, shaders::kChamferHausdorffSpv, 3, sizeof(ChamferPush)};
   ComputePipeline fit{context, shaders::kFitRotationsSpv, 4, sizeof(FitPush)};
+  ComputePipeline mc{context, shaders::kMarchingCubesSpv, 5, sizeof(MarchingCubesPush)};
 
   explicit Impl(const VulkanBackendOptions& o) : options(o) {
     if (context.limits().maxComputeWorkGroupSize[0] < kPercentileGroup ||
@@ -137,7 +195,180 @@ struct VulkanBackend::Impl {
   std::vector<geometry::ChamferHausdorff> chamfer_pairs(
       const geometry::ShapeStackView& A, const geometry::ShapeStackView& B,
       const std::vector<geometry::ShapePair>& pairs);
+  // One validated grid; see VulkanBackend::marching_cubes.
+  geometry::TriMesh marching_cubes_one(const geometry::ScalarGridView& g, float iso);
 };
+
+geometry::TriMesh VulkanBackend::Impl::marching_cubes_one(const geometry::ScalarGridView& g,
+                                                          float iso) {
+  geometry::TriMesh mesh;
+  mesh.V.resize(0, 3);
+  mesh.F.resize(0, 3);
+  if (g.nx < 2 || g.ny < 2 || g.nz < 2) return mesh;
+  const std::int64_t N = g.num_values();
+  const vk::PhysicalDeviceLimits& limits = context.limits();
+  const std::int64_t range = limits.maxStorageBufferRange;
+  const std::int64_t count_bytes = 16 * N;  // 4 uint words per sample
+  if (count_bytes > range || 4 * N > std::int64_t{0xffffffff}) {
+    throw geometry::InputError("marching_cubes: the " + std::to_string(g.nx) + "x" +
+                               std::to_string(g.ny) + "x" + std::to_string(g.nz) + " grid needs " +
+                               std::to_string(count_bytes) +
+                               " bytes of edge and cube counts; the Vulkan backend needs them "
+                               "within the device's maxStorageBufferRange of " +
+                               std::to_string(range) + " bytes");
+  }
+  const std::int64_t per_dispatch =
+      std::int64_t{limits.maxComputeWorkGroupCount[0]} * kMarchingCubesGroup;
+
+  const vk::DeviceSize values_size = static_cast<vk::DeviceSize>(N) * 4;
+  const vk::DeviceSize table_size = kMcTableWords * 4;
+  const vk::DeviceSize counts_size = static_cast<vk::DeviceSize>(count_bytes);
+  // Buffers (7, within BufferPool::kMaxFree): one upload staging buffer (values + table, later
+  // the scanned counts), one readback buffer (counts, later vertices + triangles), and device
+  // values, table, counts, vertices, triangles.
+  BufferPool::Lease upload =
+      pool.acquire(std::max(values_size + table_size, counts_size), MemoryKind::kUpload);
+  BufferPool::Lease values_dev = pool.acquire(values_size, MemoryKind::kDevice);
+  BufferPool::Lease table_dev = pool.acquire(table_size, MemoryKind::kDevice);
+  BufferPool::Lease counts_dev = pool.acquire(counts_size, MemoryKind::kDevice);
+
+  auto* staged = static_cast<char*>(upload->mapped);
+  std::memcpy(staged, g.values, values_size);
+  {
+    const geometry::MarchingCubesTable& t = geometry::marching_cubes_table();
+    auto* words = reinterpret_cast<std::uint32_t*>(staged + values_size);
+    for (int c = 0; c < 256; ++c) {
+      words[c] = t.num_triangles[c];
+      for (int e = 0; e < 15; ++e) {
+        words[256 + 15 * c + e] = static_cast<std::uint32_t>(std::max<int>(0, t.triangles[c][e]));
+      }
+    }
+    for (int e = 0; e < geometry::kCubeEdges; ++e) {
+      words[256 + 256 * 15 + e] = static_cast<std::uint32_t>(geometry::kCubeEdgeCorner[e][0]);
+    }
+  }
+
+  MarchingCubesPush push{static_cast<std::uint32_t>(g.nx),
+                         static_cast<std::uint32_t>(g.ny),
+                         static_cast<std::uint32_t>(g.nz),
+                         0u,
+                         iso,
+                         0u,
+                         0u,
+                         0u};
+  auto record_all = [&](const vk::raii::CommandBuffer& cmd, std::uint32_t mode) {
+    push.mode = mode;
+    for (std::int64_t first = 0; first < N; first += per_dispatch) {
+      const std::int64_t n = std::min(per_dispatch, N - first);
+      push.first = static_cast<std::uint32_t>(first);
+      push.count = static_cast<std::uint32_t>(n);
+      mc.record(cmd, push,
+                static_cast<std::uint32_t>((n + kMarchingCubesGroup - 1) / kMarchingCubesGroup));
+    }
+  };
+
+  // (1) classify.
+  {
+    BufferPool::Lease readback = pool.acquire(counts_size, MemoryKind::kReadback);
+    // Placeholders for the outputs, unused in mode 0.
+    BufferPool::Lease dummy_v = pool.acquire(16, MemoryKind::kDevice);
+    BufferPool::Lease dummy_f = pool.acquire(16, MemoryKind::kDevice);
+    mc.bind({{&*values_dev, values_size},
+             {&*table_dev, table_size},
+             {&*counts_dev, counts_size},
+             {&*dummy_v, 16},
+             {&*dummy_f, 16}});
+    context.submit_and_wait([&](const vk::raii::CommandBuffer& cmd) {
+      cmd.copyBuffer(*upload->buffer, *values_dev->buffer, vk::BufferCopy(0, 0, values_size));
+      cmd.copyBuffer(*upload->buffer, *table_dev->buffer,
+                     vk::BufferCopy(values_size, 0, table_size));
+      memory_barrier(cmd, vk::PipelineStageFlagBits::eTransfer, vk::AccessFlagBits::eTransferWrite,
+                     vk::PipelineStageFlagBits::eComputeShader, vk::AccessFlagBits::eShaderRead);
+      record_all(cmd, 0u);
+      memory_barrier(cmd, vk::PipelineStageFlagBits::eComputeShader,
+                     vk::AccessFlagBits::eShaderWrite, vk::PipelineStageFlagBits::eTransfer,
+                     vk::AccessFlagBits::eTransferRead);
+      cmd.copyBuffer(*counts_dev->buffer, *readback->buffer, vk::BufferCopy(0, 0, counts_size));
+      memory_barrier(cmd, vk::PipelineStageFlagBits::eTransfer, vk::AccessFlagBits::eTransferWrite,
+                     vk::PipelineStageFlagBits::eHost, vk::AccessFlagBits::eHostRead);
+    });
+    // (2) exclusive scans on the host, into the upload buffer.
+    const auto* in = static_cast<const std::uint32_t*>(readback->mapped);
+    auto* out = reinterpret_cast<std::uint32_t*>(staged);
+    std::int64_t nv = 0, nt = 0;
+    for (std::int64_t x = 0; x < 3 * N; ++x) {
+      out[x] = static_cast<std::uint32_t>(nv);
+      nv += in[x];
+    }
+    for (std::int64_t x = 3 * N; x < 4 * N; ++x) {
+      out[x] = static_cast<std::uint32_t>(nt);
+      nt += in[x];
+    }
+    constexpr std::int64_t kMaxIndex = std::numeric_limits<geometry::Index>::max();
+    if (nv > kMaxIndex || nt > kMaxIndex) {
+      throw geometry::InputError("marching_cubes: the surface of this " + std::to_string(g.nx) +
+                                 "x" + std::to_string(g.ny) + "x" + std::to_string(g.nz) +
+                                 " grid has " + std::to_string(nv) + " vertices and " +
+                                 std::to_string(nt) +
+                                 " triangles, more than the 2^31 - 1 an Index holds");
+    }
+    mesh.V.resize(nv, 3);
+    mesh.F.resize(nt, 3);
+  }
+  const std::int64_t nv = mesh.V.rows(), nt = mesh.F.rows();
+  if (nv == 0 && nt == 0) return mesh;
+  const vk::DeviceSize v_size = std::max<vk::DeviceSize>(16, static_cast<vk::DeviceSize>(8 * nv));
+  const vk::DeviceSize f_size = std::max<vk::DeviceSize>(16, static_cast<vk::DeviceSize>(12 * nt));
+  if (static_cast<std::int64_t>(v_size) > range || static_cast<std::int64_t>(f_size) > range) {
+    throw geometry::InputError(
+        "marching_cubes: the mesh of this grid exceeds the device's "
+        "maxStorageBufferRange of " +
+        std::to_string(range) + " bytes on the Vulkan backend");
+  }
+  // (3) generate.
+  BufferPool::Lease v_dev = pool.acquire(v_size, MemoryKind::kDevice);
+  BufferPool::Lease f_dev = pool.acquire(f_size, MemoryKind::kDevice);
+  BufferPool::Lease readback = pool.acquire(v_size + f_size, MemoryKind::kReadback);
+  mc.bind({{&*values_dev, values_size},
+           {&*table_dev, table_size},
+           {&*counts_dev, counts_size},
+           {&*v_dev, v_size},
+           {&*f_dev, f_size}});
+  context.submit_and_wait([&](const vk::raii::CommandBuffer& cmd) {
+    cmd.copyBuffer(*upload->buffer, *counts_dev->buffer, vk::BufferCopy(0, 0, counts_size));
+    memory_barrier(cmd, vk::PipelineStageFlagBits::eTransfer, vk::AccessFlagBits::eTransferWrite,
+                   vk::PipelineStageFlagBits::eComputeShader, vk::AccessFlagBits::eShaderRead);
+    record_all(cmd, 1u);
+    memory_barrier(cmd, vk::PipelineStageFlagBits::eComputeShader, vk::AccessFlagBits::eShaderWrite,
+                   vk::PipelineStageFlagBits::eTransfer, vk::AccessFlagBits::eTransferRead);
+    cmd.copyBuffer(*v_dev->buffer, *readback->buffer, vk::BufferCopy(0, 0, v_size));
+    cmd.copyBuffer(*f_dev->buffer, *readback->buffer, vk::BufferCopy(0, v_size, f_size));
+    memory_barrier(cmd, vk::PipelineStageFlagBits::eTransfer, vk::AccessFlagBits::eTransferWrite,
+                   vk::PipelineStageFlagBits::eHost, vk::AccessFlagBits::eHostRead);
+  });
+  const auto* vw = static_cast<const std::uint32_t*>(readback->mapped);
+  const std::int64_t ny = g.ny, nz = g.nz;
+  const Eigen::RowVector3d& o = g.box.origin;
+  const Eigen::RowVector3d& h = g.box.spacing;
+  for (std::int64_t v = 0; v < nv; ++v) {
+    const std::int64_t slot = vw[2 * v];
+    float t;
+    std::memcpy(&t, &vw[2 * v + 1], sizeof t);
+    const std::int64_t k = slot % nz, rest = slot / nz;
+    const int a = static_cast<int>(rest % 3);
+    const std::int64_t r = rest / 3;
+    double p[3] = {static_cast<double>(r / ny), static_cast<double>(r % ny),
+                   static_cast<double>(k)};
+    p[a] += static_cast<double>(t);
+    for (int c = 0; c < 3; ++c) mesh.V(v, c) = o[c] + h[c] * p[c];
+  }
+  const auto* fw =
+      reinterpret_cast<const std::uint32_t*>(static_cast<const char*>(readback->mapped) + v_size);
+  for (std::int64_t f = 0; f < nt; ++f) {
+    for (int c = 0; c < 3; ++c) mesh.F(f, c) = static_cast<geometry::Index>(fw[3 * f + c]);
+  }
+  return mesh;
+}
 
 // Directed job 2k is pairs[k].a of A -> pairs[k].b of B, job 2k + 1 the reverse. Both stacks
 // are uploaded once per call into one device buffer (A then B) and stay resident; the jobs go in
@@ -485,9 +716,32 @@ void VulkanBackend::fit_rotations(const geometry::ShapeStackView& P,
   }
 }
 
+// One grid after another, two submissions each: (1) classify (per edge slot: crossed or not; per
+// cube: triangle count), read back; (2) exclusive prefix scans of both arrays on the HOST (this
+// slice has no device scan), uploaded again; (3) generate (vertices as (slot, t) at their scanned
+// index, triangles at their cube's scanned offset), read back; the host maps (slot, t) through
+// the box in double. Positions equal the cpu backend's within ~1e-6 spacing (t in float32); F
+// is identical. A grid must fit one dispatch set: 4 * nx * ny * nz words within
+// maxStorageBufferRange (no chunking of a single grid's buffers in this slice).
 std::vector<geometry::TriMesh> VulkanBackend::marching_cubes(
-    const std::vector<geometry::ScalarGridView>&, float) {
-  not_implemented("marching_cubes");
+    const std::vector<geometry::ScalarGridView>& grids, float iso) {
+  for (std::size_t s = 0; s < grids.size(); ++s) {
+    try {
+      check_mc_grid(grids[s], iso);
+      check_mc_values(grids[s]);
+    } catch (const geometry::InputError& e) {
+      throw geometry::InputError("grid " + std::to_string(s) + ": " + e.what());
+    }
+  }
+  std::vector<geometry::TriMesh> meshes(grids.size());
+  for (std::size_t s = 0; s < grids.size(); ++s) {
+    try {
+      meshes[s] = impl_->marching_cubes_one(grids[s], iso);
+    } catch (const geometry::InputError& e) {
+      throw geometry::InputError("grid " + std::to_string(s) + ": " + e.what());
+    }
+  }
+  return meshes;
 }
 
 std::vector<geometry::ChamferHausdorff> VulkanBackend::chamfer_hausdorff(

@@ -11,7 +11,10 @@
 // of near-ties between candidates); fit_rotations (shaders/fit_rotations.comp: one invocation
 // per (pair, vertex), ring sums and the svd3x3.cpp algorithm in float32, all three modes) is
 // within 2e-5 l_i of the cpu backend in residual and 1e-4 in rigid/similarity map entries;
-// marching_cubes is not yet and throws std::runtime_error naming the kernel.
+// marching_cubes (shaders/marching_cubes.comp: classify edges and cubes, exclusive prefix scans
+// on the host, generate vertices and triangles at their scanned indices; grids one after
+// another) gives F identical to the cpu backend and V within 1e-5 spacing (t in float32 on the
+// device, mapped through the box in double on the host).
 
 #include <cstdint>
 #include <memory>

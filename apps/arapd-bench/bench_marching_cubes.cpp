@@ -19,6 +19,7 @@
 
 #include "bench.h"
 #include "geometry/marching_cubes.h"
+#include "gpu/backend.h"
 
 namespace arapd::bench {
 namespace {
@@ -103,12 +104,15 @@ std::string peer_note(Index res) {
 }
 
 void bench_marching_cubes(Bench& bench) {
-  const std::vector<Index> sizes =
-      bench.quick() ? std::vector<Index>{32, 64} : std::vector<Index>{64, 128, 256};
+  const bool cpu = bench.backend_name() == "cpu";
+  const std::vector<Index> sizes = bench.quick() ? std::vector<Index>{32, 64}
+                                   : cpu         ? std::vector<Index>{64, 128, 256}
+                                                 : std::vector<Index>{64, 128};
   for (Index res : sizes) {
     const ScalarGrid g = case_c_grid(res);
     geometry::TriMesh m;
-    const double t = bench.time([&] { m = geometry::marching_cubes(g); }, 11);
+    const double t =
+        bench.time([&] { m = bench.backend().marching_cubes({g.view()}, 0.0f)[0]; }, 11);
     double err = 0, sdf_err = 0;
     for (Index v = 0; v < m.V.rows(); ++v) {
       err = std::max(err, std::abs(trilinear(g, m.V.row(v))));
@@ -130,7 +134,7 @@ void bench_marching_cubes(Bench& bench) {
   std::vector<geometry::ScalarGridView> views;
   for (const ScalarGrid& g : grids) views.push_back(g.view());
   std::vector<geometry::TriMesh> meshes;
-  const double t = bench.time([&] { meshes = geometry::marching_cubes(views); }, 7);
+  const double t = bench.time([&] { meshes = bench.backend().marching_cubes(views, 0.0f); }, 7);
   double err = 0;
   for (int s = 0; s < S; ++s) {
     for (Index v = 0; v < meshes[s].V.rows(); ++v) {

@@ -26,7 +26,8 @@
 namespace {
 
 // Kernel families whose bench goes through gpu::Backend and so runs on every backend.
-const std::set<std::string> kBackendFamilies = {"distances", "percentile", "rotations"};
+const std::set<std::string> kBackendFamilies = {"distances", "marching_cubes", "percentile",
+                                                "rotations"};
 
 std::vector<std::string> split_commas(const std::string& s) {
   std::vector<std::string> out;
@@ -134,7 +135,7 @@ int main(int argc, char** argv) {
     for (const auto& r : reg) {
       if (!bench.selected(r.family)) continue;
       // Families that call geometry/ directly time the CPU reference only; the others go
-      // through the backend (so far: distances, percentile, rotations).
+      // through the backend (distances, marching_cubes, percentile, rotations).
       if (be->name() != "cpu" && kBackendFamilies.count(r.family) == 0) {
         std::printf("# %s: not on the %s backend yet (issue 6); skipped\n", r.family.c_str(),
                     be->name().c_str());

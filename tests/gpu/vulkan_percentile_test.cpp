@@ -176,22 +176,6 @@ TEST_F(VulkanPercentile, ChunkedDispatchesMatch) {
 }
 #endif
 
-TEST_F(VulkanPercentile, UnimplementedKernelsSaySo) {
-  const auto expect_clear = [](const auto& call, const std::string& kernel) {
-    try {
-      call();
-      ADD_FAILURE() << kernel << " did not throw";
-    } catch (const std::runtime_error& e) {
-      EXPECT_EQ(std::string(e.what()).rfind(kernel + ": not implemented on the Vulkan backend yet "
-                                                     "(issue 6)",
-                                            0),
-                0u)
-          << e.what();
-    }
-  };
-  expect_clear([&] { vulkan_->marching_cubes({}, 0.0f); }, "marching_cubes");
-}
-
 // The size of the issue's GPU target (2000 x 6890, p = 80), timed on whatever device this is.
 // The benchmark size (2000 x 6890, Stage III at SMPL scale), for correctness only: timings
 // belong to arapd-bench, not to tests.

@@ -1,0 +1,175 @@
+// The Vulkan marching_cubes kernel (shaders/marching_cubes.comp via gpu/vulkan_backend.h) against
+// the cpu backend: F identical, V within kTol * spacing (the GPU computes the interpolation
+// parameter t in float32, the CPU in double; the host maps (slot, t) through the box in double).
+// Skipped with a message only where no Vulkan device exists at all (lavapipe counts).
+
+#include "gpu/backend.h"
+
+#include <cmath>
+#include <memory>
+#include <random>
+#include <vector>
+
+#include <gtest/gtest.h>
+
+#include "geometry/error.h"
+#include "geometry/scalar_grid.h"
+#include "gpu/cpu_backend.h"
+
+namespace arapd::gpu {
+namespace {
+
+using geometry::ScalarGrid;
+using geometry::ScalarGridView;
+using geometry::TriMesh;
+
+constexpr double kTol = 1e-5;  // times the spacing along the axis
+
+class VulkanMarchingCubes : public ::testing::Test {
+ protected:
+  void SetUp() override {
+#if !ARAPD_WITH_VULKAN
+    GTEST_SKIP() << "built without Vulkan (ARAPD_WITH_VULKAN=OFF); Vulkan kernels not tested";
+#endif
+    bool any = false;
+    for (const auto& d : list_vulkan_devices()) any = any || d.usable;
+    if (!any) GTEST_SKIP() << "no Vulkan device (not even lavapipe); Vulkan kernels not tested";
+    vulkan_ = make_backend(BackendKind::kVulkan);
+  }
+
+  void expect_same_mesh(const TriMesh& a, const TriMesh& b, const geometry::GridBox& box,
+                        const std::string& what) {
+    ASSERT_EQ(a.V.rows(), b.V.rows()) << what;
+    ASSERT_EQ(a.F.rows(), b.F.rows()) << what;
+    EXPECT_TRUE(a.F == b.F) << what << ": triangles differ";
+    double worst = 0;
+    for (Eigen::Index v = 0; v < a.V.rows(); ++v) {
+      for (int c = 0; c < 3; ++c) {
+        ASSERT_TRUE(std::isfinite(a.V(v, c))) << what;
+        worst = std::max(worst, std::abs(a.V(v, c) - b.V(v, c)) / box.spacing[c]);
+      }
+    }
+    EXPECT_LE(worst, kTol) << what;
+  }
+
+  void expect_same(const ScalarGrid& g, float iso, const std::string& what) {
+    const std::vector<ScalarGridView> grids{g.view()};
+    const auto want = cpu_.marching_cubes(grids, iso);
+    const auto got = vulkan_->marching_cubes(grids, iso);
+    ASSERT_EQ(got.size(), 1u);
+    expect_same_mesh(got[0], want[0], g.box, what);
+  }
+
+  CpuBackend cpu_;
+  std::unique_ptr<Backend> vulkan_;
+};
+
+ScalarGrid sphere(int n, double radius) {
+  geometry::GridBox box;
+  box.origin = Eigen::RowVector3d(-1.0, -0.9, -1.1);
+  box.spacing = Eigen::RowVector3d(2.0 / (n - 1), 1.8 / (n - 1), 2.2 / (n - 1));
+  ScalarGrid g(n, n, n, box);
+  for (int i = 0; i < n; ++i)
+    for (int j = 0; j < n; ++j)
+      for (int k = 0; k < n; ++k) {
+        g.at(i, j, k) = static_cast<float>(g.position(i, j, k).norm() - radius);
+      }
+  return g;
+}
+
+ScalarGrid noise(int nx, int ny, int nz, float iso, double exact_fraction, unsigned seed) {
+  ScalarGrid g(nx, ny, nz);
+  g.box.origin = Eigen::RowVector3d(0.5, -2.0, 3.0);
+  g.box.spacing = Eigen::RowVector3d(0.1, 0.25, 1.5);
+  std::mt19937 rng(seed);
+  std::uniform_real_distribution<float> u(-1.0f, 1.0f);
+  std::uniform_real_distribution<double> pick(0.0, 1.0);
+  for (float& x : g.values) x = pick(rng) < exact_fraction ? iso : u(rng);
+  return g;
+}
+
+TEST_F(VulkanMarchingCubes, SphereSdf64) {
+  expect_same(sphere(64, 0.7), 0.0f, "sphere 64^3");
+  expect_same(sphere(64, 0.7), 0.1f, "sphere 64^3 iso 0.1");
+}
+
+TEST_F(VulkanMarchingCubes, NoiseWithExactIsoValues) {
+  for (float iso : {0.0f, 0.25f}) {
+    expect_same(noise(10, 10, 31, iso, 0.1, 7), iso, "noise 10x10x31");
+    expect_same(noise(7, 13, 5, iso, 0.1, 8), iso, "noise 7x13x5");
+  }
+}
+
+TEST_F(VulkanMarchingCubes, TinyAndDegenerateGrids) {
+  expect_same(ScalarGrid(1, 1, 1, {}, -1.0f), 0.0f, "1x1x1");
+  expect_same(ScalarGrid(0, 0, 0), 0.0f, "0x0x0");
+  expect_same(noise(1, 9, 9, 0.0f, 0.0, 3), 0.0f, "1x9x9");
+  expect_same(noise(9, 2, 1, 0.0f, 0.0, 4), 0.0f, "9x2x1");
+  expect_same(ScalarGrid(4, 3, 5, {}, 1.0f), 0.0f, "all outside");
+  expect_same(ScalarGrid(4, 3, 5, {}, -1.0f), 0.0f, "all inside");
+  expect_same(ScalarGrid(4, 3, 5, {}, 0.0f), 0.0f, "all exactly iso");
+}
+
+TEST_F(VulkanMarchingCubes, AllCasesOf2x2x2) {
+  for (int code = 0; code < 256; ++code) {
+    ScalarGrid g(2, 2, 2);
+    for (int c = 0; c < 8; ++c) {
+      // inside corners -1 .. -0.3, outside corners 0.2 .. 0.9, with iso = 0 exactly on some.
+      const bool in = (code >> c) & 1;
+      g.at(c & 1, (c >> 1) & 1, (c >> 2) & 1) =
+          in ? -1.0f + 0.1f * c : (c == 3 ? 0.0f : 0.2f + 0.1f * c);
+    }
+    expect_same(g, 0.0f, "2x2x2 case " + std::to_string(code));
+  }
+}
+
+TEST_F(VulkanMarchingCubes, BatchedEqualsPerGrid) {
+  const ScalarGrid a = noise(10, 10, 31, 0.0f, 0.1, 11);
+  const ScalarGrid b(1, 1, 1);
+  const ScalarGrid c = sphere(20, 0.5);
+  const ScalarGrid d = noise(3, 4, 5, 0.0f, 0.0, 12);
+  const std::vector<ScalarGridView> grids{a.view(), b.view(), c.view(), d.view()};
+  const auto batched = vulkan_->marching_cubes(grids, 0.0f);
+  const auto want = cpu_.marching_cubes(grids, 0.0f);
+  ASSERT_EQ(batched.size(), grids.size());
+  for (std::size_t s = 0; s < grids.size(); ++s) {
+    const auto single = vulkan_->marching_cubes({grids[s]}, 0.0f);
+    EXPECT_TRUE(single[0].F == batched[s].F) << s;
+    EXPECT_TRUE(single[0].V == batched[s].V) << s;
+    expect_same_mesh(batched[s], want[s], grids[s].box, "batched grid " + std::to_string(s));
+  }
+  EXPECT_TRUE(vulkan_->marching_cubes({}, 0.0f).empty());
+}
+
+TEST_F(VulkanMarchingCubes, RepeatedCallsReuseBuffers) {
+  const ScalarGrid g = sphere(24, 0.6);
+  vulkan_->marching_cubes({g.view()}, 0.0f);
+  const std::int64_t before = vulkan_->device_allocations();
+  vulkan_->marching_cubes({g.view()}, 0.0f);
+  EXPECT_EQ(vulkan_->device_allocations(), before);
+}
+
+TEST_F(VulkanMarchingCubes, NonFiniteSampleIsInputError) {
+  for (float bad : {std::nanf(""), INFINITY, -INFINITY}) {
+    ScalarGrid g = noise(5, 6, 7, 0.0f, 0.0, 5);
+    g.at(2, 3, 4) = bad;
+    const ScalarGrid ok(3, 3, 3);
+    const std::vector<ScalarGridView> grids{ok.view(), g.view()};
+    EXPECT_THROW(cpu_.marching_cubes(grids, 0.0f), geometry::InputError);
+    try {
+      vulkan_->marching_cubes(grids, 0.0f);
+      ADD_FAILURE() << "no throw";
+    } catch (const geometry::InputError& e) {
+      try {
+        cpu_.marching_cubes(grids, 0.0f);
+      } catch (const geometry::InputError& c) {
+        EXPECT_STREQ(e.what(), c.what());
+      }
+    }
+  }
+  const ScalarGrid g(3, 3, 3);
+  EXPECT_THROW(vulkan_->marching_cubes({g.view()}, std::nanf("")), geometry::InputError);
+}
+
+}  // namespace
+}  // namespace arapd::gpu
