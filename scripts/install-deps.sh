@@ -23,7 +23,6 @@ packages=(
   libvulkan-dev      # gpu: Vulkan loader, headers and the vk::raii C++ bindings
   mesa-vulkan-drivers # gpu: lavapipe, the CPU Vulkan device the GPU tests run on
   glslang-tools      # gpu: glslangValidator compiles shaders/*.comp to SPIR-V at build time
-  libglm-dev         # gpu: GLM vector types for push-constant mirrors (vec3/mat3 kernels of issue 6)
 )
 peers=(python3 python3-scipy python3-skimage python3-pot python3-torch)
 
