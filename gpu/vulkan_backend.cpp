@@ -270,14 +270,14 @@ geometry::TriMesh VulkanBackend::Impl::marching_cubes_one(const geometry::Scalar
   // (1) classify.
   {
     BufferPool::Lease readback = pool.acquire(counts_size, MemoryKind::kReadback);
-    // Placeholders for the outputs, unused in mode 0.
-    BufferPool::Lease dummy_v = pool.acquire(16, MemoryKind::kDevice);
-    BufferPool::Lease dummy_f = pool.acquire(16, MemoryKind::kDevice);
+    // Mode 0 writes no vertices or triangles, but every binding of the layout needs a buffer.
+    BufferPool::Lease unused_v = pool.acquire(16, MemoryKind::kDevice);
+    BufferPool::Lease unused_f = pool.acquire(16, MemoryKind::kDevice);
     mc.bind({{&*values_dev, values_size},
              {&*table_dev, table_size},
              {&*counts_dev, counts_size},
-             {&*dummy_v, 16},
-             {&*dummy_f, 16}});
+             {&*unused_v, 16},
+             {&*unused_f, 16}});
     context.submit_and_wait([&](const vk::raii::CommandBuffer& cmd) {
       cmd.copyBuffer(*upload->buffer, *values_dev->buffer, vk::BufferCopy(0, 0, values_size));
       cmd.copyBuffer(*upload->buffer, *table_dev->buffer,

@@ -26,6 +26,7 @@
 #include "gpu/cpu_backend.h"
 #if ARAPD_WITH_VULKAN
 #include "gpu/vulkan_backend.h"
+#include "vulkan_test.h"
 #endif
 
 namespace arapd::gpu {
@@ -90,33 +91,7 @@ void expect_near(const ChamferHausdorff& got, const ChamferHausdorff& want,
   check(got.hausdorff, want.hausdorff, false, "hausdorff");
 }
 
-double pick(const ChamferHausdorff& r, ChamferMeasure m) {
-  switch (m) {
-    case ChamferMeasure::kChamfer:
-      return r.chamfer;
-    case ChamferMeasure::kChamferSquared:
-      return r.chamfer_squared;
-    case ChamferMeasure::kHausdorff:
-      return r.hausdorff;
-  }
-  return r.chamfer;
-}
-
-class VulkanChamfer : public ::testing::Test {
- protected:
-  void SetUp() override {
-#if !ARAPD_WITH_VULKAN
-    GTEST_SKIP() << "built without Vulkan (ARAPD_WITH_VULKAN=OFF); Vulkan kernels not tested";
-#endif
-    bool any = false;
-    for (const auto& d : list_vulkan_devices()) any = any || d.usable;
-    if (!any) GTEST_SKIP() << "no Vulkan device (not even lavapipe); Vulkan kernels not tested";
-    vulkan_ = make_backend(BackendKind::kVulkan);
-  }
-
-  CpuBackend cpu_;
-  std::unique_ptr<Backend> vulkan_;
-};
+class VulkanChamfer : public testing::VulkanTest {};
 
 TEST_F(VulkanChamfer, MatchesCpuOnAwkwardSizes) {
   std::uint64_t seed = 1;
@@ -175,7 +150,8 @@ TEST_F(VulkanChamfer, AllPairsMatchPerPairAndCpu) {
       ASSERT_EQ(want.cols(), 4);
       for (const ShapePair& p : pairs) {
         // Same per-point minima, same host reduction: equal, not just close.
-        EXPECT_EQ(got(p.a, p.b), pick(per_pair[static_cast<std::size_t>(p.a * 4 + p.b)], measure));
+        EXPECT_EQ(got(p.a, p.b), geometry::chamfer_measure(
+                                     per_pair[static_cast<std::size_t>(p.a * 4 + p.b)], measure));
         EXPECT_NEAR(got(p.a, p.b), want(p.a, p.b), tolerance(want(p.a, p.b), squared))
             << "(" << p.a << ", " << p.b << ")";
       }

@@ -30,6 +30,7 @@
 #include "gpu/cpu_backend.h"
 #if ARAPD_WITH_VULKAN
 #include "gpu/vulkan_backend.h"
+#include "vulkan_test.h"
 #endif
 
 namespace arapd::gpu {
@@ -92,18 +93,8 @@ const char* mode_name(FitMode m) {
   return "?";
 }
 
-class VulkanFitRotations : public ::testing::Test {
+class VulkanFitRotations : public testing::VulkanTest {
  protected:
-  void SetUp() override {
-#if !ARAPD_WITH_VULKAN
-    GTEST_SKIP() << "built without Vulkan (ARAPD_WITH_VULKAN=OFF); Vulkan kernels not tested";
-#endif
-    bool any = false;
-    for (const auto& d : list_vulkan_devices()) any = any || d.usable;
-    if (!any) GTEST_SKIP() << "no Vulkan device (not even lavapipe); Vulkan kernels not tested";
-    vulkan_ = make_backend(BackendKind::kVulkan);
-  }
-
   // Runs both backends on (P, Q, pairs) and checks the tolerances above.
   void expect_match(const Stack& P, const Stack& Q, const std::vector<Index>& pairs,
                     const Adjacency& adj, FitMode mode, const std::string& what,
@@ -144,9 +135,6 @@ class VulkanFitRotations : public ::testing::Test {
     EXPECT_EQ(failures, 0) << what << " " << mode_name(mode) << ": worst residual error "
                            << worst_res << " l_i, worst map entry error " << worst_map;
   }
-
-  CpuBackend cpu_;
-  std::unique_ptr<Backend> vulkan_;
 };
 
 // A Q set of 5 smooth deformations of the sphere and `count` P shapes (more deformations).

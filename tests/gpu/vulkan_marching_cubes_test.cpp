@@ -15,6 +15,7 @@
 #include "geometry/error.h"
 #include "geometry/scalar_grid.h"
 #include "gpu/cpu_backend.h"
+#include "vulkan_test.h"
 
 namespace arapd::gpu {
 namespace {
@@ -25,18 +26,8 @@ using geometry::TriMesh;
 
 constexpr double kTol = 1e-5;  // times the spacing along the axis
 
-class VulkanMarchingCubes : public ::testing::Test {
+class VulkanMarchingCubes : public testing::VulkanTest {
  protected:
-  void SetUp() override {
-#if !ARAPD_WITH_VULKAN
-    GTEST_SKIP() << "built without Vulkan (ARAPD_WITH_VULKAN=OFF); Vulkan kernels not tested";
-#endif
-    bool any = false;
-    for (const auto& d : list_vulkan_devices()) any = any || d.usable;
-    if (!any) GTEST_SKIP() << "no Vulkan device (not even lavapipe); Vulkan kernels not tested";
-    vulkan_ = make_backend(BackendKind::kVulkan);
-  }
-
   void expect_same_mesh(const TriMesh& a, const TriMesh& b, const geometry::GridBox& box,
                         const std::string& what) {
     ASSERT_EQ(a.V.rows(), b.V.rows()) << what;
@@ -59,9 +50,6 @@ class VulkanMarchingCubes : public ::testing::Test {
     ASSERT_EQ(got.size(), 1u);
     expect_same_mesh(got[0], want[0], g.box, what);
   }
-
-  CpuBackend cpu_;
-  std::unique_ptr<Backend> vulkan_;
 };
 
 ScalarGrid sphere(int n, double radius) {

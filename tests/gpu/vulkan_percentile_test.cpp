@@ -19,6 +19,7 @@
 #include "gpu/cpu_backend.h"
 #if ARAPD_WITH_VULKAN
 #include "gpu/vulkan_backend.h"
+#include "vulkan_test.h"
 #endif
 
 namespace arapd::gpu {
@@ -68,18 +69,8 @@ std::vector<float> awkward_rows(std::int64_t rows, std::int64_t cols, std::uint6
   return v;
 }
 
-class VulkanPercentile : public ::testing::Test {
+class VulkanPercentile : public testing::VulkanTest {
  protected:
-  void SetUp() override {
-#if !ARAPD_WITH_VULKAN
-    GTEST_SKIP() << "built without Vulkan (ARAPD_WITH_VULKAN=OFF); Vulkan kernels not tested";
-#endif
-    bool any = false;
-    for (const auto& d : list_vulkan_devices()) any = any || d.usable;
-    if (!any) GTEST_SKIP() << "no Vulkan device (not even lavapipe); Vulkan kernels not tested";
-    vulkan_ = make_backend(BackendKind::kVulkan);
-  }
-
   // Expects the Vulkan result to equal the cpu one bit for bit.
   void expect_same(const std::vector<float>& v, std::int64_t rows, std::int64_t cols, double p,
                    Backend* backend = nullptr) {
@@ -96,9 +87,6 @@ class VulkanPercentile : public ::testing::Test {
       }
     }
   }
-
-  CpuBackend cpu_;
-  std::unique_ptr<Backend> vulkan_;
 };
 
 TEST_F(VulkanPercentile, MatchesCpuOnAwkwardSizes) {
