@@ -23,6 +23,11 @@ packages=(
   libvulkan-dev      # gpu: Vulkan loader, headers and the vk::raii C++ bindings
   mesa-vulkan-drivers # gpu: lavapipe, the CPU Vulkan device the GPU tests run on
   glslang-tools      # gpu: glslangValidator compiles shaders/*.comp to SPIR-V at build time
+  libtorch-dev       # learn: LibTorch 1.13 (CPU) for the networks
+  libopenblas0-openmp # learn: an optimized BLAS behind LibTorch's libblas.so.3 (Debian's default
+                     # reference BLAS makes a 128-wide MLP step ~5x slower); the OpenMP build
+                     # shares LibTorch's thread pool instead of oversubscribing the cores
+  libtomlplusplus-dev # learn: TOML training configs
 )
 peers=(python3 python3-scipy python3-skimage python3-pot python3-torch)
 

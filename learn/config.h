@@ -1,0 +1,117 @@
+#pragma once
+// Training configuration (DESIGN.md section 6: TOML, one documented field per line). Every
+// hyper-parameter of a run lives here; the shipped files are configs/tiny.toml (tests, seconds),
+// configs/demo.toml (this 2-core machine, minutes) and configs/paper.toml (paper scale, a GPU;
+// paper appendix "Hyper Parameters of ARAPDiffusion").
+//
+// File layout (all sections and fields optional; a missing field keeps the default below):
+//
+//   [run]          seed, checkpoint_every, threads
+//   [autoencoder]  architecture, latent_dim, channels, pooling, cheb_k, mlp_hidden, loss,
+//                  epochs, batch_size, lr, lr_decay, lr_decay_every, weight_decay
+//   [diffusion]    architecture, tokens, width, depth, heads, ff_width, mlp_hidden, mlp_layers,
+//                  epochs, repeats, batch_size, lr, ema_decay, p_mean, p_std, sigma_min,
+//                  sigma_max, rho, steps, s_churn, s_tmin, s_tmax, s_noise
+//
+// An unknown section or field, a value of the wrong type, or a value out of range is an error
+// (geometry::InputError naming the file, the field and what was expected); so is a latent_dim
+// the diffusion tokens do not divide, or channels/pooling lists of different lengths.
+
+#include <cstdint>
+#include <string>
+#include <string_view>
+#include <vector>
+
+namespace arapd::learn {
+
+enum class AutoencoderArchitecture {
+  kChebyshev,  // "chebyshev": ARAPReg/COMA Chebyshev convolutions with mesh pooling
+  kMlp,        // "mlp": fully connected encoder/decoder on the flattened vertices (tests)
+};
+
+enum class ReconstructionLoss {
+  kL1,  // "l1": mean over vertices and coordinates of |x - y| (COMA / ARAPReg)
+  kL2,  // "l2": mean over vertices of the squared Euclidean distance ||x_i - y_i||^2 (paper
+        // section "Stage I": cumulative squared L2 of the vertices, averaged)
+};
+
+enum class DenoiserArchitecture {
+  kTransformer,  // "transformer": Diffusion-SDF style latent tokens + noise token, attention blocks
+  kMlp,          // "mlp": residual MLP on the whole latent with the noise embedding added (tests)
+};
+
+struct RunConfig {
+  std::uint64_t seed = 1;    // seeds weight init, batching, noise; same seed => same run
+  int checkpoint_every = 0;  // epochs between checkpoints inside a stage; 0 = end of stages only
+  int threads = 0;           // LibTorch intra-op threads; 0 = the hardware thread count
+};
+
+struct AutoencoderConfig {
+  AutoencoderArchitecture architecture = AutoencoderArchitecture::kChebyshev;
+  int latent_dim = 64;                           // d, dimension of the latent code z (>= 1)
+  std::vector<int> channels = {32, 32, 32, 64};  // encoder output channels per level (>= 1 each)
+  std::vector<int> pooling = {4, 4, 4, 4};       // vertex reduction factor after each level (>= 1)
+  int cheb_k = 6;                                // Chebyshev polynomial order K (>= 1)
+  int mlp_hidden = 256;                          // hidden width of the "mlp" architecture (>= 1)
+  ReconstructionLoss loss = ReconstructionLoss::kL1;  // per-vertex reconstruction loss
+  int epochs = 200;                                   // passes over the training shapes (>= 0)
+  int batch_size = 16;                                // shapes per step (>= 1)
+  double lr = 1e-3;                                   // Adam learning rate (> 0)
+  double lr_decay = 0.99;                             // step decay factor, in (0, 1]
+  int lr_decay_every = 1;                             // epochs between decays (>= 1)
+  double weight_decay = 0.0;                          // Adam L2 weight decay (>= 0)
+};
+
+struct DiffusionConfig {
+  DenoiserArchitecture architecture = DenoiserArchitecture::kTransformer;
+  int tokens = 8;            // latent split into this many tokens; must divide latent_dim (>= 1)
+  int width = 256;           // token width of the transformer (>= 1, divisible by heads)
+  int depth = 6;             // attention blocks (>= 1)
+  int heads = 4;             // attention heads (>= 1)
+  int ff_width = 512;        // hidden width of each block's MLP (>= 1)
+  int mlp_hidden = 256;      // hidden width of the "mlp" denoiser (>= 1)
+  int mlp_layers = 4;        // residual layers of the "mlp" denoiser (>= 1)
+  int epochs = 200;          // latent diffusion epochs (>= 0)
+  int repeats = 1;           // passes over p_data per epoch (>= 1): small sets need more steps
+  int batch_size = 64;       // latent codes per step (>= 1)
+  double lr = 1e-4;          // Adam learning rate (> 0)
+  double ema_decay = 0.999;  // EMA of the denoiser weights per step, in [0, 1)
+  // EDM (Karras et al. 2022) constants, given for sigma_data = 0.5 as in the EDM paper; the run
+  // scales sigma_min, sigma_max and exp(p_mean) by sigma_data / 0.5 once sigma_data is measured
+  // from the training codes (DESIGN.md section 2).
+  double p_mean = -1.2;      // mean of ln(sigma) in training
+  double p_std = 1.2;        // std of ln(sigma) in training (> 0)
+  double sigma_min = 0.002;  // smallest sampling noise level (> 0)
+  double sigma_max = 80.0;   // largest sampling noise level (> sigma_min)
+  double rho = 7.0;          // time-step exponent of the sampling schedule (> 0)
+  int steps = 18;            // Heun sampling steps (>= 1)
+  double s_churn = 0.0;      // stochastic churn (>= 0; 0 = deterministic sampler)
+  double s_tmin = 0.0;       // churn only for sigma in [s_tmin, s_tmax] (>= 0), scaled as sigma_min
+  double s_tmax = 1e30;      // (>= s_tmin), scaled as sigma_max
+  double s_noise = 1.0;      // noise inflation of churn (> 0)
+};
+
+struct Config {
+  RunConfig run;
+  AutoencoderConfig autoencoder;
+  DiffusionConfig diffusion;
+};
+
+// Parses TOML text. `source` names the text in errors (a path, or "<string>").
+// Throws geometry::InputError on a syntax error (with line and column), an unknown section or
+// field, a wrong type, or an out-of-range value.
+Config parse_config(std::string_view toml_text, const std::string& source = "<string>");
+
+// Reads and parses a TOML file; an unreadable file is an InputError naming it.
+Config read_config(const std::string& path);
+
+// The configuration as TOML text with every field, which parse_config reads back to an equal
+// Config (doubles printed exactly).
+std::string to_toml(const Config& config);
+
+bool operator==(const Config& a, const Config& b);
+inline bool operator!=(const Config& a, const Config& b) {
+  return !(a == b);
+}
+
+}  // namespace arapd::learn
