@@ -1,9 +1,9 @@
 cmake_minimum_required(VERSION 3.25)
 project(arapd VERSION 0.1.0 LANGUAGES CXX)
 
-# Layers (DESIGN.md section 3): geometry <- gpu <- learn <- apps. learn/ gets its CMakeLists
-# with the training issue; gpu/ holds the backend interface, the cpu backend and (when Vulkan
-# and glslangValidator are found) the Vulkan backend.
+# Layers (DESIGN.md section 3): geometry <- gpu <- learn <- apps. gpu/ holds the backend
+# interface, the cpu backend and (when Vulkan and glslangValidator are found) the Vulkan backend;
+# learn/ the LibTorch networks and training.
 option(ARAPD_BUILD_TESTS "Build the GoogleTest suite" ON)
 option(ARAPD_BUILD_APPS "Build the command-line programs" ON)
 option(ARAPD_USE_CCACHE "Use ccache when it is installed" ON)
@@ -33,6 +33,10 @@ add_subdirectory(geometry)
 include(arapd_vulkan)
 include(arapd_shaders)
 add_subdirectory(gpu)
+
+include(arapd_torch)
+include(arapd_toml)
+add_subdirectory(learn)
 
 if(ARAPD_BUILD_APPS)
   include(arapd_cli11)

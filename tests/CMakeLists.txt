@@ -20,6 +20,19 @@ if(TARGET arapd_gpu)
   arapd_add_tests(gpu arapd::gpu)
 endif()
 
+# learn/: one executable for all its tests, so LibTorch's headers are precompiled and its
+# libraries linked once (a test file per unit all the same).
+file(GLOB learn_test_sources CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/learn/*_test.cpp")
+add_executable(learn_tests ${learn_test_sources})
+arapd_target_defaults(learn_tests)
+target_link_libraries(learn_tests PRIVATE arapd::learn GTest::gtest GTest::gtest_main
+                                          OpenMP::OpenMP_CXX nlohmann_json::nlohmann_json)
+target_include_directories(learn_tests PRIVATE "${CMAKE_CURRENT_SOURCE_DIR}")
+target_compile_definitions(learn_tests PRIVATE ARAPD_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+target_precompile_headers(learn_tests PRIVATE <torch/torch.h> <gtest/gtest.h>)
+gtest_discover_tests(learn_tests TEST_PREFIX "learn." DISCOVERY_TIMEOUT 120
+                     PROPERTIES TIMEOUT 600)
+
 # Smoke tests of the programs: they run end to end and write what they promise.
 if(ARAPD_BUILD_APPS)
   add_test(NAME apps.demo_runs

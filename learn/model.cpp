@@ -1,0 +1,149 @@
+#include "learn/model.h"
+
+#include <ATen/CPUGeneratorImpl.h>
+
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+
+#include <nlohmann/json.hpp>
+
+#include "geometry/error.h"
+#include "learn/device.h"
+#include "learn/stage_one.h"
+#include "learn/tensor_convert.h"
+
+namespace arapd::learn {
+namespace fs = std::filesystem;
+
+struct TrainedModel::State {
+  StageOneState stage;
+  std::string data_dir;
+};
+
+namespace {
+
+Eigen::MatrixXd to_eigen(const torch::Tensor& t) {
+  torch::Tensor c = t.to(torch::kCPU, torch::kDouble).contiguous();
+  Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> m(c.size(0), c.size(1));
+  std::copy_n(c.data_ptr<double>(), m.size(), m.data());
+  return m;
+}
+
+torch::Tensor to_torch(const Eigen::MatrixXd& m, const torch::Device& device) {
+  Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> f = m.cast<float>();
+  return torch::from_blob(f.data(), {f.rows(), f.cols()}, torch::kFloat).clone().to(device);
+}
+
+}  // namespace
+
+TrainedModel::TrainedModel(std::unique_ptr<State> state) : state_(std::move(state)) {}
+TrainedModel::TrainedModel(TrainedModel&&) noexcept = default;
+TrainedModel& TrainedModel::operator=(TrainedModel&&) noexcept = default;
+TrainedModel::~TrainedModel() = default;
+
+TrainedModel TrainedModel::load(const std::string& run_dir, const std::string& gpu_backend) {
+  const fs::path root(run_dir);
+  const fs::path config_path = root / "config.toml";
+  const fs::path checkpoint = root / "checkpoints" / "stage1.pt";
+  if (!fs::is_regular_file(config_path))
+    throw geometry::InputError("--run '" + run_dir + "': no config.toml (not a run folder)");
+  if (!fs::is_regular_file(checkpoint))
+    throw geometry::InputError("--run '" + run_dir + "': no " + checkpoint.string() +
+                               " (Stage I has not finished; resume it with arapd-train --resume)");
+  const Config config = read_config(config_path.string());
+  const torch::Device device = network_device(gpu_backend);
+  set_torch_threads(config.run.threads);
+  auto state = std::make_unique<State>();
+  state->stage = load_checkpoint(checkpoint.string(), config, device);
+  state->stage.autoencoder->eval();
+  state->stage.denoiser_ema->eval();
+  std::ifstream info_file(root / "run.json");
+  if (info_file) {
+    std::stringstream text;
+    text << info_file.rdbuf();
+    state->data_dir = nlohmann::json::parse(text.str()).value("data", "");
+  }
+  return TrainedModel(std::move(state));
+}
+
+const geometry::TriMesh& TrainedModel::template_mesh() const {
+  return state_->stage.hierarchy.meshes.front();
+}
+
+int TrainedModel::latent_dim() const {
+  return state_->stage.config.autoencoder.latent_dim;
+}
+
+std::int64_t TrainedModel::num_vertices() const {
+  return state_->stage.hierarchy.num_vertices(0);
+}
+
+const std::string& TrainedModel::data_dir() const {
+  return state_->data_dir;
+}
+
+Eigen::MatrixXd TrainedModel::sample_codes(std::int64_t count, std::uint64_t seed,
+                                           int sampler_steps) {
+  StageOneState& s = state_->stage;
+  EdmSchedule schedule = s.schedule();
+  if (sampler_steps > 0) schedule.steps = sampler_steps;
+  at::Generator generator = at::make_generator<at::CPUGeneratorImpl>(seed);
+  const torch::Tensor centred = edm_sample(s.denoiser_ema, count, schedule, generator, s.device);
+  return to_eigen(centred.to(torch::kCPU) + s.latent_mean);
+}
+
+std::vector<geometry::MatrixX3d> TrainedModel::decode(const Eigen::MatrixXd& codes) {
+  if (codes.cols() != latent_dim())
+    throw geometry::InputError("decode: codes have " + std::to_string(codes.cols()) +
+                               " columns, the model's latent_dim is " +
+                               std::to_string(latent_dim()));
+  torch::NoGradGuard no_grad;
+  const torch::Tensor shapes =
+      state_->stage.autoencoder->decode(to_torch(codes, state_->stage.device));
+  std::vector<geometry::MatrixX3d> out;
+  for (std::int64_t b = 0; b < shapes.size(0); ++b) out.push_back(to_matrix(shapes, b));
+  return out;
+}
+
+Eigen::MatrixXd TrainedModel::encode(const std::vector<geometry::MatrixX3d>& shapes) {
+  torch::NoGradGuard no_grad;
+  std::vector<torch::Tensor> parts;
+  for (std::size_t i = 0; i < shapes.size(); ++i) {
+    if (shapes[i].rows() != num_vertices())
+      throw geometry::InputError(
+          "encode: shape " + std::to_string(i) + " has " + std::to_string(shapes[i].rows()) +
+          " vertices, the model's template has " + std::to_string(num_vertices()));
+    parts.push_back(to_tensor(shapes[i], state_->stage.device));
+  }
+  if (parts.empty()) return Eigen::MatrixXd(0, latent_dim());
+  return to_eigen(state_->stage.autoencoder->encode(torch::cat(parts)));
+}
+
+Eigen::MatrixXd TrainedModel::training_codes() const {
+  return to_eigen(state_->stage.codes);
+}
+
+std::vector<geometry::MatrixX3d> TrainedModel::interpolate(const geometry::MatrixX3d& a,
+                                                           const geometry::MatrixX3d& b,
+                                                           int steps) {
+  if (steps < 2)
+    throw geometry::InputError("interpolate: --steps is " + std::to_string(steps) +
+                               ", expected at least 2 (both end shapes are included)");
+  const Eigen::MatrixXd ends = encode({a, b});
+  Eigen::MatrixXd codes(steps, ends.cols());
+  for (int i = 0; i < steps; ++i) {
+    const double t = double(i) / (steps - 1);
+    codes.row(i) = (1.0 - t) * ends.row(0) + t * ends.row(1);
+  }
+  return decode(codes);
+}
+
+TrainedModel::Reconstruction TrainedModel::reconstruct(const geometry::MatrixX3d& shape) {
+  Reconstruction result;
+  result.V = decode(encode({shape})).front();
+  result.vertex_error = (result.V - shape).rowwise().norm();
+  return result;
+}
+
+}  // namespace arapd::learn

@@ -1,0 +1,54 @@
+#pragma once
+// Shared data of the learn/ tests: a small built-in human collection (12 shapes of ~300
+// vertices), made once per test program and written to a temporary folder, and the tiny config.
+
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <string>
+
+#include "geometry/body_family.h"
+#include "geometry/shape_collection.h"
+
+namespace arapd::learn::testing {
+
+// A dataset folder with `count` human shapes of about 300 vertices (seed 3), made on first use.
+inline const std::string& small_human_dir() {
+  static const std::string dir = [] {
+    const std::filesystem::path path = std::filesystem::path(::testing::TempDir()) /
+                                       ("arapd_learn_small_human_" + std::to_string(::getpid()));
+    std::filesystem::remove_all(path);
+    geometry::BodyFamilyOptions options;
+    options.count = 12;
+    options.vertices = 300;
+    options.seed = 3;
+    options.test_fraction = 0.25;
+    geometry::BodyModel model;
+    const geometry::ShapeCollection collection = geometry::make_body_family(options, &model);
+    geometry::write_body_family(path.string(), collection, model);
+    return path.string();
+  }();
+  return dir;
+}
+
+inline const geometry::ShapeCollection& small_human() {
+  static const geometry::ShapeCollection collection =
+      geometry::read_shape_collection(small_human_dir());
+  return collection;
+}
+
+inline std::string source_path(const std::string& relative) {
+  return std::string(ARAPD_SOURCE_DIR) + "/" + relative;
+}
+
+// A fresh folder under the test temp dir named after the running test.
+inline std::filesystem::path fresh_folder(const std::string& suffix = "") {
+  const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
+  const std::filesystem::path path = std::filesystem::path(::testing::TempDir()) /
+                                     ("arapd_learn_" + std::string(info->test_suite_name()) + "_" +
+                                      info->name() + suffix + "_" + std::to_string(::getpid()));
+  std::filesystem::remove_all(path);
+  return path;
+}
+
+}  // namespace arapd::learn::testing
