@@ -14,3 +14,12 @@ file(GLOB ARAPD_DATA_SOURCES CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/arap
 add_executable(arapd-data ${ARAPD_DATA_SOURCES})
 arapd_target_defaults(arapd-data)
 target_link_libraries(arapd-data PRIVATE arapd::geometry CLI11::CLI11 OpenMP::OpenMP_CXX)
+
+# arapd-train / arapd-sample: Stage I training and sampling over arapd::learn.
+add_executable(arapd-train arapd-train/main.cpp)
+arapd_target_defaults(arapd-train)
+target_link_libraries(arapd-train PRIVATE arapd::learn CLI11::CLI11)
+
+add_executable(arapd-sample arapd-sample/main.cpp)
+arapd_target_defaults(arapd-sample)
+target_link_libraries(arapd-sample PRIVATE arapd::learn CLI11::CLI11)

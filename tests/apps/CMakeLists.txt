@@ -8,13 +8,24 @@ file(MAKE_DIRECTORY "${ARAPD_DATA_WORK}")
 
 # arapd_data_test(<name> ARGS <arapd-data arguments...> [EXPECT code] [REGEX re] [FORBID re]
 #                 [ABSENT path] [COUNT_DIR dir COUNT n] [COPY_FROM dir COPY_TO dir]
-#                 [DELETE file] [SETUP fixture] [REQUIRES fixtures...] [SKIP_UNLESS file])
+#                 [DELETE file] [CLEAN path] [SETUP fixture] [REQUIRES fixtures...]
+#                 [SKIP_UNLESS file] [PROGRAM target] [PREFIX prefix])
+# PROGRAM runs another program than arapd-data (arapd-train, arapd-sample); PREFIX replaces the
+# test-name prefix "data_".
 function(arapd_data_test name)
   cmake_parse_arguments(T ""
-                        "EXPECT;REGEX;FORBID;ABSENT;COUNT_DIR;COUNT;COPY_FROM;COPY_TO;DELETE;SETUP;SKIP_UNLESS"
+                        "EXPECT;REGEX;FORBID;ABSENT;COUNT_DIR;COUNT;COPY_FROM;COPY_TO;DELETE;CLEAN;SETUP;SKIP_UNLESS;PROGRAM;PREFIX"
                         "ARGS;REQUIRES" ${ARGN})
-  set(defs "-DEXE=$<TARGET_FILE:arapd-data>")
-  foreach(var EXPECT REGEX FORBID ABSENT COUNT_DIR COUNT COPY_FROM COPY_TO DELETE)
+  if(NOT DEFINED T_PROGRAM)
+    set(T_PROGRAM arapd-data)
+  endif()
+  if(DEFINED T_PREFIX)
+    set(test apps.${T_PREFIX}${name})
+  else()
+    set(test apps.data_${name})
+  endif()
+  set(defs "-DEXE=$<TARGET_FILE:${T_PROGRAM}>")
+  foreach(var EXPECT REGEX FORBID ABSENT COUNT_DIR COUNT COPY_FROM COPY_TO DELETE CLEAN)
     if(DEFINED T_${var})
       list(APPEND defs "-D${var}=${T_${var}}")
     endif()
@@ -23,19 +34,19 @@ function(arapd_data_test name)
             ${T_ARGS})
   if(DEFINED T_SKIP_UNLESS)
     # Exit 77 (skipped) when an optional system file (assimp-testmodels) is not installed.
-    add_test(NAME apps.data_${name}
+    add_test(NAME ${test}
              COMMAND sh -c "test -f \"$0\" || { echo \"skipped: $0 is not installed\"; exit 77; }; exec \"$@\""
                      "${T_SKIP_UNLESS}" ${check})
-    set_tests_properties(apps.data_${name} PROPERTIES SKIP_RETURN_CODE 77)
+    set_tests_properties(${test} PROPERTIES SKIP_RETURN_CODE 77)
   else()
-    add_test(NAME apps.data_${name} COMMAND ${check})
+    add_test(NAME ${test} COMMAND ${check})
   endif()
-  set_tests_properties(apps.data_${name} PROPERTIES TIMEOUT 120)
+  set_tests_properties(${test} PROPERTIES TIMEOUT 300)
   if(DEFINED T_SETUP)
-    set_tests_properties(apps.data_${name} PROPERTIES FIXTURES_SETUP ${T_SETUP})
+    set_tests_properties(${test} PROPERTIES FIXTURES_SETUP ${T_SETUP})
   endif()
   if(DEFINED T_REQUIRES)
-    set_tests_properties(apps.data_${name} PROPERTIES FIXTURES_REQUIRED "${T_REQUIRES}")
+    set_tests_properties(${test} PROPERTIES FIXTURES_REQUIRED "${T_REQUIRES}")
   endif()
 endfunction()
 
@@ -171,3 +182,53 @@ arapd_data_test(bad_body_model REQUIRES data_human
                 DELETE "${work}/bad-body-model/skin_weights.npy"
                 ARGS validate "${work}/bad-body-model"
                 EXPECT 2 REGEX "1 problem:.*bad-body-model/skin_weights\\.npy")
+
+# ---- arapd-train / arapd-sample (apps.train_*, apps.sample_*): Stage I on a tiny collection
+# with configs/tiny.toml, then every sampling mode on the run; bad input exits 2, writes nothing.
+set(tiny "${PROJECT_SOURCE_DIR}/configs/tiny.toml")
+set(learn_in "${PROJECT_SOURCE_DIR}/tests/data/learn")
+arapd_data_test(make_data PREFIX train_ SETUP train_data
+                ARGS make human --count 12 --vertices 300 --seed 3 --out "${work}/train-data"
+                     --overwrite
+                REGEX "wrote 12 shapes")
+arapd_data_test(tiny PREFIX train_ PROGRAM arapd-train SETUP train_run REQUIRES train_data
+                CLEAN "${work}/train-run"
+                ARGS --config "${tiny}" --data "${work}/train-data" --out "${work}/train-run"
+                REGEX "stage I autoencoder: done, 3 epochs.*sigma_data = .*stage I done")
+arapd_data_test(resume_finished PREFIX train_ PROGRAM arapd-train REQUIRES train_run
+                ARGS --resume --out "${work}/train-run" REGEX "resuming .* at done")
+arapd_data_test(unknown_field PREFIX train_ PROGRAM arapd-train REQUIRES train_data
+                ARGS --config "${learn_in}/unknown_field.toml" --data "${work}/train-data"
+                     --out "${work}/train-bad"
+                EXPECT 2 REGEX "unknown field autoencoder.latent_dimm" ABSENT "${work}/train-bad")
+arapd_data_test(points_data PREFIX train_ PROGRAM arapd-train REQUIRES data_human_points
+                ARGS --config "${tiny}" --data "${work}/human-points" --out "${work}/train-bad"
+                EXPECT 2 REGEX "kind is \"points\"" ABSENT "${work}/train-bad")
+arapd_data_test(stage_all PREFIX train_ PROGRAM arapd-train REQUIRES train_data
+                ARGS --config "${tiny}" --data "${work}/train-data" --out "${work}/train-bad"
+                     --stage all
+                EXPECT 2 REGEX "not implemented yet" ABSENT "${work}/train-bad")
+arapd_data_test(no_cuda PREFIX train_ PROGRAM arapd-train REQUIRES train_data
+                ARGS --config "${tiny}" --data "${work}/train-data" --out "${work}/train-bad"
+                     --gpu-backend cuda
+                EXPECT 2 REGEX "no usable CUDA device" ABSENT "${work}/train-bad")
+arapd_data_test(random PREFIX sample_ PROGRAM arapd-sample REQUIRES train_run
+                CLEAN "${work}/samples"
+                ARGS --run "${work}/train-run" --n 3 --seed 2 --out "${work}/samples"
+                REGEX "wrote 3 random shapes" COUNT_DIR "${work}/samples" COUNT 5)
+arapd_data_test(interpolate PREFIX sample_ PROGRAM arapd-sample REQUIRES train_run
+                CLEAN "${work}/interpolation"
+                ARGS --run "${work}/train-run" --interpolate 0 5 --steps 4 --format obj
+                     --out "${work}/interpolation"
+                REGEX "wrote 4 interpolated shapes" COUNT_DIR "${work}/interpolation" COUNT 5)
+arapd_data_test(reconstruct PREFIX sample_ PROGRAM arapd-sample REQUIRES train_run
+                CLEAN "${work}/reconstruction"
+                ARGS --run "${work}/train-run" --reconstruct 1 --out "${work}/reconstruction"
+                REGEX "mean vertex error [0-9.e-]+, max" COUNT_DIR "${work}/reconstruction"
+                COUNT 4)
+arapd_data_test(bad_index PREFIX sample_ PROGRAM arapd-sample REQUIRES train_run
+                ARGS --run "${work}/train-run" --reconstruct 99 --out "${work}/sample-bad"
+                EXPECT 2 REGEX "shape index 99 is out of range" ABSENT "${work}/sample-bad")
+arapd_data_test(not_a_run PREFIX sample_ PROGRAM arapd-sample
+                ARGS --run "${work}/nowhere" --out "${work}/sample-bad"
+                EXPECT 2 REGEX "no config.toml" ABSENT "${work}/sample-bad")

@@ -1,0 +1,211 @@
+// arapd-sample: use a trained run (DESIGN.md section 6): random shapes (EDM sampling, then
+// decoding), interpolation between two shapes in latent space, and reconstruction of a shape
+// with its per-vertex error. A thin layer over arapd::learn::TrainedModel.
+// Outputs go to a temporary sibling folder renamed to --out at the end, so a failure leaves no
+// partial output. Exit codes: 0 success, 2 bad input or usage, 1 other failures.
+#include <algorithm>
+#include <cctype>
+#include <filesystem>
+#include <fstream>
+#include <iomanip>
+#include <iostream>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include <CLI/CLI.hpp>
+#include <nlohmann/json.hpp>
+
+#include "geometry/error.h"
+#include "geometry/npy.h"
+#include "geometry/read_mesh.h"
+#include "geometry/shape_collection.h"
+#include "geometry/write_mesh.h"
+#include "learn/model.h"
+
+namespace {
+namespace fs = std::filesystem;
+using arapd::geometry::InputError;
+using arapd::geometry::MatrixX3d;
+
+struct Args {
+  std::string run, out, data, format = "ply", gpu_backend = "cpu";
+  std::int64_t n = 8;
+  std::uint64_t seed = 0;
+  int sampler_steps = 0;
+  std::vector<std::string> interpolate;
+  int steps = 5;
+  std::string reconstruct;
+  bool overwrite = false;
+};
+
+bool is_index(const std::string& text) {
+  return !text.empty() && std::all_of(text.begin(), text.end(),
+                                      [](unsigned char c) { return std::isdigit(c) != 0; });
+}
+
+// A shape by index into the run's dataset (or --data), or a mesh file with the template's
+// vertex count.
+MatrixX3d load_shape(const std::string& which, const Args& args, arapd::learn::TrainedModel& model,
+                     const arapd::geometry::ShapeCollection* data) {
+  if (is_index(which)) {
+    if (!data)
+      throw InputError("shape " + which +
+                       ": an index needs the dataset (--data, or the run's "
+                       "recorded data folder)");
+    const std::int64_t i = std::stoll(which);
+    if (i >= data->shapes.num_shapes)
+      throw InputError("shape index " + which + " is out of range: the dataset has " +
+                       std::to_string(data->shapes.num_shapes) + " shapes");
+    return data->shapes.shape(i).cast<double>();
+  }
+  const arapd::geometry::TriMesh mesh = arapd::geometry::read_mesh(which);
+  if (mesh.V.rows() != model.num_vertices())
+    throw InputError("'" + which + "': " + std::to_string(mesh.V.rows()) +
+                     " vertices, the run's template has " + std::to_string(model.num_vertices()) +
+                     " (shapes must be registered to the template)");
+  return mesh.V;
+}
+
+std::string numbered(const std::string& stem, std::size_t i, const std::string& format) {
+  std::ostringstream name;
+  name << stem << "_" << std::setw(3) << std::setfill('0') << i << "." << format;
+  return name.str();
+}
+
+void write_shapes(const fs::path& dir, const std::string& stem,
+                  const std::vector<MatrixX3d>& shapes, const arapd::geometry::TriMesh& tmpl,
+                  const std::string& format) {
+  for (std::size_t i = 0; i < shapes.size(); ++i)
+    arapd::geometry::write_mesh((dir / numbered(stem, i, format)).string(), {shapes[i], tmpl.F},
+                                {format == "ply"});
+}
+
+int run(const Args& args) {
+  const fs::path out(args.out);
+  if (fs::exists(out) && !args.overwrite && !(fs::is_directory(out) && fs::is_empty(out)))
+    throw InputError("--out '" + args.out + "' exists and is not empty (use --overwrite)");
+  arapd::learn::TrainedModel model = arapd::learn::TrainedModel::load(args.run, args.gpu_backend);
+  std::unique_ptr<arapd::geometry::ShapeCollection> data;
+  const std::string data_dir = !args.data.empty() ? args.data : model.data_dir();
+  const bool needs_data = (args.interpolate.size() == 2 &&
+                           (is_index(args.interpolate[0]) || is_index(args.interpolate[1]))) ||
+                          is_index(args.reconstruct);
+  if (needs_data)
+    data = std::make_unique<arapd::geometry::ShapeCollection>(
+        arapd::geometry::read_shape_collection(data_dir));
+
+  const fs::path parent = fs::absolute(out).parent_path();
+  fs::create_directories(parent);
+  const fs::path temporary = parent / ("." + out.filename().string() + ".tmp-arapd-sample");
+  fs::remove_all(temporary);
+  fs::create_directories(temporary);
+  nlohmann::json summary = {{"run", args.run}};
+  try {
+    const arapd::geometry::TriMesh& tmpl = model.template_mesh();
+    if (!args.interpolate.empty()) {
+      const MatrixX3d a = load_shape(args.interpolate[0], args, model, data.get());
+      const MatrixX3d b = load_shape(args.interpolate[1], args, model, data.get());
+      write_shapes(temporary, "interpolation", model.interpolate(a, b, args.steps), tmpl,
+                   args.format);
+      summary["mode"] = "interpolate";
+      summary["from"] = args.interpolate[0];
+      summary["to"] = args.interpolate[1];
+      summary["steps"] = args.steps;
+      std::cout << "wrote " << args.steps << " interpolated shapes";
+    } else if (!args.reconstruct.empty()) {
+      const MatrixX3d shape = load_shape(args.reconstruct, args, model, data.get());
+      const auto result = model.reconstruct(shape);
+      arapd::geometry::write_mesh((temporary / ("reconstruction." + args.format)).string(),
+                                  {result.V, tmpl.F}, {args.format == "ply"});
+      arapd::geometry::write_mesh((temporary / ("input." + args.format)).string(), {shape, tmpl.F},
+                                  {args.format == "ply"});
+      const Eigen::VectorXf error = result.vertex_error.cast<float>();
+      arapd::geometry::write_npy(
+          (temporary / "vertex_error.npy").string(),
+          arapd::geometry::make_npy_array<float>({error.size()}, error.data()));
+      summary["mode"] = "reconstruct";
+      summary["shape"] = args.reconstruct;
+      summary["mean_vertex_error"] = result.vertex_error.mean();
+      summary["max_vertex_error"] = result.vertex_error.maxCoeff();
+      std::cout << "reconstruction: mean vertex error " << result.vertex_error.mean() << ", max "
+                << result.vertex_error.maxCoeff() << " (the data's units)";
+    } else {
+      const Eigen::MatrixXd codes = model.sample_codes(args.n, args.seed, args.sampler_steps);
+      write_shapes(temporary, "sample", model.decode(codes), tmpl, args.format);
+      const Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> rows =
+          codes.cast<float>();
+      arapd::geometry::write_npy(
+          (temporary / "codes.npy").string(),
+          arapd::geometry::make_npy_array<float>({rows.rows(), rows.cols()}, rows.data()));
+      summary["mode"] = "random";
+      summary["count"] = args.n;
+      summary["seed"] = args.seed;
+      std::cout << "wrote " << args.n << " random shapes";
+    }
+    std::ofstream(temporary / "summary.json") << summary.dump(2) << "\n";
+    if (fs::exists(out)) fs::remove_all(out);
+    fs::rename(temporary, out);
+  } catch (...) {
+    fs::remove_all(temporary);
+    throw;
+  }
+  std::cout << " to " << out.string() << "\n";
+  return 0;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{
+      "arapd-sample: random shapes, interpolations and reconstructions from a trained run."};
+  app.footer(
+      "Modes: default random (--n shapes: sample_XXX.ply and codes.npy); --interpolate A B "
+      "(interpolation_XXX.ply, --steps shapes from A to B); --reconstruct X (reconstruction.ply, "
+      "input.ply, vertex_error.npy). A and B and X are shape indices into the run's dataset or "
+      "mesh files registered to its template. summary.json says what was done.\nExit codes: 0 "
+      "success, 2 bad input or usage, 1 other failures.");
+  Args args;
+  app.add_option("--run", args.run, "run folder written by arapd-train (Stage I finished)")
+      ->required();
+  app.add_option("--out", args.out, "output folder")->required();
+  app.add_option("--n", args.n, "random mode: number of shapes")
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
+  app.add_option("--seed", args.seed, "random mode: sampler seed")->capture_default_str();
+  app.add_option("--sampler-steps", args.sampler_steps,
+                 "Heun steps of the EDM sampler (0: the run's config)")
+      ->check(CLI::NonNegativeNumber)
+      ->capture_default_str();
+  auto* interpolate = app.add_option("--interpolate", args.interpolate,
+                                     "two shapes A B (index or mesh file) to interpolate")
+                          ->expected(2);
+  app.add_option("--steps", args.steps, "interpolation: shapes from A to B, both included")
+      ->check(CLI::Range(2, 100000))
+      ->capture_default_str();
+  app.add_option("--reconstruct", args.reconstruct, "shape (index or mesh file) to reconstruct")
+      ->excludes(interpolate);
+  app.add_option("--data", args.data, "dataset for shape indices (default: the run's)");
+  app.add_option("--format", args.format, "ply or obj")
+      ->check(CLI::IsMember({"ply", "obj"}))
+      ->capture_default_str();
+  app.add_option("--gpu-backend", args.gpu_backend, "cpu | vulkan | cuda | auto")
+      ->check(CLI::IsMember({"cpu", "vulkan", "cuda", "auto"}))
+      ->capture_default_str();
+  app.add_flag("--overwrite", args.overwrite, "replace an existing non-empty --out");
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    const int code = app.exit(e);
+    return code == 0 ? 0 : 2;
+  }
+  try {
+    return run(args);
+  } catch (const InputError& e) {
+    std::cerr << "arapd-sample: " << e.what() << "\n";
+    return 2;
+  } catch (const std::exception& e) {
+    std::cerr << "arapd-sample: " << e.what() << "\n";
+    return 1;
+  }
+}
