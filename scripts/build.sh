@@ -10,6 +10,8 @@ jobs="${ARAPD_JOBS:-$(nproc)}"
 # ccache keys on the compiler command line; relative paths let clones elsewhere share the cache.
 export CCACHE_BASEDIR="${CCACHE_BASEDIR:-$root}"
 export CCACHE_NOHASHDIR="${CCACHE_NOHASHDIR:-1}"
+# learn/ compiles with a precompiled LibTorch header; ccache caches such compiles only with these.
+export CCACHE_SLOPPINESS="${CCACHE_SLOPPINESS:-pch_defines,time_macros,include_file_mtime,include_file_ctime}"
 cmake -S "$root" -B "$build" -DCMAKE_BUILD_TYPE=Release -DARAPD_BUILD_TESTS=ON \
   -DARAPD_BUILD_APPS=ON >/dev/null
 if [[ $# -gt 0 ]]; then
