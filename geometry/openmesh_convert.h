@@ -34,6 +34,7 @@ class OpenMeshErrorCapture {
     omlog().flush();
     omerr().disconnect(std::cerr);
     omerr().connect(text_);
+    omlog().disconnect(std::clog);  // OpenMesh's default target of omlog()
     omlog().disconnect(std::cerr);
     omlog().disconnect(std::cout);
     omlog().connect(log_);
@@ -44,7 +45,7 @@ class OpenMeshErrorCapture {
     omerr().disconnect(text_);
     omerr().connect(std::cerr);
     omlog().disconnect(log_);
-    omlog().connect(std::cerr);
+    omlog().connect(std::clog);
   }
   std::string text() {
     omerr().flush();

@@ -90,6 +90,33 @@ TEST(EdmLoss, UnreducedAndWeightedByLambda) {
   EXPECT_LT((loss - expected).abs().max().item<double>(), 1e-4);
 }
 
+// The sampler is deterministic without churn and seeded with it: the same seed gives the same
+// codes, churn changes them, and every step stays finite (EDM Algorithm 2, S_churn > 0).
+TEST(EdmSample, SeededDeterministicAndChurnChangesTheTrajectory) {
+  torch::manual_seed(8);
+  EDMPrecond net(LatentDenoiser(mlp_config(16, 1), 4), 0.5);
+  {
+    torch::NoGradGuard no_grad;
+    for (auto& p : net->parameters()) p.normal_(0.0, 0.2);
+  }
+  DiffusionConfig c;
+  c.steps = 8;
+  const EdmSchedule plain = EdmSchedule::from_config(c, 0.5);
+  c.s_churn = 40.0;
+  const EdmSchedule churn = EdmSchedule::from_config(c, 0.5);
+  auto draw = [&](const EdmSchedule& s, std::uint64_t seed) {
+    at::Generator g = at::make_generator<at::CPUGeneratorImpl>(seed);
+    return edm_sample(net, 16, s, g, torch::kCPU);
+  };
+  const torch::Tensor a = draw(plain, 1);
+  EXPECT_EQ(a.sizes(), (std::vector<std::int64_t>{16, 4}));
+  EXPECT_TRUE(torch::equal(a, draw(plain, 1)));
+  const torch::Tensor b = draw(churn, 1);
+  EXPECT_TRUE(torch::isfinite(b).all().item<bool>());
+  EXPECT_TRUE(torch::equal(b, draw(churn, 1)));
+  EXPECT_GT((a - b).abs().max().item<double>(), 1e-3);
+}
+
 struct Mixture {
   torch::Tensor means;    // (C, d)
   torch::Tensor weights;  // (C)
