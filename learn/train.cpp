@@ -89,7 +89,9 @@ TrainSummary train(const TrainOptions& options) {
         "--stage all: stages II and III (decoder and diffusion refinement) are not implemented "
         "yet; run --stage I");
   if (options.run_dir.empty()) throw InputError("--out: the run folder is required");
-  RunFolder run{fs::path(options.run_dir)};
+  fs::path root = fs::path(options.run_dir).lexically_normal();
+  if (root.filename().empty()) root = root.parent_path();  // "runs/x/" -> "runs/x"
+  RunFolder run{root};
 
   // Config, data and run folder are all checked before anything is created.
   Config config;
@@ -139,13 +141,28 @@ TrainSummary train(const TrainOptions& options) {
         << state.epoch << "\n";
   } else {
     state = make_stage_one(config, data.template_mesh, shapes, data.split.train, device);
-    fs::create_directories(run.checkpoints());
-    write_text_atomically(run.config(), config_text);
-    nlohmann::json info = {{"data", fs::absolute(data_dir).string()},
-                           {"stage", "I"},
-                           {"config_source", options.config_path},
-                           {"gpu_backend", options.gpu_backend}};
-    write_text_atomically(run.info(), info.dump(2) + "\n");
+    // The run folder appears complete or not at all: config, run.json and the epoch-0
+    // checkpoint are written into a hidden sibling that is renamed into place, so a run killed
+    // at any moment afterwards can be resumed.
+    const fs::path parent = fs::absolute(run.root).parent_path();
+    fs::create_directories(parent);
+    const RunFolder staging{parent / ("." + run.root.filename().string() + ".tmp-arapd-train")};
+    fs::remove_all(staging.root);
+    try {
+      fs::create_directories(staging.checkpoints());
+      write_text_atomically(staging.config(), config_text);
+      nlohmann::json info = {{"data", fs::absolute(data_dir).string()},
+                             {"stage", "I"},
+                             {"config_source", options.config_path},
+                             {"gpu_backend", options.gpu_backend}};
+      write_text_atomically(staging.info(), info.dump(2) + "\n");
+      save_checkpoint(staging.last().string(), state);
+      if (fs::exists(run.root)) fs::remove(run.root);  // an empty folder (checked above)
+      fs::rename(staging.root, run.root);
+    } catch (...) {
+      fs::remove_all(staging.root);
+      throw;
+    }
   }
   out << device_note << ", " << threads << " thread(s); " << shapes.size(0)
       << " training shapes of " << shapes.size(1) << " vertices\n";
@@ -182,6 +199,8 @@ TrainSummary train(const TrainOptions& options) {
                             " epoch(s) as asked");
   };
 
+  if (options.stop_after_epochs == 0)
+    throw TrainingStopped("stopped before the first epoch as asked");
   if (state.phase == Phase::kAutoencoder) {
     progress = std::make_unique<Progress>("stage I autoencoder", config.autoencoder.epochs,
                                           state.epoch, "shapes", out, options.terminal);

@@ -6,7 +6,8 @@
 //   config.toml          the configuration, copied in at the start (the run's source of truth)
 //   run.json             the data folder and the stage asked for
 //   log.jsonl            one JSON object per epoch and per event (stage, phase, epoch, loss, ...)
-//   checkpoints/last.pt  the latest checkpoint (atomic: written to a temporary name, renamed)
+//   checkpoints/last.pt  the latest checkpoint (atomic: written to a temporary name, renamed);
+//                        the folder itself appears only with its epoch-0 checkpoint in it
 //   checkpoints/stage1.pt  Stage I finished: autoencoder, hierarchy, codes, denoiser, EMA
 // Checkpoints hold the modules, the optimizers, the EMA, the RNG state and the step counters,
 // so `resume` continues a killed run and ends where an uninterrupted run with the same seed ends.

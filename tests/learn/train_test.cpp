@@ -61,7 +61,9 @@ TEST(Train, ResumeAfterAKillEqualsAnUninterruptedRun) {
   EXPECT_EQ(summary.diffusion_epochs, 3);
   ASSERT_TRUE(fs::is_regular_file(reference / "checkpoints" / "stage1.pt"));
   EXPECT_TRUE(fs::is_regular_file(reference / "config.toml"));
-  for (int stop_after : {2, 4}) {  // inside the autoencoder phase; inside the diffusion phase
+  // Before the first periodic checkpoint (0 epochs: killed at once), inside the autoencoder
+  // phase, inside the diffusion phase.
+  for (int stop_after : {0, 2, 4}) {
     const fs::path run = testing::fresh_folder("_" + std::to_string(stop_after));
     TrainOptions killed = tiny_options(run, out);
     killed.stop_after_epochs = stop_after;
