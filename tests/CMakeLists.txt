@@ -49,6 +49,12 @@ if(ARAPD_BUILD_APPS)
   set_tests_properties(apps.bench_vulkan_ratio_table PROPERTIES
                        PASS_REGULAR_EXPRESSION "percentile +vulkan .*[0-9]x"
                        SKIP_REGULAR_EXPRESSION "no usable Vulkan device;has no Vulkan;loader supports only")
+  # --validate checks every row against the kernel tolerances, on every backend there is.
+  add_test(NAME apps.bench_validate
+           COMMAND arapd-bench --gpu-backend cpu,vulkan --quick --only percentile,rotations --validate)
+  set_tests_properties(apps.bench_validate PROPERTIES
+                       PASS_REGULAR_EXPRESSION "validate: [1-9][0-9]* rows within tolerance"
+                       SKIP_REGULAR_EXPRESSION "no usable Vulkan device;has no Vulkan;loader supports only")
   add_test(NAME apps.bench_quick_json
            COMMAND arapd-bench --quick --only marching_cubes
                    --json "${CMAKE_CURRENT_BINARY_DIR}/bench-smoke.json")

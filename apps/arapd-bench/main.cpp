@@ -76,6 +76,44 @@ void print_ratio_table(const nlohmann::json& rows) {
 
 }  // namespace
 
+// --validate: the largest max_abs_err a row may report, per kernel, against the double-precision
+// reference each family computes (see the row notes for what the error is measured on). The
+// kernels run in float32 on inputs of unit scale, so 1e-5 leaves two orders of magnitude over
+// what every backend shows today (1e-7 .. 3e-9); the percentile selects an element and exact OT
+// solves a linear program, so both must agree exactly (OT up to the rounding of its cost sum).
+namespace {
+
+const std::map<std::string, double> kTolerances = {
+    {"chamfer+hausdorff", 1e-5},    {"chamfer_costmatrix", 1e-5}, {"marching_cubes", 1e-5},
+    {"marching_cubes_batch", 1e-5}, {"exact_ot", 1e-9},           {"percentile", 0.0},
+    {"rotation_fit_3x3", 1e-5},     {"rotation_fit_mesh", 1e-5},
+};
+
+// Prints one line per row over its tolerance (or without one) and a summary; returns the count.
+int validate_rows(const nlohmann::json& rows) {
+  int failures = 0;
+  for (const auto& row : rows) {
+    const std::string kernel = row["kernel"];
+    const auto tolerance = kTolerances.find(kernel);
+    const double err = row["max_abs_err"];
+    if (tolerance == kTolerances.end() || !(err <= tolerance->second)) {
+      ++failures;
+      std::printf("# validate: FAIL %s %s %s: max_abs_err %.3g, tolerance %s\n", kernel.c_str(),
+                  row["backend"].get<std::string>().c_str(), row["size"].get<std::string>().c_str(),
+                  err,
+                  tolerance == kTolerances.end() ? "none defined"
+                                                 : std::to_string(tolerance->second).c_str());
+    }
+  }
+  if (failures == 0)
+    std::printf("# validate: %zu rows within tolerance\n", rows.size());
+  else
+    std::printf("# validate: %d of %zu rows over tolerance\n", failures, rows.size());
+  return failures;
+}
+
+}  // namespace
+
 int main(int argc, char** argv) {
   CLI::App app{
       "arapd-bench: time the geometry kernels over a sweep of sizes, validated against the "
@@ -97,6 +135,10 @@ int main(int argc, char** argv) {
   bool list = false;
   app.add_flag("--list", list, "list the kernel families and exit");
   app.add_option("--threads", threads, "OpenMP threads (default: all hardware threads)");
+  bool validate = false;
+  app.add_flag("--validate", validate,
+               "check every row's max_abs_err against the kernel's documented tolerance "
+               "(kTolerances in main.cpp); exit 1 naming the rows that exceed it");
   CLI11_PARSE(app, argc, argv);
 
   auto& reg = arapd::bench::registry();
@@ -160,6 +202,7 @@ int main(int argc, char** argv) {
     }
   }
   print_ratio_table(rows);
+  int failures = validate ? validate_rows(rows) : 0;
   if (!json_path.empty()) {
     try {
       write_json_atomically(json_path, rows);
@@ -169,5 +212,5 @@ int main(int argc, char** argv) {
     }
     std::printf("# wrote %zu rows to %s\n", rows.size(), json_path.c_str());
   }
-  return 0;
+  return failures > 0 ? 1 : 0;
 }
