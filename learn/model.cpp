@@ -23,13 +23,6 @@ struct TrainedModel::State {
 
 namespace {
 
-Eigen::MatrixXd to_eigen(const torch::Tensor& t) {
-  torch::Tensor c = t.to(torch::kCPU, torch::kDouble).contiguous();
-  Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> m(c.size(0), c.size(1));
-  std::copy_n(c.data_ptr<double>(), m.size(), m.data());
-  return m;
-}
-
 torch::Tensor to_torch(const Eigen::MatrixXd& m, const torch::Device& device) {
   Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> f = m.cast<float>();
   return torch::from_blob(f.data(), {f.rows(), f.cols()}, torch::kFloat).clone().to(device);

@@ -8,6 +8,7 @@
 #include <sstream>
 
 #include "geometry/error.h"
+#include "geometry/file_util.h"
 #include "learn/tensor_convert.h"
 
 namespace arapd::learn {
@@ -126,9 +127,10 @@ void save_checkpoint(const std::string& path, StageOneState& state) {
   archive.write("codes", state.codes.to(torch::kCPU));
   archive.write("latent_mean", state.latent_mean.to(torch::kCPU));
   write_scalar(archive, "sigma_data", state.sigma_data);
-  const std::string temporary = path + ".tmp";
-  archive.save_to(temporary);
-  std::filesystem::rename(temporary, path);
+  geometry::detail::write_atomically(path, [&](const std::string& temporary) {
+    archive.save_to(temporary);
+    return true;
+  });
 }
 
 StageOneState load_checkpoint(const std::string& path, const Config& config,

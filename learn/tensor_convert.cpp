@@ -86,6 +86,14 @@ torch::Tensor to_tensor(const geometry::MatrixX3d& V, const torch::Device& devic
   return torch::from_blob(Vf.data(), {1, Vf.rows(), 3}, torch::kFloat).clone().to(device);
 }
 
+Eigen::MatrixXd to_eigen(const torch::Tensor& matrix) {
+  TORCH_CHECK(matrix.dim() == 2, "to_eigen: expected a 2-D tensor, got ", matrix.sizes());
+  const torch::Tensor c = matrix.detach().to(torch::kCPU, torch::kDouble).contiguous();
+  Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> m(c.size(0), c.size(1));
+  std::copy_n(c.data_ptr<double>(), m.size(), m.data());
+  return m;
+}
+
 geometry::MatrixX3d to_matrix(const torch::Tensor& shapes, std::int64_t b) {
   torch::Tensor row = shapes[b].to(torch::kCPU, torch::kDouble).contiguous();
   geometry::MatrixX3d V(row.size(0), 3);

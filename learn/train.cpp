@@ -9,6 +9,7 @@
 #include <nlohmann/json.hpp>
 
 #include "geometry/error.h"
+#include "geometry/file_util.h"
 #include "geometry/shape_collection.h"
 #include "learn/device.h"
 #include "learn/json_log.h"
@@ -30,15 +31,11 @@ std::string read_text(const fs::path& path) {
   return text.str();
 }
 
-void write_text_atomically(const fs::path& path, const std::string& text) {
-  const fs::path temporary = path.string() + ".tmp";
-  {
-    std::ofstream out(temporary, std::ios::binary | std::ios::trunc);
-    if (!out) throw std::runtime_error("cannot write '" + temporary.string() + "'");
-    out << text;
-    if (!out.flush()) throw std::runtime_error("cannot write '" + temporary.string() + "'");
-  }
-  fs::rename(temporary, path);
+// Files of the staging folder: its rename into place makes them appear atomically.
+void write_text(const fs::path& path, const std::string& text) {
+  std::ofstream out(path, std::ios::binary | std::ios::trunc);
+  if (!out || !(out << text) || !out.flush())
+    throw std::runtime_error("cannot write '" + path.string() + "'");
 }
 
 struct RunFolder {
@@ -150,12 +147,12 @@ TrainSummary train(const TrainOptions& options) {
     fs::remove_all(staging.root);
     try {
       fs::create_directories(staging.checkpoints());
-      write_text_atomically(staging.config(), config_text);
+      write_text(staging.config(), config_text);
       nlohmann::json info = {{"data", fs::absolute(data_dir).string()},
                              {"stage", "I"},
                              {"config_source", options.config_path},
                              {"gpu_backend", options.gpu_backend}};
-      write_text_atomically(staging.info(), info.dump(2) + "\n");
+      write_text(staging.info(), info.dump(2) + "\n");
       save_checkpoint(staging.last().string(), state);
       if (fs::exists(run.root)) fs::remove(run.root);  // an empty folder (checked above)
       fs::rename(staging.root, run.root);
@@ -221,9 +218,9 @@ TrainSummary train(const TrainOptions& options) {
     train_diffusion(state, on_epoch);
     progress->finish();
     checkpoint("stage I done");
-    const fs::path temporary = run.stage1().string() + ".tmp";
-    fs::copy_file(run.last(), temporary, fs::copy_options::overwrite_existing);
-    fs::rename(temporary, run.stage1());
+    geometry::detail::write_atomically(run.stage1().string(), [&](const std::string& temporary) {
+      return fs::copy_file(run.last(), temporary, fs::copy_options::overwrite_existing);
+    });
   }
   summary.autoencoder_epochs =
       state.phase == Phase::kAutoencoder ? state.epoch : config.autoencoder.epochs;

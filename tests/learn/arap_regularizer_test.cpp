@@ -8,6 +8,7 @@
 #include "geometry/icosphere.h"
 #include "geometry/random_shapes.h"
 #include "learn/mesh_autoencoder.h"
+#include "learn/tensor_convert.h"
 
 namespace arapd::learn {
 namespace {
@@ -31,13 +32,6 @@ Fixture make_fixture(int frequency = 3) {
   return f;
 }
 
-Eigen::MatrixXd to_dense(const torch::Tensor& t) {
-  torch::Tensor c = t.to(torch::kDouble).contiguous();
-  Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> m(c.size(0), c.size(1));
-  std::copy_n(c.data_ptr<double>(), m.size(), m.data());
-  return m;
-}
-
 // The gather/scatter H equals J^T Hbar J with geometry's sparse Hbar (the CPU reference).
 TEST(ArapLatentHessian, EqualsJtHbarJOfTheGeometryReference) {
   const Fixture f = make_fixture();
@@ -45,8 +39,8 @@ TEST(ArapLatentHessian, EqualsJtHbarJOfTheGeometryReference) {
   for (int d : {1, 7, 16}) {
     const torch::Tensor J = torch::randn({f.p.size(0) * 3, d}, torch::kDouble);
     const Eigen::MatrixXd expected =
-        to_dense(J).transpose() * (geometry::arap_hessian(f.mesh.V, f.adj) * to_dense(J));
-    const Eigen::MatrixXd got = to_dense(arap_latent_hessian(f.p, J, f.edges));
+        to_eigen(J).transpose() * (geometry::arap_hessian(f.mesh.V, f.adj) * to_eigen(J));
+    const Eigen::MatrixXd got = to_eigen(arap_latent_hessian(f.p, J, f.edges));
     EXPECT_LT((got - expected).cwiseAbs().maxCoeff(), 1e-9 * expected.cwiseAbs().maxCoeff())
         << "d = " << d;
   }

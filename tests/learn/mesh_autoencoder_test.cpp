@@ -25,13 +25,6 @@ Eigen::MatrixXd chebyshev_reference(const Eigen::MatrixXd& L, const Eigen::Matri
   return Y.rowwise() + b;
 }
 
-Eigen::MatrixXd to_dense(const torch::Tensor& t) {
-  torch::Tensor c = t.to(torch::kDouble).contiguous();
-  Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> m(c.size(0), c.size(1));
-  std::copy_n(c.data_ptr<double>(), m.size(), m.data());
-  return m;
-}
-
 TEST(ChebConv, MatchesDenseChebyshevPolynomialsForEveryBatchEntry) {
   torch::manual_seed(7);
   const geometry::TriMesh sphere = geometry::icosphere(3);  // 92 vertices
@@ -44,12 +37,12 @@ TEST(ChebConv, MatchesDenseChebyshevPolynomialsForEveryBatchEntry) {
     const torch::Tensor y = conv->forward(x, L_t);
     ASSERT_EQ(y.sizes(), (std::vector<std::int64_t>{L.rows(), 3, 7}));
     std::vector<Eigen::MatrixXd> W;
-    for (int k = 0; k < K; ++k) W.push_back(to_dense(conv->weight[k].detach()));
-    const Eigen::RowVectorXd b = to_dense(conv->bias.detach().view({1, -1}));
+    for (int k = 0; k < K; ++k) W.push_back(to_eigen(conv->weight[k].detach()));
+    const Eigen::RowVectorXd b = to_eigen(conv->bias.detach().view({1, -1}));
     for (int batch = 0; batch < 3; ++batch) {
       const Eigen::MatrixXd expected =
-          chebyshev_reference(Eigen::MatrixXd(L), to_dense(x.select(1, batch)), W, b);
-      const Eigen::MatrixXd got = to_dense(y.select(1, batch).detach());
+          chebyshev_reference(Eigen::MatrixXd(L), to_eigen(x.select(1, batch)), W, b);
+      const Eigen::MatrixXd got = to_eigen(y.select(1, batch).detach());
       EXPECT_LT((expected - got).cwiseAbs().maxCoeff(), 1e-4 * (1 + expected.cwiseAbs().maxCoeff()))
           << "K = " << K << ", batch entry " << batch;
     }

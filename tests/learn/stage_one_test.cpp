@@ -62,7 +62,10 @@ TEST(StageOneCheckpoint, RoundTripIsExactAndTrainingContinuesIdentically) {
   std::filesystem::create_directories(dir);
   const std::string path = (dir / "a.pt").string();
   save_checkpoint(path, state);
-  EXPECT_FALSE(std::filesystem::exists(path + ".tmp"));
+  // Written under a temporary name and renamed: the folder holds the checkpoint alone.
+  EXPECT_EQ(std::distance(std::filesystem::directory_iterator(dir),
+                          std::filesystem::directory_iterator()),
+            1);
   StageOneState loaded = load_checkpoint(path, state.config, torch::kCPU);
   expect_same_state(state, loaded);
   // Adam moments came back too: one more diffusion epoch from each gives identical weights.

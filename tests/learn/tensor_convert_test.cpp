@@ -18,13 +18,6 @@ SparseMatrixd random_sparse(int rows, int cols, int max_per_row, std::mt19937& r
   return m;
 }
 
-Eigen::MatrixXd to_dense(const torch::Tensor& t) {
-  torch::Tensor c = t.to(torch::kDouble).contiguous();
-  Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> m(c.size(0), c.size(1));
-  std::copy_n(c.data_ptr<double>(), m.size(), m.data());
-  return m;
-}
-
 // The operator's product equals the sparse product, and its gradient is the transpose product,
 // on random matrices of awkward sizes (empty rows included).
 TEST(SparseOperator, MatchesSparseProductAndItsTranspose) {
@@ -37,12 +30,12 @@ TEST(SparseOperator, MatchesSparseProductAndItsTranspose) {
     EXPECT_EQ(g.cols(), cols);
     const torch::Tensor x = torch::randn({cols, features}, torch::requires_grad());
     const torch::Tensor y = g.apply(x);
-    const Eigen::MatrixXd expected = m * to_dense(x.detach());
-    EXPECT_LT((to_dense(y.detach()) - expected).cwiseAbs().maxCoeff(), 1e-4) << rows << "x" << cols;
+    const Eigen::MatrixXd expected = m * to_eigen(x.detach());
+    EXPECT_LT((to_eigen(y.detach()) - expected).cwiseAbs().maxCoeff(), 1e-4) << rows << "x" << cols;
     const torch::Tensor upstream = torch::randn({rows, features});
     (y * upstream).sum().backward();
-    const Eigen::MatrixXd expected_grad = m.transpose() * to_dense(upstream);
-    EXPECT_LT((to_dense(x.grad()) - expected_grad).cwiseAbs().maxCoeff(), 1e-4)
+    const Eigen::MatrixXd expected_grad = m.transpose() * to_eigen(upstream);
+    EXPECT_LT((to_eigen(x.grad()) - expected_grad).cwiseAbs().maxCoeff(), 1e-4)
         << rows << "x" << cols;
   }
 }
