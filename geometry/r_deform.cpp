@@ -11,6 +11,20 @@ namespace arapd::geometry {
 std::vector<float> r_deform(const ShapeStackView& shapes, const ShapeStackView& reference,
                             const std::vector<std::vector<Index>>& closest,
                             const Adjacency& adjacency, const RDeformOptions& options) {
+  return r_deform(
+      shapes, reference, closest, adjacency, options,
+      [](const ShapeStackView& P, const ShapeStackView& Q, const std::vector<Index>& pairs,
+         const Adjacency& adj, const FitRotationsOptions& fit,
+         float* residuals) { fit_rotations(P, Q, pairs, adj, fit, nullptr, residuals); },
+      [](const float* values, std::int64_t rows, std::int64_t cols, double p, float* out) {
+        percentile(values, rows, cols, p, out);
+      });
+}
+
+std::vector<float> r_deform(const ShapeStackView& shapes, const ShapeStackView& reference,
+                            const std::vector<std::vector<Index>>& closest,
+                            const Adjacency& adjacency, const RDeformOptions& options,
+                            const FitResidualsFn& fit_residuals, const PercentileFn& pct_rows) {
   if (options.top_k < 1) {
     throw InputError("r_deform: top_k = " + std::to_string(options.top_k) + ", expected >= 1");
   }
@@ -47,8 +61,8 @@ std::vector<float> r_deform(const ShapeStackView& shapes, const ShapeStackView& 
       pairs.resize(m);
       for (std::int64_t b = 0; b < m; ++b) pairs[b] = closest[s0 + b][k];
       // r_i of eq. Eq:Deformation:i for every vertex, then the p_c-th percentile per shape.
-      fit_rotations(part, reference, pairs, adjacency, fit, nullptr, residuals.data());
-      percentile(residuals.data(), m, n, options.p_c, pct.data());
+      fit_residuals(part, reference, pairs, adjacency, fit, residuals.data());
+      pct_rows(residuals.data(), m, n, options.p_c, pct.data());
       for (std::int64_t b = 0; b < m; ++b) score[s0 + b] += pct[b];
     }
   }

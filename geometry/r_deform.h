@@ -10,6 +10,8 @@
 // affine energy with a k-th smallest over K shapes is not this function.)
 // The similarity and affine fits of the appendix are selected by mode.
 
+#include <cstdint>
+#include <functional>
 #include <vector>
 
 #include "geometry/adjacency.h"
@@ -35,5 +37,18 @@ struct RDeformOptions {
 std::vector<float> r_deform(const ShapeStackView& shapes, const ShapeStackView& reference,
                             const std::vector<std::vector<Index>>& closest,
                             const Adjacency& adjacency, const RDeformOptions& options = {});
+
+// The same score with the two kernels supplied by the caller (gpu/r_deform.h passes a kernel
+// backend's): fit(P, Q, pairs, adjacency, options, residuals) writes P.num_shapes * n residuals
+// as fit_rotations does (maps not needed), pct(values, rows, cols, p, out) as percentile does.
+using FitResidualsFn = std::function<void(
+    const ShapeStackView& P, const ShapeStackView& Q, const std::vector<Index>& pairs,
+    const Adjacency& adjacency, const FitRotationsOptions& options, float* residuals)>;
+using PercentileFn = std::function<void(const float* values, std::int64_t rows, std::int64_t cols,
+                                        double p, float* out)>;
+std::vector<float> r_deform(const ShapeStackView& shapes, const ShapeStackView& reference,
+                            const std::vector<std::vector<Index>>& closest,
+                            const Adjacency& adjacency, const RDeformOptions& options,
+                            const FitResidualsFn& fit, const PercentileFn& pct);
 
 }  // namespace arapd::geometry

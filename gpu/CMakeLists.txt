@@ -1,7 +1,7 @@
 # arapd_gpu: the kernel backend interface and its implementations (DESIGN.md section 3). The cpu
 # backend forwards to arapd_geometry; the Vulkan backend (vk::raii over SPIR-V embedded from
 # shaders/) is built when ARAPD_WITH_VULKAN is ON. No Torch, nothing about networks.
-add_library(arapd_gpu STATIC backend.cpp cpu_backend.cpp)
+add_library(arapd_gpu STATIC backend.cpp cpu_backend.cpp r_deform.cpp)
 add_library(arapd::gpu ALIAS arapd_gpu)
 arapd_target_defaults(arapd_gpu)
 target_include_directories(arapd_gpu PUBLIC "${PROJECT_SOURCE_DIR}")
