@@ -141,6 +141,17 @@ class SectionReader {
     }
   }
 
+  void boolean(const char* name, bool& out) {
+    const toml::node* node = find(name);
+    if (!node) return;
+    const auto* v = node->as_boolean();
+    if (!v) {
+      throw InputError(where(source_, *node) + ": " + qualified(name) +
+                       ": expected a boolean (true or false), got " + describe(*node));
+    }
+    out = v->get();
+  }
+
   // An integer is accepted for a double ("lr = 1"); a double is never accepted for an integer.
   void real(const char* name, double& out, const DoubleRange& range) {
     const toml::node* node = find(name);
@@ -182,23 +193,11 @@ class SectionReader {
   template <class Enum>
   void choice(const char* name, Enum& out,
               std::initializer_list<std::pair<const char*, Enum>> choices) {
-    const toml::node* node = find(name);
-    if (!node) return;
-    std::vector<std::string> names;
-    for (const auto& c : choices) names.push_back(in_quotes(c.first));
-    const auto* s = node->as_string();
-    if (!s) {
-      throw InputError(where(source_, *node) + ": " + qualified(name) + ": expected one of " +
-                       join(names) + ", got " + describe(*node));
-    }
-    for (const auto& c : choices) {
-      if (s->get() == c.first) {
-        out = c.second;
-        return;
-      }
-    }
-    throw InputError(where(source_, *node) + ": " + qualified(name) + " = " + in_quotes(s->get()) +
-                     " is not one of " + join(names));
+    choice_in(name, out, choices);
+  }
+  template <class Enum, std::size_t N>
+  void choice(const char* name, Enum& out, const std::pair<const char*, Enum> (&choices)[N]) {
+    choice_in(name, out, choices);
   }
 
   void reject_unknown() const {
@@ -217,6 +216,27 @@ class SectionReader {
   const toml::node* find(const char* name) {
     known_.emplace_back(name);
     return table_ ? table_->get(name) : nullptr;
+  }
+
+  template <class Enum, class Choices>
+  void choice_in(const char* name, Enum& out, const Choices& choices) {
+    const toml::node* node = find(name);
+    if (!node) return;
+    std::vector<std::string> names;
+    for (const auto& c : choices) names.push_back(in_quotes(c.first));
+    const auto* s = node->as_string();
+    if (!s) {
+      throw InputError(where(source_, *node) + ": " + qualified(name) + ": expected one of " +
+                       join(names) + ", got " + describe(*node));
+    }
+    for (const auto& c : choices) {
+      if (s->get() == c.first) {
+        out = c.second;
+        return;
+      }
+    }
+    throw InputError(where(source_, *node) + ": " + qualified(name) + " = " + in_quotes(s->get()) +
+                     " is not one of " + join(names));
   }
 
   std::string qualified(std::string_view name) const { return section_ + "." + std::string(name); }
@@ -242,6 +262,21 @@ class SectionReader {
   std::vector<std::string> known_;
 };
 
+// The choices of the enum fields read by name, shared by the reader and to_toml.
+constexpr std::pair<const char*, Generator> kGenerators[] = {
+    {"edm", Generator::kEdm},
+    {"rectified_flow", Generator::kRectifiedFlow},
+    {"prior", Generator::kPrior}};
+constexpr std::pair<const char*, ScoreFit> kScoreFits[] = {{"rigid", ScoreFit::kRigid},
+                                                           {"similarity", ScoreFit::kSimilarity},
+                                                           {"affine", ScoreFit::kAffine}};
+
+template <class Enum, std::size_t N>
+const char* choice_name(const std::pair<const char*, Enum> (&choices)[N], Enum value) {
+  for (const auto& c : choices)
+    if (c.second == value) return c.first;
+  return "?";
+}
 void read_run(SectionReader& r, RunConfig& c) {
   r.seed("seed", c.seed);
   r.integer("checkpoint_every", c.checkpoint_every, 0);
@@ -264,9 +299,12 @@ void read_autoencoder(SectionReader& r, AutoencoderConfig& c) {
   r.real("lr_decay", c.lr_decay, {0.0, true, 1.0, false});
   r.integer("lr_decay_every", c.lr_decay_every, 1);
   r.real("weight_decay", c.weight_decay, non_negative());
+  r.boolean("variational", c.variational);
+  r.real("kl_weight", c.kl_weight, non_negative());
 }
 
 void read_diffusion(SectionReader& r, DiffusionConfig& c) {
+  r.choice("generator", c.generator, kGenerators);
   r.choice(
       "architecture", c.architecture,
       {{"transformer", DenoiserArchitecture::kTransformer}, {"mlp", DenoiserArchitecture::kMlp}});
@@ -292,6 +330,36 @@ void read_diffusion(SectionReader& r, DiffusionConfig& c) {
   r.real("s_tmin", c.s_tmin, non_negative());
   r.real("s_tmax", c.s_tmax, non_negative());
   r.real("s_noise", c.s_noise, positive());
+}
+
+void read_stages(SectionReader& r, StagesConfig& c) {
+  r.integer("rounds", c.rounds, 0);
+  r.integer("autoencoder_epochs", c.autoencoder_epochs, 0);
+  r.integer("diffusion_epochs", c.diffusion_epochs, 0);
+  r.boolean("decoder_regularizer", c.decoder_regularizer);
+  r.boolean("latent_weighting", c.latent_weighting);
+  r.integer("eval_samples", c.eval_samples, 0);
+  r.integer("eval_fits", c.eval_fits, 0);
+}
+
+void read_regularizer(SectionReader& r, RegularizerConfig& c) {
+  r.real("weight", c.weight, non_negative());
+  r.integer("samples_per_step", c.samples_per_step, 1);
+  r.integer("samples_per_epoch", c.samples_per_epoch, 1);
+  r.integer("directions", c.directions, 0);
+  r.real("fd_step", c.fd_step, positive());
+  r.real("delta", c.delta, positive());
+  r.real("lr", c.lr, positive());
+  r.integer("sampler_steps", c.sampler_steps, 1);
+}
+
+void read_scoring(SectionReader& r, ScoringConfig& c) {
+  r.real("p_c", c.p_c, {0.0, false, 100.0, false});
+  r.choice("fit", c.fit, kScoreFits);
+  r.integer("top_k", c.top_k, 1);
+  r.integer("synthetic_factor", c.synthetic_factor, 0);
+  r.real("sigma0_factor", c.sigma0_factor, positive());
+  r.integer("sampler_steps", c.sampler_steps, 1);
 }
 
 // Constraints between fields, checked on the merged result (a field may keep its default).
@@ -321,6 +389,22 @@ void check_cross_fields(const Config& c, const std::string& source) {
     throw InputError(source + ": diffusion.sigma_max = " + format_double(dm.sigma_max) +
                      " must be greater than diffusion.sigma_min = " + format_double(dm.sigma_min));
   }
+  if (dm.generator == Generator::kPrior && !ae.variational) {
+    throw InputError(source +
+                     ": diffusion.generator = \"prior\" samples z ~ N(0, I), which only a "
+                     "variational autoencoder is trained for; set autoencoder.variational = true");
+  }
+  if (c.stages.eval_fits > c.stages.eval_samples) {
+    throw InputError(source + ": stages.eval_fits = " + std::to_string(c.stages.eval_fits) +
+                     " exceeds stages.eval_samples = " + std::to_string(c.stages.eval_samples) +
+                     " (e_t is measured on the first eval_fits of the sampled shapes)");
+  }
+  if (c.regularizer.directions > ae.latent_dim) {
+    throw InputError(source +
+                     ": regularizer.directions = " + std::to_string(c.regularizer.directions) +
+                     " exceeds autoencoder.latent_dim = " + std::to_string(ae.latent_dim) +
+                     " (0 means all d directions)");
+  }
   if (!(dm.s_tmax >= dm.s_tmin)) {
     throw InputError(source + ": diffusion.s_tmax = " + format_double(dm.s_tmax) +
                      " must be at least diffusion.s_tmin = " + format_double(dm.s_tmin));
@@ -336,6 +420,15 @@ const char* name(ReconstructionLoss l) {
 const char* name(DenoiserArchitecture a) {
   return a == DenoiserArchitecture::kMlp ? "mlp" : "transformer";
 }
+const char* name(Generator g) {
+  return choice_name(kGenerators, g);
+}
+const char* name(ScoreFit f) {
+  return choice_name(kScoreFits, f);
+}
+const char* boolean_text(bool b) {
+  return b ? "true" : "false";
+}
 
 std::string format_list(const std::vector<int>& values) {
   std::string s = "[";
@@ -350,18 +443,61 @@ auto fields(const RunConfig& c) {
 auto fields(const AutoencoderConfig& c) {
   return std::tie(c.architecture, c.latent_dim, c.channels, c.pooling, c.cheb_k, c.mlp_hidden,
                   c.loss, c.epochs, c.batch_size, c.lr, c.lr_decay, c.lr_decay_every,
-                  c.weight_decay);
+                  c.weight_decay, c.variational, c.kl_weight);
 }
 auto fields(const DiffusionConfig& c) {
-  return std::tie(c.architecture, c.tokens, c.width, c.depth, c.heads, c.ff_width, c.mlp_hidden,
-                  c.mlp_layers, c.epochs, c.repeats, c.batch_size, c.lr, c.ema_decay, c.p_mean,
-                  c.p_std, c.sigma_min, c.sigma_max, c.rho, c.steps, c.s_churn, c.s_tmin, c.s_tmax,
-                  c.s_noise);
+  return std::tie(c.generator, c.architecture, c.tokens, c.width, c.depth, c.heads, c.ff_width,
+                  c.mlp_hidden, c.mlp_layers, c.epochs, c.repeats, c.batch_size, c.lr, c.ema_decay,
+                  c.p_mean, c.p_std, c.sigma_min, c.sigma_max, c.rho, c.steps, c.s_churn, c.s_tmin,
+                  c.s_tmax, c.s_noise);
+}
+auto fields(const StagesConfig& c) {
+  return std::tie(c.rounds, c.autoencoder_epochs, c.diffusion_epochs, c.decoder_regularizer,
+                  c.latent_weighting, c.eval_samples, c.eval_fits);
+}
+auto fields(const RegularizerConfig& c) {
+  return std::tie(c.weight, c.samples_per_step, c.samples_per_epoch, c.directions, c.fd_step,
+                  c.delta, c.lr, c.sampler_steps);
+}
+auto fields(const ScoringConfig& c) {
+  return std::tie(c.p_c, c.fit, c.top_k, c.synthetic_factor, c.sigma0_factor, c.sampler_steps);
+}
+
+// Applies one "section.field=value" override to the parsed tree. The value is read as TOML; a
+// bare word that is not TOML ("prior") is taken as a string.
+void apply_override(toml::table& root, const std::string& override_text) {
+  const std::string label = "override '" + override_text + "'";
+  const std::size_t eq = override_text.find('=');
+  const std::size_t dot = override_text.find('.');
+  if (eq == std::string::npos || dot == std::string::npos || dot > eq || dot == 0 ||
+      dot + 1 == eq) {
+    throw InputError(label + ": expected section.field=value (e.g. stages.rounds=0)");
+  }
+  const std::string section = override_text.substr(0, dot);
+  const std::string field = override_text.substr(dot + 1, eq - dot - 1);
+  const std::string value = override_text.substr(eq + 1);
+  toml::table parsed;
+  try {
+    parsed = toml::parse("v = " + value, std::string_view(label));
+  } catch (const toml::parse_error&) {
+    try {
+      parsed = toml::parse("v = \"" + value + "\"", std::string_view(label));
+    } catch (const toml::parse_error& e) {
+      throw InputError(label + ": the value is not TOML: " + std::string(e.description()));
+    }
+  }
+  toml::node* existing = root.get(section);
+  if (existing && !existing->is_table()) {
+    throw InputError(label + ": " + section + " is not a section");
+  }
+  if (!existing) root.insert(section, toml::table{});
+  root[section].as_table()->insert_or_assign(field, *parsed.get("v"));
 }
 
 }  // namespace
 
-Config parse_config(std::string_view toml_text, const std::string& source) {
+Config parse_config(std::string_view toml_text, const std::string& source,
+                    const std::vector<std::string>& overrides) {
   toml::table root;
   try {
     root = toml::parse(toml_text, std::string_view(source));
@@ -372,7 +508,10 @@ Config parse_config(std::string_view toml_text, const std::string& source) {
                      std::to_string(p.column) + ": " + std::string(e.description()));
   }
 
-  const std::vector<std::string> sections = {"run", "autoencoder", "diffusion"};
+  for (const std::string& o : overrides) apply_override(root, o);
+
+  const std::vector<std::string> sections = {"run",    "autoencoder", "diffusion",
+                                             "stages", "regularizer", "scoring"};
   for (const auto& [key, node] : root) {
     bool known = false;
     for (const std::string& s : sections) known = known || key.str() == s;
@@ -390,21 +529,23 @@ Config parse_config(std::string_view toml_text, const std::string& source) {
   }
 
   Config config;
-  SectionReader run(root["run"].as_table(), "run", source);
-  read_run(run, config.run);
-  run.reject_unknown();
-  SectionReader autoencoder(root["autoencoder"].as_table(), "autoencoder", source);
-  read_autoencoder(autoencoder, config.autoencoder);
-  autoencoder.reject_unknown();
-  SectionReader diffusion(root["diffusion"].as_table(), "diffusion", source);
-  read_diffusion(diffusion, config.diffusion);
-  diffusion.reject_unknown();
+  auto read_section = [&](const char* name, auto&& read, auto& into) {
+    SectionReader reader(root[name].as_table(), name, source);
+    read(reader, into);
+    reader.reject_unknown();
+  };
+  read_section("run", read_run, config.run);
+  read_section("autoencoder", read_autoencoder, config.autoencoder);
+  read_section("diffusion", read_diffusion, config.diffusion);
+  read_section("stages", read_stages, config.stages);
+  read_section("regularizer", read_regularizer, config.regularizer);
+  read_section("scoring", read_scoring, config.scoring);
 
   check_cross_fields(config, source);
   return config;
 }
 
-Config read_config(const std::string& path) {
+Config read_config(const std::string& path, const std::vector<std::string>& overrides) {
   // A directory opens as a stream on Linux and reads as empty, which would silently give the
   // defaults; reject it by name like any other unreadable path.
   std::error_code ec;
@@ -416,7 +557,7 @@ Config read_config(const std::string& path) {
   std::ostringstream text;
   text << in.rdbuf();
   if (in.bad()) throw InputError(path + ": error while reading the config file");
-  return parse_config(text.str(), path);
+  return parse_config(text.str(), path, overrides);
 }
 
 std::string to_toml(const Config& config) {
@@ -443,7 +584,10 @@ std::string to_toml(const Config& config) {
       << "lr_decay = " << format_double(ae.lr_decay) << "\n"
       << "lr_decay_every = " << ae.lr_decay_every << "\n"
       << "weight_decay = " << format_double(ae.weight_decay) << "\n"
+      << "variational = " << boolean_text(ae.variational) << "\n"
+      << "kl_weight = " << format_double(ae.kl_weight) << "\n"
       << "\n[diffusion]\n"
+      << "generator = " << in_quotes(name(dm.generator)) << "\n"
       << "architecture = " << in_quotes(name(dm.architecture)) << "\n"
       << "tokens = " << dm.tokens << "\n"
       << "width = " << dm.width << "\n"
@@ -467,12 +611,40 @@ std::string to_toml(const Config& config) {
       << "s_tmin = " << format_double(dm.s_tmin) << "\n"
       << "s_tmax = " << format_double(dm.s_tmax) << "\n"
       << "s_noise = " << format_double(dm.s_noise) << "\n";
+  const StagesConfig& st = config.stages;
+  out << "\n[stages]\n"
+      << "rounds = " << st.rounds << "\n"
+      << "autoencoder_epochs = " << st.autoencoder_epochs << "\n"
+      << "diffusion_epochs = " << st.diffusion_epochs << "\n"
+      << "decoder_regularizer = " << boolean_text(st.decoder_regularizer) << "\n"
+      << "latent_weighting = " << boolean_text(st.latent_weighting) << "\n"
+      << "eval_samples = " << st.eval_samples << "\n"
+      << "eval_fits = " << st.eval_fits << "\n";
+  const RegularizerConfig& rg = config.regularizer;
+  out << "\n[regularizer]\n"
+      << "weight = " << format_double(rg.weight) << "\n"
+      << "samples_per_step = " << rg.samples_per_step << "\n"
+      << "samples_per_epoch = " << rg.samples_per_epoch << "\n"
+      << "directions = " << rg.directions << "\n"
+      << "fd_step = " << format_double(rg.fd_step) << "\n"
+      << "delta = " << format_double(rg.delta) << "\n"
+      << "lr = " << format_double(rg.lr) << "\n"
+      << "sampler_steps = " << rg.sampler_steps << "\n";
+  const ScoringConfig& sc = config.scoring;
+  out << "\n[scoring]\n"
+      << "p_c = " << format_double(sc.p_c) << "\n"
+      << "fit = " << in_quotes(name(sc.fit)) << "\n"
+      << "top_k = " << sc.top_k << "\n"
+      << "synthetic_factor = " << sc.synthetic_factor << "\n"
+      << "sigma0_factor = " << format_double(sc.sigma0_factor) << "\n"
+      << "sampler_steps = " << sc.sampler_steps << "\n";
   return out.str();
 }
 
 bool operator==(const Config& a, const Config& b) {
   return fields(a.run) == fields(b.run) && fields(a.autoencoder) == fields(b.autoencoder) &&
-         fields(a.diffusion) == fields(b.diffusion);
+         fields(a.diffusion) == fields(b.diffusion) && fields(a.stages) == fields(b.stages) &&
+         fields(a.regularizer) == fields(b.regularizer) && fields(a.scoring) == fields(b.scoring);
 }
 
 }  // namespace arapd::learn

@@ -9,9 +9,23 @@
 //   [run]          seed, checkpoint_every, threads
 //   [autoencoder]  architecture, latent_dim, channels, pooling, cheb_k, mlp_hidden, loss,
 //                  epochs, batch_size, lr, lr_decay, lr_decay_every, weight_decay
-//   [diffusion]    architecture, tokens, width, depth, heads, ff_width, mlp_hidden, mlp_layers,
-//                  epochs, repeats, batch_size, lr, ema_decay, p_mean, p_std, sigma_min,
-//                  sigma_max, rho, steps, s_churn, s_tmin, s_tmax, s_noise
+//   [autoencoder]  ... variational, kl_weight
+//   [diffusion]    generator, architecture, tokens, width, depth, heads, ff_width, mlp_hidden,
+//                  mlp_layers, epochs, repeats, batch_size, lr, ema_decay, p_mean, p_std,
+//                  sigma_min, sigma_max, rho, steps, s_churn, s_tmin, s_tmax, s_noise
+//   [stages]       rounds, autoencoder_epochs, diffusion_epochs, decoder_regularizer,
+//                  latent_weighting, eval_samples, eval_fits
+//   [regularizer]  weight, samples_per_step, samples_per_epoch, directions, fd_step, delta, lr,
+//                  sampler_steps
+//   [scoring]      p_c, fit, top_k, synthetic_factor, sigma0_factor, sampler_steps
+//
+// The paper's ablations and baseline are settings of these fields (docs/training.md):
+//   NoReg      stages.rounds = 0 (Stage I only: plain AE + latent diffusion)
+//   NoDeReg    stages.decoder_regularizer = false (Stage II skipped: the decoder stays fixed)
+//   NoLaReg    stages.latent_weighting = false (Stage III trains on p_data only)
+//   AlterDiff  diffusion.generator = "rectified_flow"
+//   ARAPReg    autoencoder.variational = true, diffusion.generator = "prior",
+//              stages.latent_weighting = false (VAE, l_reg on z ~ N(0, I), prior sampling)
 //
 // An unknown section or field, a value of the wrong type, or a value out of range is an error
 // (geometry::InputError naming the file, the field and what was expected); so is a latent_dim
@@ -60,9 +74,21 @@ struct AutoencoderConfig {
   double lr_decay = 0.99;                             // step decay factor, in (0, 1]
   int lr_decay_every = 1;                             // epochs between decays (>= 1)
   double weight_decay = 0.0;                          // Adam L2 weight decay (>= 0)
+  // ARAPReg baseline: a VAE encoder (mean and log-variance heads, reparameterized codes in
+  // training, the mean at inference) with kl_weight * KL(q(z|S) || N(0, I)) added to the loss.
+  bool variational = false;
+  double kl_weight = 1e-5;  // weight of the KL term per shape, summed over d (>= 0)
+};
+
+// What generates latent codes.
+enum class Generator {
+  kEdm,            // "edm": EDM latent diffusion (the method)
+  kRectifiedFlow,  // "rectified_flow": rectified flow, same backbone (ablation AlterDiff)
+  kPrior,          // "prior": z ~ N(0, I), no latent model (ARAPReg baseline; needs variational)
 };
 
 struct DiffusionConfig {
+  Generator generator = Generator::kEdm;
   DenoiserArchitecture architecture = DenoiserArchitecture::kTransformer;
   int tokens = 8;            // latent split into this many tokens; must divide latent_dim (>= 1)
   int width = 256;           // token width of the transformer (>= 1, divisible by heads)
@@ -91,19 +117,71 @@ struct DiffusionConfig {
   double s_noise = 1.0;      // noise inflation of churn (> 0)
 };
 
+// The alternation after Stage I (paper appendix "Hyper Parameters": 10 rounds of 50 AE + 100 LD
+// epochs).
+struct StagesConfig {
+  int rounds = 10;                  // K rounds of (Stage II, Stage III) (>= 0; 0 = NoReg)
+  int autoencoder_epochs = 50;      // Stage II epochs per round (>= 0)
+  int diffusion_epochs = 100;       // Stage III epochs per round (>= 0)
+  bool decoder_regularizer = true;  // Stage II l_reg on p_sync (false = NoDeReg: no Stage II)
+  bool latent_weighting = true;     // Stage III weighted p_sync term (false = NoLaReg)
+  // The paper's convergence plot: after every round, d_W between this many sampled shapes and
+  // the training shapes, and e_t over the first eval_fits of them (datasets with a body
+  // model), logged as estimates (>= 0; 0 = not measured). Drawn from their own seeded stream,
+  // so they do not change the training.
+  int eval_samples = 0;
+  int eval_fits = 0;
+};
+
+// Stage II: reconstruction + weight * E_{z ~ p_sync} l_reg(m(z)) (paper eq. Eq:AE:Finetuning).
+struct RegularizerConfig {
+  // Weight of the l_reg term against the reconstruction (>= 0). The paper writes the sum
+  // unweighted; against the l1 loss in metres, 1.0 doubled the demo's reconstruction error in
+  // one round while 1e-3 lowered l_reg and kept it (docs/training.md).
+  double weight = 1e-3;
+  int samples_per_step = 150;     // p_sync codes in each step's l_reg mean (>= 1)
+  int samples_per_epoch = 12800;  // p_sync codes drawn per epoch, steps pick from them (>= 1)
+  int directions = 0;             // k random latent directions for J (0 = all d) (>= 0)
+  double fd_step = 0.01;          // forward-difference step, in units of sigma_data (> 0)
+  double delta = 1e-10;           // E = J^T J + delta I, relative to trace(J^T J) / d (> 0)
+  double lr = 1e-4;               // Adam learning rate of the fine-tuning (> 0)
+  int sampler_steps = 18;         // Heun (or Euler) steps for drawing p_sync (>= 1)
+};
+
+// Which per-vertex map r_deform fits (paper section "Stage III" and its appendix variants).
+enum class ScoreFit { kRigid, kSimilarity, kAffine };
+
+// Stage III: scores, weights and the weighted synthetic term (paper eq. Eq:DM:Loss2).
+struct ScoringConfig {
+  double p_c = 80.0;                // percentile of the per-vertex residuals, in [0, 100]
+  ScoreFit fit = ScoreFit::kRigid;  // "rigid", "similarity" or "affine"
+  int top_k = 1;                    // mean r_deform over the top_k closest training shapes (>= 1)
+  int synthetic_factor = 4;  // synthetic p_sync codes per epoch = factor * N training codes (>= 0)
+  double sigma0_factor = 0.5;  // sigma_0 = factor * mean nearest-neighbour code distance (> 0)
+  int sampler_steps = 18;      // sampler steps for drawing p_sync (>= 1)
+};
+
 struct Config {
   RunConfig run;
   AutoencoderConfig autoencoder;
   DiffusionConfig diffusion;
+  StagesConfig stages;
+  RegularizerConfig regularizer;
+  ScoringConfig scoring;
 };
 
 // Parses TOML text. `source` names the text in errors (a path, or "<string>").
 // Throws geometry::InputError on a syntax error (with line and column), an unknown section or
 // field, a wrong type, or an out-of-range value.
-Config parse_config(std::string_view toml_text, const std::string& source = "<string>");
+// `overrides` are "section.field=value" assignments (value in TOML syntax, e.g.
+// "stages.rounds=0", "diffusion.generator=\"prior\"" or "diffusion.generator=prior": a bare word
+// that is not a TOML value is taken as a string), applied over the text before checking; errors
+// in them name the override.
+Config parse_config(std::string_view toml_text, const std::string& source = "<string>",
+                    const std::vector<std::string>& overrides = {});
 
 // Reads and parses a TOML file; an unreadable file is an InputError naming it.
-Config read_config(const std::string& path);
+Config read_config(const std::string& path, const std::vector<std::string>& overrides = {});
 
 // The configuration as TOML text with every field, which parse_config reads back to an equal
 // Config (doubles printed exactly).

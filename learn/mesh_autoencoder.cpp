@@ -54,6 +54,7 @@ MeshAutoencoderImpl::MeshAutoencoderImpl(const AutoencoderConfig& config,
         "mlp_encoder",
         torch::nn::Sequential(torch::nn::Linear(flat, h), torch::nn::ELU(), torch::nn::Linear(h, h),
                               torch::nn::ELU(), torch::nn::Linear(h, d)));
+    if (config.variational) logvar_fc_ = register_module("logvar_fc", torch::nn::Linear(flat, d));
     mlp_decoder_ = register_module(
         "mlp_decoder",
         torch::nn::Sequential(torch::nn::Linear(d, h), torch::nn::ELU(), torch::nn::Linear(h, h),
@@ -77,6 +78,7 @@ MeshAutoencoderImpl::MeshAutoencoderImpl(const AutoencoderConfig& config,
                           ChebConv(l == 0 ? 3 : c[l - 1], c[l], config.cheb_k)));
     const std::int64_t coarse = level_sizes_[levels] * c[levels - 1];
     encoder_fc_ = register_module("encoder_fc", torch::nn::Linear(coarse, d));
+    if (config.variational) logvar_fc_ = register_module("logvar_fc", torch::nn::Linear(coarse, d));
     decoder_fc_ = register_module("decoder_fc", torch::nn::Linear(d, coarse));
     // Decoder level l (from coarse to fine) maps c[l] to c[l - 1] on mesh l; a last convolution
     // maps c[0] to the 3 coordinates on the template.
@@ -90,20 +92,35 @@ MeshAutoencoderImpl::MeshAutoencoderImpl(const AutoencoderConfig& config,
   to(device);
 }
 
-torch::Tensor MeshAutoencoderImpl::encode(const torch::Tensor& vertices) {
+// The input of the mean (and log-variance) head: the flattened normalized vertices for "mlp"
+// (whose mean head is the whole mlp_encoder), the coarsest level's features for "chebyshev".
+torch::Tensor MeshAutoencoderImpl::features(const torch::Tensor& vertices) {
   TORCH_CHECK(vertices.dim() == 3 && vertices.size(1) == num_vertices_ && vertices.size(2) == 3,
               "mesh autoencoder: expected vertices (B, ", num_vertices_, ", 3), got ",
               vertices.sizes());
   const auto batch = vertices.size(0);
   torch::Tensor x = (vertices - mean_) / std_;
-  if (mlp_encoder_) return mlp_encoder_->forward(x.reshape({batch, -1}));
+  if (mlp_encoder_) return x.reshape({batch, -1});
   x = x.permute({1, 0, 2});  // node-major (n, B, C)
   for (std::size_t l = 0; l < encoder_convs_.size(); ++l) {
     x = torch::elu(encoder_convs_[l]->forward(x, laplacians_[l]));
     const auto c = x.size(2);
     x = down_[l].apply(x.reshape({x.size(0), -1})).view({level_sizes_[l + 1], batch, c});
   }
-  return encoder_fc_->forward(x.permute({1, 0, 2}).reshape({batch, -1}));
+  return x.permute({1, 0, 2}).reshape({batch, -1});
+}
+
+torch::Tensor MeshAutoencoderImpl::encode(const torch::Tensor& vertices) {
+  const torch::Tensor f = features(vertices);
+  return mlp_encoder_ ? mlp_encoder_->forward(f) : encoder_fc_->forward(f);
+}
+
+std::pair<torch::Tensor, torch::Tensor> MeshAutoencoderImpl::encode_distribution(
+    const torch::Tensor& vertices) {
+  TORCH_CHECK(logvar_fc_, "mesh autoencoder: encode_distribution needs autoencoder.variational");
+  const torch::Tensor f = features(vertices);
+  const torch::Tensor mean = mlp_encoder_ ? mlp_encoder_->forward(f) : encoder_fc_->forward(f);
+  return {mean, logvar_fc_->forward(f)};
 }
 
 torch::Tensor MeshAutoencoderImpl::decode(const torch::Tensor& z) {
@@ -136,6 +153,10 @@ torch::Tensor reconstruction_loss(const torch::Tensor& prediction, const torch::
   const torch::Tensor diff = prediction - target;
   if (loss == ReconstructionLoss::kL1) return diff.abs().mean({1, 2});
   return diff.square().sum(2).mean(1);
+}
+
+torch::Tensor kl_divergence(const torch::Tensor& mean, const torch::Tensor& logvar) {
+  return 0.5 * (mean.square() + logvar.exp() - 1.0 - logvar).sum(1);
 }
 
 std::pair<torch::Tensor, torch::Tensor> vertex_statistics(const torch::Tensor& shapes) {

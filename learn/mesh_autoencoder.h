@@ -46,13 +46,17 @@ class MeshAutoencoderImpl : public torch::nn::Module {
                       const torch::Tensor& mean, const torch::Tensor& std,
                       const torch::Device& device);
 
-  // vertices (B, n, 3) -> z (B, d)
+  // vertices (B, n, 3) -> z (B, d); the mean code of a variational encoder.
   torch::Tensor encode(const torch::Tensor& vertices);
+  // Variational encoder (config.variational, the ARAPReg baseline): {mean, log-variance}, each
+  // (B, d), of q(z | S). The log-variance head reads the same features as the mean head.
+  std::pair<torch::Tensor, torch::Tensor> encode_distribution(const torch::Tensor& vertices);
   // z (B, d) -> vertices (B, n, 3)
   torch::Tensor decode(const torch::Tensor& z);
   torch::Tensor forward(const torch::Tensor& vertices) { return decode(encode(vertices)); }
 
   int latent_dim() const { return config_.latent_dim; }
+  bool variational() const { return config_.variational; }
   std::int64_t num_vertices() const { return num_vertices_; }
 
  private:
@@ -65,6 +69,8 @@ class MeshAutoencoderImpl : public torch::nn::Module {
   std::vector<std::int64_t> level_sizes_;
   std::vector<ChebConv> encoder_convs_, decoder_convs_;
   torch::nn::Linear encoder_fc_{nullptr}, decoder_fc_{nullptr};
+  torch::nn::Linear logvar_fc_{nullptr};  // variational only: features -> log-variance
+  torch::Tensor features(const torch::Tensor& vertices);  // what the mean head reads
   // MLP architecture.
   torch::nn::Sequential mlp_encoder_{nullptr}, mlp_decoder_{nullptr};
 };
@@ -75,6 +81,10 @@ TORCH_MODULE(MeshAutoencoder);
 // ||x_i - y_i||^2. Unreduced over the batch; the training loop reduces.
 torch::Tensor reconstruction_loss(const torch::Tensor& prediction, const torch::Tensor& target,
                                   ReconstructionLoss loss);
+
+// KL(N(mean, exp(logvar)) || N(0, I)) per shape (B): 0.5 sum_d (mean^2 + exp(logvar) - 1 -
+// logvar).
+torch::Tensor kl_divergence(const torch::Tensor& mean, const torch::Tensor& logvar);
 
 // The per-vertex (n, 3) mean and std of training shapes (S, n, 3); std is floored at 1e-3 of its
 // mean over the template so a vertex that never moves does not divide by zero.

@@ -35,15 +35,23 @@ TrainedModel::TrainedModel(TrainedModel&&) noexcept = default;
 TrainedModel& TrainedModel::operator=(TrainedModel&&) noexcept = default;
 TrainedModel::~TrainedModel() = default;
 
-TrainedModel TrainedModel::load(const std::string& run_dir, const std::string& gpu_backend) {
+TrainedModel TrainedModel::load(const std::string& run_dir, const std::string& gpu_backend,
+                                const std::string& checkpoint_name) {
   const fs::path root(run_dir);
   const fs::path config_path = root / "config.toml";
-  const fs::path checkpoint = root / "checkpoints" / "stage1.pt";
   if (!fs::is_regular_file(config_path))
     throw geometry::InputError("--run '" + run_dir + "': no config.toml (not a run folder)");
+  fs::path checkpoint = root / "checkpoints" / (checkpoint_name + ".pt");
+  if (checkpoint_name.empty()) {
+    checkpoint = root / "checkpoints" / "final.pt";
+    if (!fs::is_regular_file(checkpoint)) checkpoint = root / "checkpoints" / "stage1.pt";
+  }
   if (!fs::is_regular_file(checkpoint))
-    throw geometry::InputError("--run '" + run_dir + "': no " + checkpoint.string() +
-                               " (Stage I has not finished; resume it with arapd-train --resume)");
+    throw geometry::InputError(
+        "--run '" + run_dir + "': no " + checkpoint.string() +
+        (checkpoint_name.empty() || checkpoint_name == "stage1"
+             ? " (Stage I has not finished; resume it with arapd-train --resume)"
+             : " (no checkpoint of that name)"));
   const Config config = read_config(config_path.string());
   const torch::Device device = network_device(gpu_backend);
   set_torch_threads(config.run.threads);
@@ -78,12 +86,8 @@ const std::string& TrainedModel::data_dir() const {
 
 Eigen::MatrixXd TrainedModel::sample_codes(std::int64_t count, std::uint64_t seed,
                                            int sampler_steps) {
-  StageOneState& s = state_->stage;
-  EdmSchedule schedule = s.schedule();
-  if (sampler_steps > 0) schedule.steps = sampler_steps;
   at::Generator generator = at::make_generator<at::CPUGeneratorImpl>(seed);
-  const torch::Tensor centred = edm_sample(s.denoiser_ema, count, schedule, generator, s.device);
-  return to_eigen(centred.to(torch::kCPU) + s.latent_mean);
+  return to_eigen(draw_codes(state_->stage, count, sampler_steps, generator));
 }
 
 std::vector<geometry::MatrixX3d> TrainedModel::decode(const Eigen::MatrixXd& codes) {
@@ -117,6 +121,10 @@ Eigen::MatrixXd TrainedModel::training_codes() const {
   return to_eigen(state_->stage.codes);
 }
 
+const std::vector<std::int64_t>& TrainedModel::train_indices() const {
+  return state_->stage.train_indices;
+}
+
 std::vector<geometry::MatrixX3d> TrainedModel::interpolate(const geometry::MatrixX3d& a,
                                                            const geometry::MatrixX3d& b,
                                                            int steps) {
@@ -136,6 +144,53 @@ TrainedModel::Reconstruction TrainedModel::reconstruct(const geometry::MatrixX3d
   Reconstruction result;
   result.V = decode(encode({shape})).front();
   result.vertex_error = (result.V - shape).rowwise().norm();
+  return result;
+}
+
+// ARAPReg's e_r protocol: the decoder is frozen and only the codes move. Gradients are taken
+// with respect to the codes alone (torch::autograd::grad), so the decoder's parameters and their
+// .grad stay untouched; the modules stay in eval mode. Each shape keeps its best code seen, so
+// the result is never worse than the encoder's on the objective.
+Eigen::MatrixXd TrainedModel::optimize_codes(const std::vector<geometry::MatrixX3d>& shapes,
+                                             int iterations, double lr) {
+  if (iterations < 0 || !(lr > 0))
+    throw geometry::InputError("optimize_codes: iterations " + std::to_string(iterations) +
+                               " and rate " + std::to_string(lr) +
+                               ", expected iterations >= 0 and rate > 0");
+  const Eigen::MatrixXd init = encode(shapes);
+  if (iterations == 0 || shapes.empty()) return init;
+  StageOneState& s = state_->stage;
+  torch::AutoGradMode grad_mode(true);
+  Eigen::MatrixXd result = init;
+  constexpr std::size_t kChunk = 64;  // shapes per batch: bounds the decoder's activations
+  for (std::size_t begin = 0; begin < shapes.size(); begin += kChunk) {
+    const std::size_t end = std::min(shapes.size(), begin + kChunk);
+    const auto rows = static_cast<Eigen::Index>(end - begin);
+    std::vector<torch::Tensor> parts;
+    for (std::size_t i = begin; i < end; ++i) parts.push_back(to_tensor(shapes[i], s.device));
+    const torch::Tensor target = torch::cat(parts);
+    torch::Tensor z = to_torch(init.middleRows(static_cast<Eigen::Index>(begin), rows), s.device)
+                          .requires_grad_(true);
+    torch::optim::Adam optimizer({z}, torch::optim::AdamOptions(lr));
+    torch::Tensor best = z.detach().clone();
+    torch::Tensor best_loss = torch::full({rows}, std::numeric_limits<float>::infinity(),
+                                          torch::TensorOptions().device(s.device));
+    for (int it = 0; it <= iterations; ++it) {
+      // Per shape: mean over vertices of the squared distance.
+      const torch::Tensor loss = (s.autoencoder->decode(z) - target).pow(2).sum(-1).mean(-1);
+      {
+        torch::NoGradGuard no_grad;
+        const torch::Tensor better = loss.detach() < best_loss;
+        best_loss = torch::where(better, loss.detach(), best_loss);
+        best = torch::where(better.unsqueeze(1), z.detach(), best);
+      }
+      if (it == iterations) break;  // the last evaluation only scores the final step
+      // Summed over shapes: each code's gradient is that of its own shape's loss.
+      z.mutable_grad() = torch::autograd::grad({loss.sum()}, {z})[0];
+      optimizer.step();
+    }
+    result.middleRows(static_cast<Eigen::Index>(begin), rows) = to_eigen(best.to(torch::kCPU));
+  }
   return result;
 }
 

@@ -1,6 +1,6 @@
 #pragma once
-// A trained run, loaded for use (`arapd-sample`, later `arapd-eval`): the autoencoder and the EMA
-// denoiser of RUN/checkpoints/stage1.pt with the run's config. No LibTorch in this header.
+// A trained run, loaded for use (`arapd-sample`, `arapd-eval`): the autoencoder and the EMA
+// denoiser of a checkpoint of RUN with the run's config. No LibTorch in this header.
 
 #include <cstdint>
 #include <memory>
@@ -15,9 +15,13 @@ namespace arapd::learn {
 
 class TrainedModel {
  public:
-  // Loads RUN (config.toml and checkpoints/stage1.pt). gpu_backend as in learn/device.h.
-  // Throws geometry::InputError naming the file when the run is incomplete or unreadable.
-  static TrainedModel load(const std::string& run_dir, const std::string& gpu_backend = "cpu");
+  // Loads RUN (config.toml and a checkpoint). checkpoint: "" = the run's result
+  // (checkpoints/final.pt of a finished `--stage all` run, else checkpoints/stage1.pt), or the
+  // name of a file in RUN/checkpoints without ".pt" ("stage1", "round_03", ...). gpu_backend as
+  // in learn/device.h. Throws geometry::InputError naming the file when the run is incomplete
+  // or unreadable.
+  static TrainedModel load(const std::string& run_dir, const std::string& gpu_backend = "cpu",
+                           const std::string& checkpoint = "");
 
   TrainedModel(TrainedModel&&) noexcept;
   TrainedModel& operator=(TrainedModel&&) noexcept;
@@ -30,8 +34,9 @@ class TrainedModel {
   // The data folder the run trained on (run.json).
   const std::string& data_dir() const;
 
-  // `count` latent codes (count by d) drawn by the EDM Heun sampler from the EMA denoiser,
-  // seeded; sampler_steps > 0 overrides the config's step count.
+  // `count` latent codes (count by d) from the run's generator, seeded: the EMA denoiser through
+  // EDM's Heun sampler (or rectified flow's Euler steps), or N(0, I) for the ARAPReg baseline's
+  // "prior"; sampler_steps > 0 overrides the config's step count.
   Eigen::MatrixXd sample_codes(std::int64_t count, std::uint64_t seed, int sampler_steps = 0);
   // Codes (count by d) -> shapes (n by 3 each, the data's units).
   std::vector<geometry::MatrixX3d> decode(const Eigen::MatrixXd& codes);
@@ -40,6 +45,15 @@ class TrainedModel {
   Eigen::MatrixXd encode(const std::vector<geometry::MatrixX3d>& shapes);
   // The training codes p_data (S_train by d) stored in the checkpoint.
   Eigen::MatrixXd training_codes() const;
+  // The dataset indices of the training shapes (split.json "train" at training time), in the
+  // order of training_codes' rows.
+  const std::vector<std::int64_t>& train_indices() const;
+
+  // Latent optimization with the decoder frozen (ARAPReg's e_r protocol): starting from the
+  // encoder's codes, `iterations` Adam steps (learning rate lr, latent units) on the mean
+  // per-vertex squared distance between decode(z) and each shape. Returns count by d codes.
+  Eigen::MatrixXd optimize_codes(const std::vector<geometry::MatrixX3d>& shapes, int iterations,
+                                 double lr = 1e-2);
 
   // Interpolation in latent space: encode a and b, decode (1 - t) z_a + t z_b at `steps`
   // evenly spaced t in [0, 1] (both ends included; steps >= 2).

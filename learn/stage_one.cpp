@@ -5,32 +5,19 @@
 #include <chrono>
 #include <cmath>
 #include <filesystem>
+#include <limits>
 #include <sstream>
 
 #include "geometry/error.h"
 #include "geometry/file_util.h"
+#include "learn/rectified_flow.h"
 #include "learn/tensor_convert.h"
 
 namespace arapd::learn {
-namespace {
-
-constexpr std::int64_t kCheckpointFormat = 1;
-
-torch::optim::Adam make_adam(std::vector<torch::Tensor> parameters, double lr,
-                             double weight_decay) {
-  return torch::optim::Adam(std::move(parameters),
-                            torch::optim::AdamOptions(lr).weight_decay(weight_decay));
-}
 
 void set_learning_rate(torch::optim::Adam& optimizer, double lr) {
   for (auto& group : optimizer.param_groups())
     static_cast<torch::optim::AdamOptions&>(group.options()).lr(lr);
-}
-
-// Step decay: lr_0 * decay^floor(epoch / every), a function of the epoch so a resumed run gets
-// the same rate.
-double autoencoder_learning_rate(const AutoencoderConfig& c, int epoch) {
-  return c.lr * std::pow(c.lr_decay, epoch / c.lr_decay_every);
 }
 
 void check_finite(double value, const char* stage, const char* term, std::int64_t step, int epoch) {
@@ -49,6 +36,22 @@ void update_ema(EDMPrecond& ema, EDMPrecond& model, double decay, std::int64_t s
   auto ema_params = ema->parameters();
   auto params = model->parameters();
   for (std::size_t i = 0; i < params.size(); ++i) ema_params[i].mul_(d).add_(params[i], 1.0 - d);
+}
+
+namespace {
+
+constexpr std::int64_t kCheckpointFormat = 1;
+
+torch::optim::Adam make_adam(std::vector<torch::Tensor> parameters, double lr,
+                             double weight_decay) {
+  return torch::optim::Adam(std::move(parameters),
+                            torch::optim::AdamOptions(lr).weight_decay(weight_decay));
+}
+
+// Step decay: lr_0 * decay^floor(epoch / every), a function of the epoch so a resumed run gets
+// the same rate.
+double autoencoder_learning_rate(const AutoencoderConfig& c, int epoch) {
+  return c.lr * std::pow(c.lr_decay, epoch / c.lr_decay_every);
 }
 
 void copy_weights(EDMPrecond& to, EDMPrecond& from) {
@@ -127,6 +130,19 @@ void save_checkpoint(const std::string& path, StageOneState& state) {
   archive.write("codes", state.codes.to(torch::kCPU));
   archive.write("latent_mean", state.latent_mean.to(torch::kCPU));
   write_scalar(archive, "sigma_data", state.sigma_data);
+  archive.write("round", torch::tensor(static_cast<std::int64_t>(state.round)));
+  write_scalar(archive, "sigma_0", state.sigma_0);
+  write_scalar(archive, "eta", state.eta);
+  const int d = state.config.autoencoder.latent_dim;
+  archive.write("synthetic_codes", state.synthetic_codes.defined()
+                                       ? state.synthetic_codes.to(torch::kCPU)
+                                       : torch::zeros({0, d}));
+  archive.write("synthetic_weights", state.synthetic_weights.defined()
+                                         ? state.synthetic_weights.to(torch::kCPU)
+                                         : torch::zeros({0}));
+  archive.write("synthetic_scores", state.synthetic_scores.defined()
+                                        ? state.synthetic_scores.to(torch::kCPU)
+                                        : torch::zeros({0}));
   geometry::detail::write_atomically(path, [&](const std::string& temporary) {
     archive.save_to(temporary);
     return true;
@@ -188,6 +204,16 @@ StageOneState load_checkpoint(const std::string& path, const Config& config,
   archive.read("codes", state.codes);
   archive.read("latent_mean", state.latent_mean);
   state.sigma_data = read_scalar(archive, "sigma_data");
+  // The alternation's fields; absent from checkpoints of Stage I runs written before it existed.
+  torch::Tensor round;
+  if (archive.try_read("round", round)) {
+    state.round = static_cast<int>(round.item<std::int64_t>());
+    state.sigma_0 = read_scalar(archive, "sigma_0");
+    state.eta = read_scalar(archive, "eta");
+    archive.read("synthetic_codes", state.synthetic_codes);
+    archive.read("synthetic_weights", state.synthetic_weights);
+    archive.read("synthetic_scores", state.synthetic_scores);
+  }
   state.phase = static_cast<Phase>(phase.item<std::int64_t>());
   state.epoch = static_cast<int>(epoch.item<std::int64_t>());
   state.step = step.item<std::int64_t>();
@@ -216,13 +242,17 @@ void train_autoencoder(StageOneState& state, const torch::Tensor& training_shape
               .to(state.device);
       const torch::Tensor batch = training_shapes.index_select(0, batch_indices);
       state.autoencoder_optimizer->zero_grad();
-      const torch::Tensor loss =
-          reconstruction_loss(state.autoencoder->forward(batch), batch, c.loss).mean();
-      const double value = loss.item<double>();
+      const AutoencoderLoss terms = autoencoder_loss(state, batch);
+      const double value = terms.reconstruction.item<double>();
       check_finite(
           value, "stage I autoencoder",
           c.loss == ReconstructionLoss::kL1 ? "reconstruction (l1)" : "reconstruction (l2)",
           state.step, state.epoch);
+      torch::Tensor loss = terms.reconstruction;
+      if (c.variational) {
+        check_finite(terms.kl.item<double>(), "stage I autoencoder", "KL", state.step, state.epoch);
+        loss = loss + c.kl_weight * terms.kl;
+      }
       loss.backward();
       state.autoencoder_optimizer->step();
       ++state.step;
@@ -263,7 +293,6 @@ void encode_training_set(StageOneState& state, const torch::Tensor& training_sha
 
 void train_diffusion(StageOneState& state, const EpochCallback& on_epoch) {
   const DiffusionConfig& c = state.config.diffusion;
-  const EdmSchedule schedule = state.schedule();
   const torch::Tensor centred = (state.codes - state.latent_mean).to(state.device);
   const std::int64_t count = centred.size(0);
   state.denoiser->train();
@@ -281,9 +310,9 @@ void train_diffusion(StageOneState& state, const EpochCallback& on_epoch) {
         state.denoiser_optimizer->zero_grad();
         // EDM reduces by summing over the code's entries and averaging over the batch.
         const torch::Tensor loss =
-            edm_loss(state.denoiser, z, schedule, state.generator).sum(1).mean();
+            denoising_loss(state, z, std::numeric_limits<double>::infinity()).sum(1).mean();
         const double value = loss.item<double>();
-        check_finite(value, "stage I latent diffusion", "EDM denoising", state.step, state.epoch);
+        check_finite(value, "stage I latent diffusion", "denoising", state.step, state.epoch);
         loss.backward();
         state.denoiser_optimizer->step();
         ++state.step;
@@ -298,6 +327,71 @@ void train_diffusion(StageOneState& state, const EpochCallback& on_epoch) {
     if (on_epoch) on_epoch(Phase::kDiffusion, state.epoch, loss_sum / seen, double(seen), seconds);
   }
   state.phase = Phase::kDone;
+}
+
+torch::Tensor denoising_loss(StageOneState& state, const torch::Tensor& z, double sigma_max) {
+  if (state.config.diffusion.generator == Generator::kRectifiedFlow)
+    return rectified_flow_loss(state.denoiser, z, state.generator,
+                               rectified_flow_t_max(sigma_max, state.sigma_data));
+  const EdmSchedule schedule = state.schedule();
+  if (!std::isfinite(sigma_max)) return edm_loss(state.denoiser, z, schedule, state.generator);
+  // ln sigma ~ N(p_mean, p_std^2) conditioned on sigma <= sigma_max, by the inverse CDF:
+  // u ~ U(0, Phi(a)), a = (ln sigma_max - p_mean) / p_std, ln sigma = p_mean + p_std Phi^-1(u).
+  const double a = (std::log(sigma_max) - schedule.p_mean) / schedule.p_std;
+  const double cdf = 0.5 * std::erfc(-a / std::sqrt(2.0));
+  const torch::Tensor u =
+      (torch::rand({z.size(0)}, state.generator, torch::TensorOptions().dtype(torch::kDouble)) *
+       cdf)
+          .clamp_min(1e-300);
+  const torch::Tensor normal = std::sqrt(2.0) * torch::erfinv(2.0 * u - 1.0);
+  const torch::Tensor sigma =
+      (schedule.p_mean + schedule.p_std * normal).exp().clamp_max(sigma_max).to(torch::kFloat);
+  return edm_loss(state.denoiser, z, schedule, state.generator, sigma.to(z.device()));
+}
+
+torch::Tensor draw_codes(StageOneState& state, std::int64_t count, int steps,
+                         at::Generator& generator) {
+  const int d = state.config.autoencoder.latent_dim;
+  if (count == 0) return torch::zeros({0, d});
+  switch (state.config.diffusion.generator) {
+    case Generator::kPrior:
+      return torch::randn({count, d}, generator, torch::TensorOptions().dtype(torch::kFloat));
+    case Generator::kRectifiedFlow: {
+      const int n = steps > 0 ? steps : state.config.diffusion.steps;
+      const torch::Tensor centred =
+          rectified_flow_sample(state.denoiser_ema, count, n, generator, state.device);
+      return centred.to(torch::kCPU) + state.latent_mean;
+    }
+    case Generator::kEdm:
+      break;
+  }
+  EdmSchedule schedule = state.schedule();
+  if (steps > 0) schedule.steps = steps;
+  const torch::Tensor centred =
+      edm_sample(state.denoiser_ema, count, schedule, generator, state.device);
+  return centred.to(torch::kCPU) + state.latent_mean;
+}
+
+AutoencoderLoss autoencoder_loss(StageOneState& state, const torch::Tensor& batch) {
+  const AutoencoderConfig& c = state.config.autoencoder;
+  AutoencoderLoss terms;
+  if (!c.variational) {
+    terms.reconstruction =
+        reconstruction_loss(state.autoencoder->forward(batch), batch, c.loss).mean();
+    terms.kl = torch::zeros({}, batch.options());
+    return terms;
+  }
+  auto [mean, logvar] = state.autoencoder->encode_distribution(batch);
+  torch::Tensor z = mean;
+  if (state.autoencoder->is_training()) {
+    const torch::Tensor e =
+        torch::randn(mean.sizes(), state.generator, mean.options().device(torch::kCPU))
+            .to(mean.device());
+    z = mean + (0.5 * logvar).exp() * e;
+  }
+  terms.reconstruction = reconstruction_loss(state.autoencoder->decode(z), batch, c.loss).mean();
+  terms.kl = kl_divergence(mean, logvar).mean();
+  return terms;
 }
 
 }  // namespace arapd::learn

@@ -22,6 +22,9 @@ enum class Phase : std::int64_t {
   kAutoencoder = 0,  // autoencoder epochs (codes and denoiser not yet meaningful)
   kDiffusion = 1,    // codes encoded, latent diffusion epochs
   kDone = 2,         // Stage I finished
+  kDecoder = 3,      // Stage II epochs of round `round + 1` (learn/alternation.h)
+  kLatent = 4,       // Stage III epochs of round `round + 1`
+  kFinished = 5,     // every round of the alternation finished
 };
 
 struct StageOneState {
@@ -41,6 +44,14 @@ struct StageOneState {
   Phase phase = Phase::kAutoencoder;
   int epoch = 0;          // completed epochs of `phase`
   std::int64_t step = 0;  // optimizer steps of `phase`
+
+  // The alternation (Stages II and III; learn/alternation.h).
+  int round = 0;         // completed rounds
+  double sigma_0 = 0.0;  // Stage III: bound of the synthetic term's noise levels (latent units)
+  double eta = 0.0;      // Stage III: median r_deform of the training codes (data units)
+  torch::Tensor synthetic_codes;    // Stage III pool: (M, d) raw codes from p_sync, CPU
+  torch::Tensor synthetic_weights;  // (M) w(z) of the pool
+  torch::Tensor synthetic_scores;   // (M) r_deform(z) of the pool
 
   EdmSchedule schedule() const { return EdmSchedule::from_config(config.diffusion, sigma_data); }
 };
@@ -77,5 +88,29 @@ void train_diffusion(StageOneState& state, const EpochCallback& on_epoch);
 
 // The denoiser of `config` around a fresh backbone (weights from the current torch seed).
 EDMPrecond make_denoiser(const Config& config, double sigma_data, const torch::Device& device);
+
+// `count` raw latent codes (count, d, CPU float) from the run's generator: the EMA denoiser
+// through EDM's Heun sampler or rectified flow's Euler steps (`steps` > 0 overrides the config's
+// step count), plus latent_mean; or z ~ N(0, I) for the "prior" generator. Random numbers from
+// `generator`.
+torch::Tensor draw_codes(StageOneState& state, std::int64_t count, int steps,
+                         at::Generator& generator);
+
+// Mean per-shape loss terms of a batch under the run's autoencoder: the reconstruction and, for a
+// variational encoder, the KL term (0 otherwise). Codes are reparameterized draws for a
+// variational encoder in training mode.
+struct AutoencoderLoss {
+  torch::Tensor reconstruction, kl;  // 0-d
+};
+AutoencoderLoss autoencoder_loss(StageOneState& state, const torch::Tensor& batch);
+
+// Shared by the training loops: Adam over a module's parameters, its learning rate, and the
+// error for a non-finite loss (naming the stage, term, step and epoch).
+void set_learning_rate(torch::optim::Adam& optimizer, double lr);
+void check_finite(double value, const char* stage, const char* term, std::int64_t step, int epoch);
+void update_ema(EDMPrecond& ema, EDMPrecond& model, double decay, std::int64_t step);
+// The unreduced (B, d) denoising loss of the run's generator (EDM or rectified flow) for
+// centred codes z; `sigma_max` bounds the noise levels (Stage III's sigma_0; infinity: none).
+torch::Tensor denoising_loss(StageOneState& state, const torch::Tensor& z, double sigma_max);
 
 }  // namespace arapd::learn

@@ -9,25 +9,32 @@
 //   checkpoints/last.pt  the latest checkpoint (atomic: written to a temporary name, renamed);
 //                        the folder itself appears only with its epoch-0 checkpoint in it
 //   checkpoints/stage1.pt  Stage I finished: autoencoder, hierarchy, codes, denoiser, EMA
+//   checkpoints/round_NN.pt  round NN of the alternation finished (--stage all)
+//   checkpoints/final.pt   every round finished: what arapd-sample and arapd-eval load
 // Checkpoints hold the modules, the optimizers, the EMA, the RNG state and the step counters,
 // so `resume` continues a killed run and ends where an uninterrupted run with the same seed ends.
 
 #include <iosfwd>
 #include <stdexcept>
 #include <string>
+#include <vector>
 
 namespace arapd::learn {
 
 enum class Stage {
-  kI,    // Stage I: autoencoder epochs, encode the training set, latent diffusion epochs
-  kAll,  // Stage I then the alternating stages II/III (not implemented yet: an error)
+  kDefault,  // a new run: kI; a resumed run: the stage it was started with
+  kI,        // Stage I: autoencoder epochs, encode the training set, latent diffusion epochs
+  kAll,      // Stage I then stages.rounds rounds of Stage II (decoder) and III (diffusion)
 };
 
 struct TrainOptions {
   std::string config_path;  // TOML config; may be empty with resume (RUN/config.toml is used)
   std::string data_dir;     // dataset folder (DESIGN.md section 4); empty with resume = recorded
   std::string run_dir;      // the run folder (must not exist or be empty unless resume)
-  Stage stage = Stage::kI;
+  Stage stage = Stage::kDefault;
+  // "section.field=value" assignments over the config (learn/config.h parse_config); a new
+  // run's RUN/config.toml holds the merged result. Not allowed with resume.
+  std::vector<std::string> overrides;
   bool resume = false;              // continue from RUN/checkpoints/last.pt
   std::string gpu_backend = "cpu";  // "cpu", "vulkan", "cuda" or "auto": where networks run
   std::ostream* out = nullptr;      // progress and messages (nullptr: std::cout)
@@ -45,6 +52,10 @@ struct TrainSummary {
   double sigma_data = 0.0;           // measured std of the centred training codes
   double autoencoder_seconds = 0.0;  // wall time of the autoencoder epochs run in this call
   double diffusion_seconds = 0.0;    // wall time of the diffusion epochs run in this call
+  double decoder_seconds = 0.0;      // wall time of the Stage II epochs run in this call
+  double latent_seconds = 0.0;       // wall time of the Stage III epochs run in this call
+  int rounds = 0;                    // alternation rounds finished in this call
+  int completed_rounds = 0;          // alternation rounds finished in the run
   double seconds = 0.0;              // wall time of this call
   std::string checkpoint;            // path of the last checkpoint written
 };

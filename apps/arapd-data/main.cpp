@@ -13,6 +13,8 @@
 
 #include <CLI/CLI.hpp>
 
+#include "apps/exit_codes.h"
+
 #include "commands.h"
 #include "geometry/error.h"
 
@@ -184,7 +186,7 @@ int main(int argc, char** argv) {
 
   CLI::App* chosen = app.get_subcommands().front();
   const std::string prefix = "arapd-data " + chosen->get_name() + ": ";
-  try {
+  return arapd::apps::run_with_exit_codes(prefix, [&] {
     if (chosen == make_cmd) return d::run_make(make);
     if (chosen == import_cmd) {
       if (normalize_opt->count() > 0) import.normalize_height = normalize_height;
@@ -194,12 +196,6 @@ int main(int argc, char** argv) {
     if (chosen == info_cmd) return d::run_info(info_dir);
     if (chosen == validate_cmd) return d::run_validate(validate_dir);
     if (chosen == export_cmd) return d::run_export(exp);
-  } catch (const arapd::geometry::InputError& e) {
-    std::cerr << prefix << e.what() << "\n";
-    return 2;
-  } catch (const std::exception& e) {
-    std::cerr << prefix << e.what() << "\n";
     return 1;
-  }
-  return 1;
+  });
 }

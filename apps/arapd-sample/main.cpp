@@ -14,7 +14,9 @@
 #include <vector>
 
 #include <CLI/CLI.hpp>
+
 #include <nlohmann/json.hpp>
+#include "apps/exit_codes.h"
 
 #include "geometry/error.h"
 #include "geometry/npy.h"
@@ -199,13 +201,5 @@ int main(int argc, char** argv) {
     const int code = app.exit(e);
     return code == 0 ? 0 : 2;
   }
-  try {
-    return run(args);
-  } catch (const InputError& e) {
-    std::cerr << "arapd-sample: " << e.what() << "\n";
-    return 2;
-  } catch (const std::exception& e) {
-    std::cerr << "arapd-sample: " << e.what() << "\n";
-    return 1;
-  }
+  return arapd::apps::run_with_exit_codes("arapd-sample: ", [&] { return run(args); });
 }

@@ -1,4 +1,5 @@
-// arapd-train: train a run (DESIGN.md section 6; paper section "Stage I: Pretraining").
+// arapd-train: train a run (DESIGN.md section 6; paper sections "Stage I: Pretraining",
+// "Stage II", "Stage III").
 // A thin layer over arapd::learn::train. Exit codes: 0 success, 2 bad input or usage (the
 // message names the file, field or option), 1 any other failure (a non-finite loss names the
 // step and the term). A killed run continues with --resume.
@@ -7,6 +8,8 @@
 
 #include <CLI/CLI.hpp>
 
+#include "apps/exit_codes.h"
+
 #include "geometry/error.h"
 #include "learn/progress.h"
 #include "learn/train.h"
@@ -14,15 +17,22 @@
 int main(int argc, char** argv) {
   namespace l = arapd::learn;
   CLI::App app{
-      "arapd-train: learn a generative shape space from a dataset folder (Stage I: mesh "
-      "autoencoder, then EDM latent diffusion on the training codes)."};
+      "arapd-train: learn a generative shape space from a dataset folder. Stage I: mesh "
+      "autoencoder, then latent diffusion on the training codes; --stage all adds the "
+      "ARAPDiffusion rounds: Stage II (decoder fine-tuning with the normalized ARAP regularizer "
+      "on codes sampled from the diffusion model) and Stage III (diffusion fine-tuning on the "
+      "training codes plus synthetic codes weighted by their deformation score)."};
   app.footer(
       "The run folder gets config.toml (a copy of --config), run.json, log.jsonl (one JSON "
-      "object per epoch) and checkpoints/ (last.pt, stage1.pt). Shipped configs: "
-      "configs/tiny.toml (seconds), configs/demo.toml (minutes on 2 cores), configs/paper.toml "
-      "(paper scale, a GPU).\nExit codes: 0 success, 2 bad input or usage, 1 other failures.");
+      "object per epoch and per round) and checkpoints/ (last.pt, stage1.pt, round_NN.pt, "
+      "final.pt). Shipped configs: configs/tiny.toml (seconds), configs/demo.toml (minutes on 2 "
+      "cores), configs/paper.toml (paper scale, a GPU). Ablations and the ARAPReg baseline are "
+      "config settings, e.g. --set stages.rounds=0 (NoReg), --set "
+      "stages.decoder_regularizer=false (NoDeReg), --set stages.latent_weighting=false "
+      "(NoLaReg), --set diffusion.generator=rectified_flow (AlterDiff); docs/training.md lists "
+      "them.\nExit codes: 0 success, 2 bad input or usage, 1 other failures.");
   l::TrainOptions options;
-  std::string stage = "I";
+  std::string stage;
   bool plain = false;
   app.add_option("--config", options.config_path,
                  "TOML config (every field documented in configs/*.toml); with --resume the "
@@ -32,9 +42,13 @@ int main(int argc, char** argv) {
                  "recorded folder is the default");
   app.add_option("--out", options.run_dir, "run folder (new, or empty; with --resume: existing)")
       ->required();
-  app.add_option("--stage", stage, "I: Stage I only; all: Stage I then stages II/III")
-      ->check(CLI::IsMember({"I", "all"}))
-      ->capture_default_str();
+  app.add_option("--stage", stage,
+                 "I: Stage I only (the default for a new run); all: Stage I then the rounds of "
+                 "stages II/III (a finished Stage I run resumed with --stage all goes on)")
+      ->check(CLI::IsMember({"I", "all"}));
+  app.add_option("--set", options.overrides,
+                 "section.field=value over the config (repeatable), e.g. stages.rounds=2; the "
+                 "run's config.toml records the result");
   app.add_flag("--resume", options.resume, "continue the run from checkpoints/last.pt");
   app.add_option("--gpu-backend", options.gpu_backend,
                  "cpu | vulkan | cuda | auto: where networks and geometry kernels run")
@@ -47,16 +61,12 @@ int main(int argc, char** argv) {
     const int code = app.exit(e);
     return code == 0 ? 0 : 2;
   }
-  options.stage = stage == "all" ? l::Stage::kAll : l::Stage::kI;
+  options.stage = stage == "all" ? l::Stage::kAll
+                  : stage == "I" ? l::Stage::kI
+                                 : l::Stage::kDefault;
   options.terminal = !plain && l::stdout_is_terminal();
-  try {
+  return arapd::apps::run_with_exit_codes("arapd-train: ", [&] {
     l::train(options);
     return 0;
-  } catch (const arapd::geometry::InputError& e) {
-    std::cerr << "arapd-train: " << e.what() << "\n";
-    return 2;
-  } catch (const std::exception& e) {
-    std::cerr << "arapd-train: " << e.what() << "\n";
-    return 1;
-  }
+  });
 }

@@ -204,10 +204,37 @@ arapd_data_test(unknown_field PREFIX train_ PROGRAM arapd-train REQUIRES train_d
 arapd_data_test(points_data PREFIX train_ PROGRAM arapd-train REQUIRES data_human_points
                 ARGS --config "${tiny}" --data "${work}/human-points" --out "${work}/train-bad"
                 EXPECT 2 REGEX "kind is \"points\"" ABSENT "${work}/train-bad")
-arapd_data_test(stage_all PREFIX train_ PROGRAM arapd-train REQUIRES train_data
-                ARGS --config "${tiny}" --data "${work}/train-data" --out "${work}/train-bad"
+# --stage all: Stage I then tiny.toml's 2 rounds of stages II/III, per-round checkpoints, the
+# final checkpoint that arapd-sample loads; an ablation through --set; a bad --set is refused.
+arapd_data_test(stage_all PREFIX train_ PROGRAM arapd-train SETUP train_all REQUIRES train_data
+                CLEAN "${work}/train-all"
+                ARGS --config "${tiny}" --data "${work}/train-data" --out "${work}/train-all"
                      --stage all
-                EXPECT 2 REGEX "not implemented yet" ABSENT "${work}/train-bad")
+                REGEX "round 1/2 done: l_reg [0-9].*round 2/2 done.*alternation done \\(2 rounds\\); checkpoint .*final\\.pt")
+arapd_data_test(sample_final PREFIX train_ PROGRAM arapd-sample REQUIRES train_all
+                CLEAN "${work}/samples-all"
+                ARGS --run "${work}/train-all" --n 2 --out "${work}/samples-all"
+                REGEX "wrote 2 random shapes" COUNT_DIR "${work}/samples-all" COUNT 4)
+arapd_data_test(ablation_set PREFIX train_ PROGRAM arapd-train REQUIRES train_data
+                CLEAN "${work}/train-alterdiff"
+                ARGS --config "${tiny}" --data "${work}/train-data" --out "${work}/train-alterdiff"
+                     --stage all --set diffusion.generator=rectified_flow --set stages.rounds=1
+                REGEX "round 1/1 done.*alternation done")
+# Stage III's r_deform scoring and the per-round d_W estimate on the Vulkan backend (lavapipe in
+# CI); skipped only where no Vulkan device exists at all.
+add_test(NAME apps.train_stage_all_vulkan
+         COMMAND sh -c "rm -rf \"$0\" && exec \"$@\"" "${work}/train-all-vulkan"
+                 $<TARGET_FILE:arapd-train> --config "${tiny}" --data "${work}/train-data"
+                 --out "${work}/train-all-vulkan" --stage all --set stages.rounds=1
+                 --gpu-backend vulkan)
+set_tests_properties(apps.train_stage_all_vulkan PROPERTIES
+                     FIXTURES_REQUIRED train_data
+                     PASS_REGULAR_EXPRESSION "geometry kernels on vulkan.*round 1/1 done: l_reg [0-9].*d_W ~ [0-9]"
+                     SKIP_REGULAR_EXPRESSION "no usable Vulkan device;has no Vulkan;loader supports only")
+arapd_data_test(bad_set PREFIX train_ PROGRAM arapd-train REQUIRES train_data
+                ARGS --config "${tiny}" --data "${work}/train-data" --out "${work}/train-bad"
+                     --set stages.roundz=1
+                EXPECT 2 REGEX "unknown field stages.roundz" ABSENT "${work}/train-bad")
 arapd_data_test(no_cuda PREFIX train_ PROGRAM arapd-train REQUIRES train_data
                 ARGS --config "${tiny}" --data "${work}/train-data" --out "${work}/train-bad"
                      --gpu-backend cuda
@@ -232,3 +259,24 @@ arapd_data_test(bad_index PREFIX sample_ PROGRAM arapd-sample REQUIRES train_run
 arapd_data_test(not_a_run PREFIX sample_ PROGRAM arapd-sample
                 ARGS --run "${work}/nowhere" --out "${work}/sample-bad"
                 EXPECT 2 REGEX "no config.toml" ABSENT "${work}/sample-bad")
+
+# ---- arapd-eval (apps.eval_*): the Table 1 metrics of the tiny run above, its JSON, bad input.
+arapd_data_test(runs PREFIX eval_ PROGRAM arapd-eval SETUP eval_json REQUIRES train_run
+                CLEAN "${work}/eval.json"
+                ARGS --run "${work}/train-run" --samples 12 --et-samples 4 --opt-iterations 10
+                     --json "${work}/eval.json"
+                REGEX "e_r \\(mm\\) +e_r opt \\(mm\\) +e_t \\(mm\\) +d_W \\(cm\\) +d_n \\(cm\\) +corr P/S.*train-run \\[stage1\\] +[0-9].*wrote .*eval\\.json")
+add_test(NAME apps.eval_wrote_json COMMAND ${CMAKE_COMMAND} -E cat "${work}/eval.json")
+set_tests_properties(apps.eval_wrote_json PROPERTIES FIXTURES_REQUIRED eval_json
+                     PASS_REGULAR_EXPRESSION "\"d_W\": {.*\"seconds\".*\"unit\": \"cm\".*\"value\": [0-9]")
+arapd_data_test(bad_run PREFIX eval_ PROGRAM arapd-eval
+                ARGS --run "${work}/nowhere" --samples 4 --json "${work}/eval-bad.json"
+                EXPECT 2 REGEX "arapd-eval: .*nowhere.*no config\\.toml" ABSENT "${work}/eval-bad.json")
+arapd_data_test(points_data PREFIX eval_ PROGRAM arapd-eval REQUIRES train_run data_human_points
+                ARGS --run "${work}/train-run" --data "${work}/human-points" --samples 4
+                EXPECT 2 REGEX "human-points.*kind is \"points\"")
+# --compare: one row per run, here the alternating run's final checkpoint against Stage I's.
+arapd_data_test(compare PREFIX eval_ PROGRAM arapd-eval REQUIRES train_run train_all
+                ARGS --run "${work}/train-all" --compare "${work}/train-run" --samples 6
+                     --et-samples 3 --opt-iterations 5
+                REGEX "train-all \\[final\\] +[0-9].*\ntrain-run \\[stage1\\] +[0-9]")

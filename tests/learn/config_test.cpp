@@ -145,6 +145,33 @@ TEST(Config, EqualityComparesEveryField) {
       [](Config& c) { c.diffusion.s_tmin = 0.05; },
       [](Config& c) { c.diffusion.s_tmax = 50.0; },
       [](Config& c) { c.diffusion.s_noise = 1.003; },
+      [](Config& c) { c.autoencoder.variational = true; },
+      [](Config& c) { c.autoencoder.kl_weight = 1e-3; },
+      [](Config& c) { c.diffusion.generator = Generator::kRectifiedFlow; },
+      [](Config& c) { c.stages.rounds = 3; },
+      [](Config& c) { c.stages.autoencoder_epochs = 5; },
+      [](Config& c) { c.stages.diffusion_epochs = 6; },
+      [](Config& c) { c.stages.decoder_regularizer = false; },
+      [](Config& c) { c.stages.latent_weighting = false; },
+      [](Config& c) { c.stages.eval_samples = 8; },
+      [](Config& c) {
+        c.stages.eval_samples = 8;
+        c.stages.eval_fits = 2;
+      },
+      [](Config& c) { c.regularizer.weight = 0.5; },
+      [](Config& c) { c.regularizer.samples_per_step = 7; },
+      [](Config& c) { c.regularizer.samples_per_epoch = 70; },
+      [](Config& c) { c.regularizer.directions = 4; },
+      [](Config& c) { c.regularizer.fd_step = 0.02; },
+      [](Config& c) { c.regularizer.delta = 1e-8; },
+      [](Config& c) { c.regularizer.lr = 3e-5; },
+      [](Config& c) { c.regularizer.sampler_steps = 9; },
+      [](Config& c) { c.scoring.p_c = 70.0; },
+      [](Config& c) { c.scoring.fit = ScoreFit::kAffine; },
+      [](Config& c) { c.scoring.top_k = 3; },
+      [](Config& c) { c.scoring.synthetic_factor = 2; },
+      [](Config& c) { c.scoring.sigma0_factor = 0.25; },
+      [](Config& c) { c.scoring.sampler_steps = 11; },
   };
   const std::size_t field_count = field_keys(to_toml(Config{})).size();
   EXPECT_EQ(changes.size(), field_count) << "a field without a change here";
@@ -202,6 +229,18 @@ TEST(Config, ShippedValues) {
   tiny.diffusion.lr = 1e-3;
   tiny.diffusion.ema_decay = 0.9;
   tiny.diffusion.steps = 6;
+  tiny.regularizer.weight = 1.0;
+  tiny.stages.rounds = 2;
+  tiny.stages.autoencoder_epochs = 1;
+  tiny.stages.diffusion_epochs = 1;
+  tiny.stages.eval_samples = 6;
+  tiny.stages.eval_fits = 2;
+  tiny.regularizer.samples_per_step = 2;
+  tiny.regularizer.samples_per_epoch = 8;
+  tiny.regularizer.directions = 3;
+  tiny.regularizer.sampler_steps = 4;
+  tiny.scoring.synthetic_factor = 1;
+  tiny.scoring.sampler_steps = 4;
   EXPECT_EQ(read_config(dir + "tiny.toml"), tiny);
 
   Config demo;
@@ -216,12 +255,52 @@ TEST(Config, ShippedValues) {
   demo.diffusion.epochs = 400;
   demo.diffusion.repeats = 4;
   demo.diffusion.lr = 5e-4;
+  // 4 rounds of 6 + 20 epochs: --stage all in about 10 minutes here (docs/benchmarks.md).
+  demo.stages.rounds = 4;
+  demo.stages.autoencoder_epochs = 6;
+  demo.stages.diffusion_epochs = 20;
+  demo.stages.eval_samples = 64;
+  demo.stages.eval_fits = 16;
+  demo.regularizer.samples_per_step = 4;
+  demo.regularizer.samples_per_epoch = 256;
+  demo.regularizer.directions = 6;
   EXPECT_EQ(read_config(dir + "demo.toml"), demo);
 
   // Paper appendix "Hyper Parameters": 200 + 200 epochs, the header's defaults.
   Config paper;
   paper.run.checkpoint_every = 10;
+  paper.stages.eval_samples = 500;
+  paper.stages.eval_fits = 100;
   EXPECT_EQ(read_config(dir + "paper.toml"), paper);
+}
+
+TEST(Config, OverridesApplyOverTheText) {
+  const Config c = parse_config("[stages]\nrounds = 4\n", "t.toml",
+                                {"stages.rounds=0", "diffusion.generator=rectified_flow",
+                                 "stages.latent_weighting=false", "regularizer.weight=0.25"});
+  EXPECT_EQ(c.stages.rounds, 0);
+  EXPECT_EQ(c.diffusion.generator, Generator::kRectifiedFlow);
+  EXPECT_FALSE(c.stages.latent_weighting);
+  EXPECT_EQ(c.regularizer.weight, 0.25);
+  // The ARAPReg baseline in overrides; a prior without a variational encoder is refused.
+  const Config arapreg =
+      parse_config("", "t.toml", {"autoencoder.variational=true", "diffusion.generator=prior"});
+  EXPECT_TRUE(arapreg.autoencoder.variational);
+  try {
+    parse_config("", "t.toml", {"diffusion.generator=prior"});
+    ADD_FAILURE() << "prior without variational accepted";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("autoencoder.variational"), std::string::npos) << e.what();
+  }
+  for (const std::string bad : {"stages.rounds", "rounds=1", "stages.rounds=-1", "stages.nosuch=1",
+                                "nosuch.x=1", "stages.rounds=1.5"}) {
+    try {
+      parse_config("", "t.toml", {bad});
+      ADD_FAILURE() << "override accepted: " << bad;
+    } catch (const InputError& e) {
+      EXPECT_FALSE(std::string(e.what()).empty());
+    }
+  }
 }
 
 TEST(Config, MissingFieldsKeepDefaults) {

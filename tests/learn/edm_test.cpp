@@ -5,8 +5,13 @@
 
 #include <cmath>
 
+#include "mixture.h"
+
 namespace arapd::learn {
 namespace {
+
+using testing::covariance_of;
+using testing::Mixture;
 
 DiffusionConfig mlp_config(int hidden, int layers) {
   DiffusionConfig c;
@@ -115,29 +120,6 @@ TEST(EdmSample, SeededDeterministicAndChurnChangesTheTrajectory) {
   EXPECT_TRUE(torch::isfinite(b).all().item<bool>());
   EXPECT_TRUE(torch::equal(b, draw(churn, 1)));
   EXPECT_GT((a - b).abs().max().item<double>(), 1e-3);
-}
-
-struct Mixture {
-  torch::Tensor means;    // (C, d)
-  torch::Tensor weights;  // (C)
-  double component_std;
-
-  torch::Tensor sample(std::int64_t count, at::Generator& g) const {
-    const torch::Tensor which = torch::multinomial(weights, count, true, g);
-    return means.index_select(0, which) + component_std * torch::randn({count, means.size(1)}, g);
-  }
-  torch::Tensor mean() const { return (weights.view({-1, 1}) * means).sum(0); }
-  torch::Tensor covariance() const {
-    const torch::Tensor centred = means - mean();
-    const auto d = means.size(1);
-    return (weights.view({-1, 1, 1}) * centred.unsqueeze(2) * centred.unsqueeze(1)).sum(0) +
-           component_std * component_std * torch::eye(d, torch::kDouble);
-  }
-};
-
-torch::Tensor covariance_of(const torch::Tensor& x) {
-  const torch::Tensor centred = x - x.mean(0);
-  return centred.t().matmul(centred) / (x.size(0) - 1);
 }
 
 // The EDM loss and the Heun sampler together recover a known Gaussian mixture: train on fresh

@@ -6,6 +6,9 @@
 
 #include <filesystem>
 #include <string>
+#include <vector>
+
+#include <torch/torch.h>
 
 #include "geometry/body_family.h"
 #include "geometry/shape_collection.h"
@@ -39,6 +42,14 @@ inline const geometry::ShapeCollection& small_human() {
 
 inline std::string source_path(const std::string& relative) {
   return std::string(ARAPD_SOURCE_DIR) + "/" + relative;
+}
+
+// Whether two lists of tensors (e.g. module parameters) are equal element for element.
+inline bool same_tensors(const std::vector<torch::Tensor>& p, const std::vector<torch::Tensor>& q) {
+  if (p.size() != q.size()) return false;
+  for (std::size_t i = 0; i < p.size(); ++i)
+    if (!torch::equal(p[i], q[i])) return false;
+  return true;
 }
 
 // A fresh folder under the test temp dir named after the running test.

@@ -30,12 +30,7 @@ void expect_same_checkpoints(const fs::path& a, const fs::path& b) {
   const Config config = read_config(testing::source_path("configs/tiny.toml"));
   StageOneState x = load_checkpoint(a.string(), config, torch::kCPU);
   StageOneState y = load_checkpoint(b.string(), config, torch::kCPU);
-  auto same = [](const std::vector<torch::Tensor>& p, const std::vector<torch::Tensor>& q) {
-    if (p.size() != q.size()) return false;
-    for (std::size_t i = 0; i < p.size(); ++i)
-      if (!torch::equal(p[i], q[i])) return false;
-    return true;
-  };
+  const auto& same = testing::same_tensors;
   EXPECT_TRUE(same(x.autoencoder->parameters(), y.autoencoder->parameters()));
   EXPECT_TRUE(same(x.denoiser->parameters(), y.denoiser->parameters()));
   EXPECT_TRUE(same(x.denoiser_ema->parameters(), y.denoiser_ema->parameters()));
@@ -115,10 +110,10 @@ TEST(Train, RefusesBadRunsBeforeCreatingAnything) {
   std::ofstream(run / "something") << "x";
   EXPECT_THROW(train(tiny_options(run, out)), geometry::InputError);
   fs::remove_all(run);
-  // Stages II/III are not built yet: a clear error, no folder.
-  TrainOptions all = tiny_options(run, out);
-  all.stage = Stage::kAll;
-  EXPECT_THROW(train(all), geometry::InputError);
+  // A bad override and --set with --resume.
+  TrainOptions bad_set = tiny_options(run, out);
+  bad_set.overrides = {"stages.rounds=-2"};
+  EXPECT_THROW(train(bad_set), geometry::InputError);
   EXPECT_FALSE(fs::exists(run));
   // A missing data folder and an unknown backend.
   TrainOptions no_data = tiny_options(run, out);

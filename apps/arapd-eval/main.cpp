@@ -1,0 +1,131 @@
+// arapd-eval: the metrics of the paper's Table 1 for a trained run (DESIGN.md sections 5-6):
+// e_r (with and without latent optimization), e_t, d_W, d_n, and the correlation of r_deform
+// with e_t. A thin layer over arapd::learn::evaluate (learn/evaluate.h; docs/evaluation.md).
+// The table goes to stdout, progress lines to stderr, --json is written to a temporary name and
+// renamed. Exit codes: 0 success, 2 bad input or usage, 1 other failures.
+#include <fstream>
+#include <iostream>
+#include <string>
+#include <vector>
+
+#include <CLI/CLI.hpp>
+
+#include "apps/exit_codes.h"
+
+#include "geometry/error.h"
+#include "geometry/file_util.h"
+#include "learn/evaluate.h"
+
+namespace {
+using arapd::geometry::InputError;
+
+struct Args {
+  arapd::learn::EvaluateOptions options;
+  std::vector<std::string> compare;
+  std::string json;
+};
+
+int run(Args& args) {
+  args.options.progress = &std::cerr;
+  std::vector<arapd::learn::Evaluation> evaluations;
+  evaluations.push_back(arapd::learn::evaluate(args.options));
+  for (const std::string& other : args.compare) {
+    arapd::learn::EvaluateOptions options = args.options;
+    options.run_dir = other;
+    evaluations.push_back(arapd::learn::evaluate(options));
+  }
+  std::cout << arapd::learn::format_table(evaluations);
+  if (!args.json.empty()) {
+    const std::string text = arapd::learn::evaluation_json(evaluations, args.options);
+    arapd::geometry::detail::write_atomically(args.json, [&text](const std::string& path) {
+      std::ofstream out(path);
+      out << text;
+      return static_cast<bool>(out);
+    });
+    std::cout << "wrote " << args.json << "\n";
+  }
+  return 0;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{"arapd-eval: the paper's Table 1 metrics for a trained run (docs/evaluation.md)."};
+  app.footer(
+      "Metrics (mm / cm when the dataset's units are metres, else the data's units):\n"
+      "  e_r      mean per-vertex L2 error of the test shapes (split.json \"test\") through the "
+      "encoder and decoder\n"
+      "  e_r opt  the same after optimizing each test code with the decoder frozen (ARAPReg's "
+      "protocol)\n"
+      "  e_t      Hausdorff distance of a generated shape to its body-model fit, started from the "
+      "closest training shape's parameters (mean over --et-samples; n/a without a body model)\n"
+      "  d_W      exact Wasserstein distance between --samples generated shapes and the training "
+      "shapes, Chamfer ground metric\n"
+      "  d_n      Hausdorff distance of a generated shape to its closest training shape (mean; "
+      "memorization)\n"
+      "  corr     Pearson/Spearman correlation of r_deform with e_t over the e_t samples (paper "
+      "Fig. 4)\n"
+      "Exit codes: 0 success, 2 bad input or usage, 1 other failures.");
+  Args args;
+  auto& o = args.options;
+  app.add_option("--run", o.run_dir, "run folder written by arapd-train")->required();
+  app.add_option("--data", o.data_dir, "dataset folder (default: the run's, from run.json)");
+  app.add_option("--samples", o.samples, "N generated shapes for d_W and d_n")
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
+  app.add_option("--et-samples", o.et_samples,
+                 "K: e_t and corr on the first K samples (default min(N, 200): fits are "
+                 "CPU-heavy)")
+      ->check(CLI::NonNegativeNumber);
+  app.add_option("--seed", o.seed, "sampler seed")->capture_default_str();
+  app.add_option("--checkpoint", o.checkpoint,
+                 "checkpoint name in RUN/checkpoints without .pt (default: final, else stage1)");
+  app.add_option("--sampler-steps", o.sampler_steps,
+                 "Heun steps of the EDM sampler (0: the run's config)")
+      ->check(CLI::NonNegativeNumber)
+      ->capture_default_str();
+  app.add_option("--opt-iterations", o.optimize_iterations,
+                 "e_r opt: Adam steps per test code (0: skip)")
+      ->check(CLI::NonNegativeNumber)
+      ->capture_default_str();
+  app.add_option("--opt-lr", o.optimize_lr,
+                 "e_r opt: Adam rate in units of the training codes' standard deviation")
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
+  std::string et_lambda = "1e-4";
+  app.add_option("--et-lambda", et_lambda,
+                 "e_t: regularizer weight of the body-model fit (squared data units per squared "
+                 "parameter unit), or \"balanced\" for the paper's rule (fit term = lambda * "
+                 "regularizer at the solution; stops half-way, docs/evaluation.md)")
+      ->capture_default_str();
+  app.add_option("--threads", o.threads, "e_t: threads fitting shapes in parallel (0: all)")
+      ->check(CLI::NonNegativeNumber)
+      ->capture_default_str();
+  app.add_option("--gpu-backend", o.gpu_backend, "cpu | vulkan | auto (kernels and networks)")
+      ->check(CLI::IsMember({"cpu", "vulkan", "auto"}))
+      ->capture_default_str();
+  app.add_option("--compare", args.compare, "other runs evaluated the same way, one row each");
+  app.add_option("--json", args.json, "write every number as JSON to this file");
+  try {
+    app.parse(argc, argv);
+    if (et_lambda == "balanced") {
+      o.fit.lambda = -1.0;
+    } else {
+      std::size_t used = 0;
+      double value = -1.0;
+      try {
+        value = std::stod(et_lambda, &used);
+      } catch (const std::exception&) {
+        used = 0;
+      }
+      if (used != et_lambda.size() || !(value >= 0.0))
+        throw CLI::ValidationError(
+            "--et-lambda", "expected a number >= 0 or \"balanced\", got '" + et_lambda + "'");
+      o.fit.lambda = value;
+    }
+  } catch (const CLI::ParseError& e) {
+    const int code = app.exit(e);
+    return code == 0 ? 0 : 2;
+  }
+  return arapd::apps::run_with_exit_codes("arapd-eval: ", [&] { return run(args); });
+}
