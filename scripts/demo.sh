@@ -1,18 +1,22 @@
 #!/usr/bin/env bash
-# Installs what is missing, builds, and runs the main job that exists so far:
+# Installs what is missing, builds, and runs the main job:
 #   1. arapd-data makes the built-in `human` and `animal` collections (200 shapes each, ~1500
 #      vertices), their point-cloud variants, and exports a few shapes as PLY for any viewer;
-#   2. arapd-train runs Stage I (mesh autoencoder + EDM latent diffusion) on `human` with
-#      configs/demo.toml (a few minutes on 2 cores); a finished run is kept, a killed one resumed;
+#   2. arapd-train runs ARAPDiffusion (`--stage all`: Stage I, mesh autoencoder + EDM latent
+#      diffusion, then the rounds of Stage II decoder and Stage III diffusion refinement) on
+#      `human` with configs/demo.toml (about 10 minutes on 2 cores); a finished run is kept, a
+#      killed one resumed;
 #   3. arapd-sample draws 8 random shapes, interpolates between two training shapes and
 #      reconstructs a test shape with its per-vertex error;
-#   4. arapd-demo runs every geometry kernel on a shape and two deformations of it.
+#   4. arapd-eval measures the run: e_r on the test shapes, e_t, d_W, d_n and the r_deform
+#      correlation on 200 generated shapes (the paper's Table 1 metrics; table + JSON);
+#   5. arapd-demo runs every geometry kernel on a shape and two deformations of it.
 # Then it prints where the results are.
 set -euo pipefail
 root=$(cd "$(dirname "$0")/.." && pwd)
 out="${1:-$root/out/demo}"
 "$root/scripts/install-deps.sh"
-"$root/scripts/build.sh" arapd-demo arapd-data arapd-train arapd-sample
+"$root/scripts/build.sh" arapd-demo arapd-data arapd-train arapd-sample arapd-eval
 bin="${ARAPD_BUILD_DIR:-$root/build}/apps"
 mkdir -p "$out"
 for family in human animal; do
@@ -24,26 +28,28 @@ done
 "$bin/arapd-data" info "$out/human"
 
 run="$out/run-human"
-if [[ -f "$run/checkpoints/stage1.pt" ]]; then
-  echo "demo: $run has finished Stage I; keeping it (delete the folder to train again)"
+if [[ -f "$run/checkpoints/final.pt" ]]; then
+  echo "demo: $run has finished; keeping it (delete the folder to train again)"
 elif [[ -f "$run/checkpoints/last.pt" ]]; then
-  "$bin/arapd-train" --resume --out "$run"
+  "$bin/arapd-train" --resume --stage all --out "$run"
 else
   rm -rf "$run"
-  "$bin/arapd-train" --config "$root/configs/demo.toml" --data "$out/human" --out "$run"
+  "$bin/arapd-train" --config "$root/configs/demo.toml" --data "$out/human" --out "$run" --stage all
 fi
 test_shape=$(python3 -c "import json,sys;print(json.load(open(sys.argv[1]))['test'][0])" "$out/human/split.json")
 "$bin/arapd-sample" --run "$run" --n 8 --seed 1 --out "$out/samples" --overwrite
 "$bin/arapd-sample" --run "$run" --interpolate 0 50 --steps 6 --out "$out/interpolation" --overwrite
 "$bin/arapd-sample" --run "$run" --reconstruct "$test_shape" --out "$out/reconstruction" --overwrite
+"$bin/arapd-eval" --run "$run" --samples 200 --et-samples 50 --seed 1 --json "$out/eval.json"
 "$bin/arapd-demo" --out "$out/kernels"
 echo
 echo "results in $out/:"
 echo "  human/, animal/               dataset folders (manifest.json, template.ply, vertices.npy, params.npy, split.json, body model)"
 echo "  human-points/, animal-points/ point-cloud variants (points.npy, normals.npy)"
 echo "  human-ply/, animal-ply/       four shapes of each as PLY, for any mesh viewer"
-echo "  run-human/                     Stage I run: config.toml, log.jsonl, checkpoints/stage1.pt"
+echo "  run-human/                     the run: config.toml, log.jsonl (per epoch and round), checkpoints/{stage1,round_NN,final}.pt"
 echo "  samples/                      8 random shapes (sample_XXX.ply) and their codes.npy"
 echo "  interpolation/                6 shapes from training shape 0 to 50 through latent space"
 echo "  reconstruction/               test shape $test_shape, its reconstruction and vertex_error.npy"
+echo "  eval.json                     arapd-eval's metrics (the table above), per-shape values"
 echo "  kernels/                      arapd-demo meshes and summary.json"

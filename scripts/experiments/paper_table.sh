@@ -1,0 +1,116 @@
+#!/usr/bin/env bash
+# The paper's Table 1 on our data (issue #5): trains and evaluates ARAPDiffusion, the four
+# ablations (NoReg, NoDeReg, NoLaReg, AlterDiff) and the ARAPReg baseline on the built-in
+# `human` and `animal` families with configs/demo.toml, then the data-efficiency runs (50% /
+# 100% / 200% of the training shapes, NoReg vs ARAPDiffusion), and writes docs/results.md.
+#
+# Resumable: a finished run or evaluation is kept, a killed run is resumed, so the script can be
+# stopped at any time and started again (e.g. in the background: nohup ... &). Everything goes
+# under $ARAPD_EXPERIMENTS (default runs/experiments).
+#
+#   scripts/experiments/paper_table.sh              everything
+#   FAMILIES=human VARIANTS="ARAPDiffusion NoReg" scripts/experiments/paper_table.sh
+#   SEEDS="1 2" SAMPLES=500 JOBS=2 scripts/experiments/paper_table.sh
+#   EFFICIENCY=0 scripts/experiments/paper_table.sh  skip the data-efficiency runs
+#
+# JOBS runs that many trainings at once (each uses run.threads = 1 of demo.toml).
+set -euo pipefail
+root=$(cd "$(dirname "$0")/../.." && pwd)
+build="${ARAPD_BUILD_DIR:-$root/build}"
+out="${ARAPD_EXPERIMENTS:-$root/runs/experiments}"
+families="${FAMILIES:-human animal}"
+variants="${VARIANTS:-ARAPDiffusion NoReg NoDeReg NoLaReg AlterDiff ARAPReg}"
+seeds="${SEEDS:-1}"
+samples="${SAMPLES:-500}"
+et_samples="${ET_SAMPLES:-100}"
+jobs="${JOBS:-1}"
+efficiency="${EFFICIENCY:-1}"
+config="${CONFIG:-$root/configs/demo.toml}"
+
+"$root/scripts/install-deps.sh"
+"$root/scripts/build.sh" arapd-data arapd-train arapd-eval >/dev/null
+mkdir -p "$out/data" "$out/runs" "$out/eval" "$out/logs"
+
+# The --set arguments of a variant (docs/training.md, "Ablations and the ARAPReg baseline").
+variant_settings() {
+  case "$1" in
+    ARAPDiffusion) ;;
+    NoReg) echo "--set stages.rounds=0" ;;
+    NoDeReg) echo "--set stages.decoder_regularizer=false" ;;
+    NoLaReg) echo "--set stages.latent_weighting=false" ;;
+    AlterDiff) echo "--set diffusion.generator=rectified_flow" ;;
+    ARAPReg)
+      echo "--set autoencoder.variational=true --set diffusion.generator=prior" \
+        "--set stages.latent_weighting=false" ;;
+    *) echo "unknown variant '$1'" >&2; return 2 ;;
+  esac
+}
+
+# make_data NAME FAMILY COUNT: the dataset folder (seed 1, 1500 vertices, 10% test).
+make_data() {
+  local dir="$out/data/$1"
+  if [[ ! -f "$dir/manifest.json" ]]; then
+    "$build/apps/arapd-data" make "$2" --count "$3" --vertices 1500 --seed 1 --out "$dir" >/dev/null
+  fi
+  echo "$dir"
+}
+
+# train_and_eval DATA_NAME VARIANT SEED: one run and its evaluation; skips what is done.
+train_and_eval() {
+  local data="$out/data/$1" variant="$2" seed="$3"
+  local name="$1-$variant-seed$seed"
+  local run="$out/runs/$name" json="$out/eval/$name.json" log="$out/logs/$name.log"
+  local start=$SECONDS
+  if [[ ! -f "$run/checkpoints/final.pt" ]]; then
+    if [[ -f "$run/checkpoints/last.pt" ]]; then
+      "$build/apps/arapd-train" --resume --out "$run" --plain >>"$log" 2>&1
+    else
+      rm -rf "$run"
+      # shellcheck disable=SC2046
+      "$build/apps/arapd-train" --config "$config" --data "$data" --out "$run" --stage all \
+        --set run.seed="$seed" $(variant_settings "$variant") --plain >>"$log" 2>&1
+    fi
+    echo "$name: trained in $((SECONDS - start)) s" | tee -a "$log"
+  fi
+  if [[ ! -f "$json" || "$json" -ot "$run/checkpoints/final.pt" ]]; then
+    start=$SECONDS
+    "$build/apps/arapd-eval" --run "$run" --samples "$samples" --et-samples "$et_samples" \
+      --seed "$seed" --json "$json" >>"$log" 2>&1
+    echo "$name: evaluated in $((SECONDS - start)) s" | tee -a "$log"
+  fi
+}
+
+tasks=()
+for family in $families; do
+  make_data "$family" "$family" 220 >/dev/null
+  for seed in $seeds; do
+    for variant in $variants; do tasks+=("$family $variant $seed"); done
+  done
+done
+if [[ "$efficiency" == 1 ]]; then
+  make_data human-50 human 110 >/dev/null
+  make_data human-200 human 440 >/dev/null
+  for seed in $seeds; do
+    for variant in ARAPDiffusion NoReg; do
+      tasks+=("human-50 $variant $seed" "human-200 $variant $seed")
+    done
+  done
+fi
+
+# Runs the tasks, JOBS at a time; a failed task is reported and the others go on.
+failed=0
+running=0
+for task in "${tasks[@]}"; do
+  # shellcheck disable=SC2086
+  (train_and_eval $task || echo "FAILED: $task (see $out/logs)") &
+  running=$((running + 1))
+  if ((running >= jobs)); then
+    wait -n || failed=1
+    running=$((running - 1))
+  fi
+done
+wait || failed=1
+
+/usr/bin/python3 "$root/scripts/experiments/results.py" "$out" "$root/docs/results.md"
+echo "results: $root/docs/results.md (runs and evaluations under $out)"
+exit "$failed"

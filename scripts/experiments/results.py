@@ -1,0 +1,153 @@
+#!/usr/bin/env python3
+"""Writes docs/results.md from the evaluations of scripts/experiments/paper_table.sh.
+
+Usage: results.py EXPERIMENTS_DIR OUTPUT_MD
+
+Reads EXPERIMENTS_DIR/eval/<data>-<variant>-seed<s>.json (arapd-eval --json) and the runs'
+log.jsonl (wall times, per-round convergence), and lays them out as the paper's Table 1
+(e_r, e_t in mm; d_W, d_n in cm; mean over seeds, with the seed count), the data-efficiency
+table and the convergence of ARAPDiffusion's rounds. Standard library only.
+"""
+import glob
+import json
+import os
+import platform
+import subprocess
+import sys
+from collections import defaultdict
+
+VARIANTS = ["ARAPDiffusion", "NoReg", "NoDeReg", "NoLaReg", "AlterDiff", "ARAPReg"]
+METRICS = [("e_r", "e_r"), ("e_r opt", "e_r_opt"), ("e_t", "e_t"), ("d_W", "d_W"),
+           ("d_n", "d_n"), ("corr (S)", "spearman")]
+
+
+def load(experiments):
+    results = defaultdict(list)  # (data, variant) -> [run json]
+    for path in sorted(glob.glob(os.path.join(experiments, "eval", "*.json"))):
+        name = os.path.basename(path)[:-len(".json")]
+        data, variant, seed = name.rsplit("-", 2)
+        with open(path) as f:
+            doc = json.load(f)
+        run = doc["runs"][0]
+        run["_seed"] = seed
+        run["_name"] = name
+        run["_log"] = read_log(os.path.join(experiments, "runs", name, "log.jsonl"))
+        results[(data, variant)].append(run)
+    return results
+
+
+def read_log(path):
+    rows = []
+    if os.path.exists(path):
+        with open(path) as f:
+            rows = [json.loads(line) for line in f if line.strip()]
+    return rows
+
+
+def train_seconds(log):
+    """Wall time of the training from the per-epoch rows (resumes included)."""
+    return sum(r.get("seconds", 0.0) for r in log if "epoch" in r and "event" not in r) + sum(
+        r.get("estimate_seconds", 0.0) for r in log if r.get("event") == "round")
+
+
+def mean_metric(runs, key):
+    values = [r["metrics"][key]["value"] for r in runs if r["metrics"][key]["available"]]
+    if not values:
+        return None
+    return sum(values) / len(values)
+
+
+def fmt(x, digits=2):
+    return "n/a" if x is None else f"{x:.{digits}f}"
+
+
+def table(results, datasets, title_units):
+    lines = []
+    header = "| variant | " + " | ".join(
+        f"{d} {label}" for d in datasets for label, _ in METRICS) + " | seeds |"
+    lines.append(header)
+    lines.append("|" + "---|" * (2 + len(datasets) * len(METRICS)))
+    for variant in VARIANTS:
+        cells = []
+        seeds = 0
+        for d in datasets:
+            runs = results.get((d, variant), [])
+            seeds = max(seeds, len(runs))
+            for _, key in METRICS:
+                cells.append(fmt(mean_metric(runs, key), 3 if key == "spearman" else 2))
+        if seeds:
+            lines.append(f"| {variant} | " + " | ".join(cells) + f" | {seeds} |")
+    return "\n".join(lines)
+
+
+def machine():
+    try:
+        cpu = subprocess.run(["lscpu"], capture_output=True, text=True).stdout
+        model = next((l.split(":", 1)[1].strip() for l in cpu.splitlines()
+                      if l.startswith("Model name")), platform.processor())
+    except OSError:
+        model = platform.processor()
+    return f"{model}, {os.cpu_count()} vCPUs, {platform.system()} {platform.release()}"
+
+
+def main():
+    experiments, output = sys.argv[1], sys.argv[2]
+    results = load(experiments)
+    out = ["# Results: the paper's Table 1 on our data", "",
+           "Written by `scripts/experiments/results.py` from the evaluations of "
+           "`scripts/experiments/paper_table.sh` (configs/demo.toml; built-in families of "
+           "1500 vertices, 220 shapes, 198 train / 22 test, dataset seed 1). Units as the "
+           "paper's Table 1: e_r and e_t in mm, d_W and d_n in cm; corr is Spearman's "
+           "correlation of r_deform with the per-shape e_t. Metric definitions and protocol: "
+           "docs/evaluation.md. Machine: " + machine() + ".", ""]
+    families = [d for d in ("human", "animal") if any(k[0] == d for k in results)]
+    if families:
+        out += ["## Table 1 layout", "", table(results, families, True), ""]
+    efficiency = [d for d in ("human-50", "human", "human-200") if any(k[0] == d for k in results)]
+    if len(efficiency) > 1:
+        out += ["## Data efficiency (human; 50% / 100% / 200% of the training shapes)", "",
+                "| variant | " + " | ".join(f"{d} e_t | {d} d_W" for d in efficiency) + " |",
+                "|" + "---|" * (1 + 2 * len(efficiency))]
+        for variant in ("ARAPDiffusion", "NoReg"):
+            cells = []
+            for d in efficiency:
+                runs = results.get((d, variant), [])
+                cells += [fmt(mean_metric(runs, "e_t")), fmt(mean_metric(runs, "d_W"))]
+            out.append(f"| {variant} | " + " | ".join(cells) + " |")
+        out.append("")
+    out += ["## Runs", "", "| run | train shapes | samples | e_t samples | train (s) | eval (s) |",
+            "|---|---|---|---|---|---|"]
+    for key in sorted(results):
+        for r in results[key]:
+            out.append(f"| {r['_name']} | {r['counts']['train']} | {r['samples']} | "
+                       f"{r['et_samples']} | {train_seconds(r['_log']):.0f} | "
+                       f"{r['seconds']['total']:.0f} |")
+    out.append("")
+    conv = [(k, r) for k, runs in results.items() for r in runs if k[1] == "ARAPDiffusion"]
+    if conv:
+        out += ["## Convergence of the rounds (ARAPDiffusion; estimates from the training log)",
+                "", "d_W and e_t here are the per-round estimates of `stages.eval_samples` / "
+                "`eval_fits` (data units converted to cm / mm), not the final evaluation.", "",
+                "| run | round | l_reg | mean w | d_W (cm) | e_t (mm) |", "|---|---|---|---|---|---|"]
+        for (d, _), r in sorted(conv, key=lambda x: x[1]["_name"]):
+            for row in r["_log"]:
+                if row.get("event") == "round":
+                    dw = row.get("d_W")
+                    et = row.get("e_t")
+                    out.append(f"| {r['_name']} | {row['round']} | {fmt(row.get('l_reg'), 3)} | "
+                               f"{fmt(row.get('mean_w'), 3)} | "
+                               f"{fmt(None if dw is None else 100 * dw)} | "
+                               f"{fmt(None if et is None else 1000 * et)} |")
+        out.append("")
+    notes = os.path.join(os.path.dirname(os.path.abspath(__file__)), "notes.md")
+    if os.path.exists(notes):
+        with open(notes) as f:
+            out += [f.read().rstrip(), ""]
+    tmp = output + ".tmp"
+    with open(tmp, "w") as f:
+        f.write("\n".join(out) + "\n")
+    os.replace(tmp, output)
+
+
+if __name__ == "__main__":
+    main()
