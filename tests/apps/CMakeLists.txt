@@ -230,7 +230,7 @@ add_test(NAME apps.train_stage_all_vulkan
 set_tests_properties(apps.train_stage_all_vulkan PROPERTIES
                      FIXTURES_REQUIRED train_data
                      PASS_REGULAR_EXPRESSION "geometry kernels on vulkan.*round 1/1 done: l_reg [0-9].*d_W ~ [0-9]"
-                     SKIP_REGULAR_EXPRESSION "no usable Vulkan device;has no Vulkan;loader supports only")
+                     SKIP_REGULAR_EXPRESSION "no usable Vulkan device;arapd has no Vulkan;loader supports only")
 arapd_data_test(bad_set PREFIX train_ PROGRAM arapd-train REQUIRES train_data
                 ARGS --config "${tiny}" --data "${work}/train-data" --out "${work}/train-bad"
                      --set stages.roundz=1
