@@ -285,10 +285,19 @@ Decimation decimate(const TriMesh& mesh, Index target_vertices, const DecimateOp
   OmMesh om = to_openmesh(mesh);
   om.request_face_normals();  // ModNormalFlippingT compares stored against simulated normals
   om.update_face_normals();
+  // Each vertex remembers its input index: the second pass below needs a garbage-collected
+  // mesh, which renumbers the handles.
+  OpenMesh::VPropHandleT<Index> input_index;
+  om.add_property(input_index);
+  for (const auto vh : om.vertices()) om.property(input_index, vh) = vh.idx();
   const std::size_t wanted = static_cast<std::size_t>(n_in - target_vertices);
   std::size_t done = run_decimater(om, wanted, options, options.max_aspect_ratio > 0);
   if (done < wanted && options.max_aspect_ratio > 0) {
     // The aspect-ratio bound ran out of collapses: finish under the quadric and normal bounds.
+    // A decimater must start on a mesh without deleted elements (ModQuadricT::initialize reads
+    // every face, and the deleted ones crash it: seen on the animal template).
+    om.garbage_collection();
+    om.update_face_normals();
     done += run_decimater(om, wanted - done, options, false);
   }
   if (done < wanted) {
@@ -296,12 +305,16 @@ Decimation decimate(const TriMesh& mesh, Index target_vertices, const DecimateOp
                      " vertices, target " + std::to_string(target_vertices));
   }
 
-  // Undeleted elements in handle order: vertex handles are input indices, so `kept` ascends.
-  std::vector<Index> output_of(static_cast<std::size_t>(n_in), -1);
-  for (const auto vh : om.vertices()) {
-    if (om.status(vh).deleted()) continue;
-    output_of[vh.idx()] = static_cast<Index>(out.kept.size());
-    out.kept.push_back(vh.idx());
+  // The surviving vertices in ascending input index (garbage collection may have reordered the
+  // handles), so `kept` ascends.
+  std::vector<std::pair<Index, int>> survivors;  // (input index, handle index)
+  for (const auto vh : om.vertices())
+    if (!om.status(vh).deleted()) survivors.emplace_back(om.property(input_index, vh), vh.idx());
+  std::sort(survivors.begin(), survivors.end());
+  std::vector<Index> output_of(static_cast<std::size_t>(om.n_vertices()), -1);
+  for (const auto& [input, handle] : survivors) {
+    output_of[static_cast<std::size_t>(handle)] = static_cast<Index>(out.kept.size());
+    out.kept.push_back(input);
   }
   out.mesh.V.resize(static_cast<Eigen::Index>(out.kept.size()), 3);
   for (std::size_t k = 0; k < out.kept.size(); ++k) {

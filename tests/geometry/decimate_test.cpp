@@ -12,6 +12,7 @@
 #include <string>
 #include <vector>
 
+#include "geometry/body_family.h"
 #include "geometry/error.h"
 #include "geometry/genus.h"
 #include "geometry/genus0_check.h"
@@ -255,6 +256,35 @@ TEST(decimate, RejectedMessageNamesTheProblem) {
     FAIL() << "expected InputError";
   } catch (const InputError& e) {
     EXPECT_NE(std::string(e.what()).find("non-manifold edge"), std::string::npos) << e.what();
+  }
+}
+
+}  // namespace
+}  // namespace arapd::geometry
+
+namespace arapd::geometry {
+namespace {
+
+// Regression: the animal template's chain of 4x reductions runs out of collapses under the
+// aspect-ratio bound and finishes in a second pass, which crashed inside OpenMesh's quadric
+// module on the deleted faces of the first pass (arapd-train on `animal` segfaulted).
+TEST(decimate, SecondPassAfterTheAspectRatioBoundOnTheAnimalTemplate) {
+  BodyFamilyOptions options;  // as `arapd-data make animal --vertices 1500 --seed 1`
+  options.family = FamilyKind::kAnimal;
+  options.vertices = 1500;
+  options.count = 2;
+  options.seed = 1;
+  TriMesh mesh = make_body_family(options).template_mesh;  // the crash was at 24 -> 6 vertices
+  for (int level = 0; level < 4; ++level) {
+    const Index target = (static_cast<Index>(mesh.V.rows()) + 3) / 4;
+    const Decimation d = decimate(mesh, target, {});
+    ASSERT_EQ(d.mesh.V.rows(), target) << "level " << level;
+    ASSERT_EQ(static_cast<Index>(d.kept.size()), target);
+    EXPECT_TRUE(std::is_sorted(d.kept.begin(), d.kept.end()));
+    for (std::size_t k = 0; k < d.kept.size(); ++k)
+      ASSERT_EQ(d.mesh.V.row(static_cast<Eigen::Index>(k)), mesh.V.row(d.kept[k]));
+    EXPECT_EQ(genus(d.mesh.F), genus(mesh.F)) << "level " << level;
+    mesh = d.mesh;
   }
 }
 
