@@ -77,7 +77,10 @@ struct AutoencoderConfig {
   // ARAPReg baseline: a VAE encoder (mean and log-variance heads, reparameterized codes in
   // training, the mean at inference) with kl_weight * KL(q(z|S) || N(0, I)) added to the loss.
   bool variational = false;
-  double kl_weight = 1e-5;  // weight of the KL term per shape, summed over d (>= 0)
+  // Weight of the KL term per shape, summed over d (>= 0). Measured on the demo human: 1e-5
+  // left the codes far from N(0, I), so prior samples decoded to garbage (e_t ~1 m); 1e-3 gives
+  // plausible prior samples (docs/results.md).
+  double kl_weight = 1e-3;
 };
 
 // What generates latent codes.
