@@ -45,9 +45,11 @@ def read_log(path):
 
 
 def train_seconds(log):
-    """Wall time of the training from the per-epoch rows (resumes included)."""
-    return sum(r.get("seconds", 0.0) for r in log if "epoch" in r and "event" not in r) + sum(
-        r.get("estimate_seconds", 0.0) for r in log if r.get("event") == "round")
+    """Wall time of the training: the arapd-train calls' own totals (resumes add up)."""
+    calls = [r["seconds"] for r in log if r.get("event") == "done" and "decoder_seconds" in r]
+    if calls:
+        return sum(calls)
+    return sum(r.get("seconds", 0.0) for r in log if "epoch" in r and "event" not in r)
 
 
 def mean_metric(runs, key):
@@ -64,19 +66,20 @@ def fmt(x, digits=2):
 def table(results, datasets, title_units):
     lines = []
     header = "| variant | " + " | ".join(
-        f"{d} {label}" for d in datasets for label, _ in METRICS) + " | seeds |"
+        f"{d} {label}" for d in datasets for label, _ in METRICS) + " | seeds (" + "/".join(
+            datasets) + ") |"
     lines.append(header)
     lines.append("|" + "---|" * (2 + len(datasets) * len(METRICS)))
     for variant in VARIANTS:
         cells = []
-        seeds = 0
+        seeds = []
         for d in datasets:
             runs = results.get((d, variant), [])
-            seeds = max(seeds, len(runs))
+            seeds.append(str(len(runs)))
             for _, key in METRICS:
                 cells.append(fmt(mean_metric(runs, key), 3 if key == "spearman" else 2))
-        if seeds:
-            lines.append(f"| {variant} | " + " | ".join(cells) + f" | {seeds} |")
+        if any(n != "0" for n in seeds):
+            lines.append(f"| {variant} | " + " | ".join(cells) + " | " + "/".join(seeds) + " |")
     return "\n".join(lines)
 
 
@@ -99,7 +102,12 @@ def main():
            "1500 vertices, 220 shapes, 198 train / 22 test, dataset seed 1). Units as the "
            "paper's Table 1: e_r and e_t in mm, d_W and d_n in cm; corr is Spearman's "
            "correlation of r_deform with the per-shape e_t. Metric definitions and protocol: "
-           "docs/evaluation.md. Machine: " + machine() + ".", ""]
+           "docs/evaluation.md. Machine: " + machine() + ". Command: "
+           "`JOBS=2 scripts/experiments/paper_table.sh` (two trainings at a time, one thread "
+           "each; `SAMPLES=500 ET_SAMPLES=100`: 500 generated shapes for d_W and d_n, e_t and "
+           "corr over the first 100; the paper uses 2000). Values are means over the training "
+           "seeds the last column counts; the notes below measure the seed spread, which is "
+           "larger than most differences between the diffusion variants.", ""]
     families = [d for d in ("human", "animal") if any(k[0] == d for k in results)]
     if families:
         out += ["## Table 1 layout", "", table(results, families, True), ""]
@@ -115,12 +123,15 @@ def main():
                 cells += [fmt(mean_metric(runs, "e_t")), fmt(mean_metric(runs, "d_W"))]
             out.append(f"| {variant} | " + " | ".join(cells) + " |")
         out.append("")
-    out += ["## Runs", "", "| run | train shapes | samples | e_t samples | train (s) | eval (s) |",
-            "|---|---|---|---|---|---|"]
+    out += ["## Runs", "", "e_t (test) is the same body-model fit on the dataset's real test "
+            "shapes: the floor of e_t.", "",
+            "| run | train shapes | samples | e_t samples | e_t (test) mm | train (s) | eval (s) |",
+            "|---|---|---|---|---|---|---|"]
     for key in sorted(results):
         for r in results[key]:
+            floor = r["metrics"].get("e_t_test", {}).get("value")
             out.append(f"| {r['_name']} | {r['counts']['train']} | {r['samples']} | "
-                       f"{r['et_samples']} | {train_seconds(r['_log']):.0f} | "
+                       f"{r['et_samples']} | {fmt(floor)} | {train_seconds(r['_log']):.0f} | "
                        f"{r['seconds']['total']:.0f} |")
     out.append("")
     conv = [(k, r) for k, runs in results.items() for r in runs if k[1] == "ARAPDiffusion"]
