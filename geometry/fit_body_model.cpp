@@ -47,24 +47,13 @@ Pose pose_of(const BodyModel& model, const Eigen::VectorXd& params) {
   return pose;
 }
 
-// pose_body_params for a model and params already checked: the same arithmetic as
-// linear_blend_skinning (bit for bit), serial and without its per-call weight check, which
-// costs twice the blending itself and would run 2 (3J + P) times per Jacobian.
+// pose_body_params for a model and params already checked: linear_blend_skinning without its
+// per-call weight check, which costs twice the blending itself and would run 2 (3J + P) times
+// per Jacobian (inside the Jacobian's parallel loop the blend's own loop runs serially).
 MatrixX3d evaluate_checked(const BodyModel& model, const Eigen::VectorXd& params) {
-  const std::vector<Eigen::Affine3d> A =
-      body_transforms(model, pose_of(model, params), params.tail(model.num_shape_parameters()));
-  const MatrixX3d& rest = model.mesh.V;
-  const SkinningWeights& w = model.weights;
-  MatrixX3d out(rest.rows(), 3);
-  for (Eigen::Index i = 0; i < rest.rows(); ++i) {
-    Eigen::Matrix<double, 3, 4> M = Eigen::Matrix<double, 3, 4>::Zero();
-    for (int s = 0; s < 4; ++s) {
-      const double ws = w.weight(i, s);
-      if (ws != 0.0) M += ws * A[static_cast<std::size_t>(w.joint(i, s))].affine();
-    }
-    out.row(i) = (M.leftCols<3>() * rest.row(i).transpose() + M.col(3)).transpose();
-  }
-  return out;
+  return linear_blend_skinning_unchecked(
+      model.mesh.V, model.weights,
+      body_transforms(model, pose_of(model, params), params.tail(model.num_shape_parameters())));
 }
 
 MatrixX3d translated(MatrixX3d V, const Eigen::Vector3d& t) {

@@ -49,6 +49,11 @@ MatrixX3d linear_blend_skinning(const MatrixX3d& rest, const SkinningWeights& we
                      "template vertex (" + std::to_string(rest.rows()) + ")");
   }
   weights.check(static_cast<Index>(transforms.size()));
+  return linear_blend_skinning_unchecked(rest, weights, transforms);
+}
+
+MatrixX3d linear_blend_skinning_unchecked(const MatrixX3d& rest, const SkinningWeights& weights,
+                                          const std::vector<Eigen::Affine3d>& transforms) {
   const Eigen::Index n = rest.rows();
   MatrixX3d out(n, 3);
   // Blend the 3x4 matrices first, then apply once: v' = (sum_s w_s A_s) v.

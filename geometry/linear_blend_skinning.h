@@ -30,4 +30,9 @@ struct SkinningWeights {
 MatrixX3d linear_blend_skinning(const MatrixX3d& rest, const SkinningWeights& weights,
                                 const std::vector<Eigen::Affine3d>& transforms);
 
+// The same blend without the size and weight checks, for callers that checked once and blend
+// many times (the body-model fit's Jacobian). Bit for bit the result of linear_blend_skinning.
+MatrixX3d linear_blend_skinning_unchecked(const MatrixX3d& rest, const SkinningWeights& weights,
+                                          const std::vector<Eigen::Affine3d>& transforms);
+
 }  // namespace arapd::geometry

@@ -37,21 +37,6 @@ torch::Tensor decode_codes(StageOneState& state, const torch::Tensor& codes) {
   return shapes;
 }
 
-namespace {
-
-torch::Tensor encode_all(StageOneState& state, const torch::Tensor& shapes) {
-  torch::NoGradGuard no_grad;
-  std::vector<torch::Tensor> parts;
-  const std::int64_t count = shapes.size(0), batch = 64;
-  for (std::int64_t begin = 0; begin < count; begin += batch)
-    parts.push_back(
-        state.autoencoder->encode(shapes.narrow(0, begin, std::min(batch, count - begin)))
-            .to(torch::kCPU, torch::kFloat));
-  return torch::cat(parts);
-}
-
-}  // namespace
-
 AlternationData make_alternation_data(const StageOneState& state,
                                       const torch::Tensor& training_shapes, gpu::Backend& backend) {
   AlternationData data;
@@ -146,7 +131,7 @@ std::vector<float> score_codes(StageOneState& state, const AlternationData& data
 
 void begin_latent_stage(StageOneState& state, const AlternationData& data) {
   state.autoencoder->eval();
-  state.codes = encode_all(state, data.training_shapes);
+  state.codes = encode_shapes(state, data.training_shapes);
   state.sigma_0 = sigma_zero(state.codes, state.config.scoring.sigma0_factor);
   const std::vector<float> scores = score_codes(state, data, state.codes, /*exclude_self=*/true);
   state.eta = median(scores);

@@ -266,16 +266,21 @@ void train_autoencoder(StageOneState& state, const torch::Tensor& training_shape
   }
 }
 
+torch::Tensor encode_shapes(StageOneState& state, const torch::Tensor& shapes) {
+  torch::NoGradGuard no_grad;
+  std::vector<torch::Tensor> parts;
+  const std::int64_t count = shapes.size(0);
+  const std::int64_t batch = std::max(1, state.config.autoencoder.batch_size);
+  for (std::int64_t begin = 0; begin < count; begin += batch)
+    parts.push_back(
+        state.autoencoder->encode(shapes.narrow(0, begin, std::min(batch, count - begin))));
+  return torch::cat(parts).to(torch::kCPU, torch::kFloat);
+}
+
 void encode_training_set(StageOneState& state, const torch::Tensor& training_shapes) {
   torch::NoGradGuard no_grad;
   state.autoencoder->eval();
-  std::vector<torch::Tensor> parts;
-  const std::int64_t count = training_shapes.size(0);
-  const std::int64_t batch = std::max(1, state.config.autoencoder.batch_size);
-  for (std::int64_t begin = 0; begin < count; begin += batch)
-    parts.push_back(state.autoencoder->encode(
-        training_shapes.narrow(0, begin, std::min(batch, count - begin))));
-  state.codes = torch::cat(parts).to(torch::kCPU, torch::kFloat);
+  state.codes = encode_shapes(state, training_shapes);
   state.latent_mean = state.codes.mean(0);
   // EDM's sigma_data: the std of the data the denoiser sees (centred codes), over all entries.
   const double sigma = (state.codes - state.latent_mean).square().mean().sqrt().item<double>();

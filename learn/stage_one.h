@@ -79,6 +79,10 @@ using EpochCallback =
 void train_autoencoder(StageOneState& state, const torch::Tensor& training_shapes,
                        const EpochCallback& on_epoch);
 
+// The codes (S, d, CPU float) of shapes (S, n, 3) under the current encoder, in batches of
+// autoencoder.batch_size, under NoGrad; the encoder's train/eval mode is left as it was.
+torch::Tensor encode_shapes(StageOneState& state, const torch::Tensor& shapes);
+
 // Encodes the training shapes into state.codes, measures latent_mean and sigma_data, builds the
 // denoiser, its EMA and optimizer, and moves the state to Phase::kDiffusion (epoch 0).
 void encode_training_set(StageOneState& state, const torch::Tensor& training_shapes);
