@@ -1,7 +1,7 @@
 # arapd_gpu: the kernel backend interface and its implementations (DESIGN.md section 3). The cpu
 # backend forwards to arapd_geometry; the Vulkan backend (vk::raii over SPIR-V embedded from
 # shaders/) is built when ARAPD_WITH_VULKAN is ON. No Torch, nothing about networks.
-add_library(arapd_gpu STATIC backend.cpp cpu_backend.cpp r_deform.cpp)
+add_library(arapd_gpu STATIC backend.cpp cpu_backend.cpp point_grid.cpp r_deform.cpp)
 add_library(arapd::gpu ALIAS arapd_gpu)
 arapd_target_defaults(arapd_gpu)
 target_include_directories(arapd_gpu PUBLIC "${PROJECT_SOURCE_DIR}")
@@ -15,6 +15,9 @@ if(ARAPD_WITH_VULKAN)
   target_link_libraries(arapd_gpu PRIVATE Vulkan::Vulkan)
   arapd_add_shaders(arapd_gpu "${PROJECT_SOURCE_DIR}/shaders/percentile.comp"
                               "${PROJECT_SOURCE_DIR}/shaders/chamfer_hausdorff.comp"
+                              "${PROJECT_SOURCE_DIR}/shaders/chamfer_grid.comp"
                               "${PROJECT_SOURCE_DIR}/shaders/fit_rotations.comp"
-                              "${PROJECT_SOURCE_DIR}/shaders/marching_cubes.comp")
+                              "${PROJECT_SOURCE_DIR}/shaders/marching_cubes.comp"
+                              "${PROJECT_SOURCE_DIR}/shaders/marching_cubes_signs.comp"
+                              "${PROJECT_SOURCE_DIR}/shaders/scan.comp")
 endif()

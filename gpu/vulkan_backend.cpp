@@ -4,19 +4,25 @@
 #include <cmath>
 #include <cstring>
 #include <limits>
+#include <optional>
 #include <sstream>
 #include <stdexcept>
 #include <string>
+#include <thread>
 
 #include "geometry/error.h"
 #include "geometry/marching_cubes_table.h"
 #include "gpu/vulkan_buffer.h"
 #include "gpu/vulkan_context.h"
 #include "gpu/vulkan_pipeline.h"
+#include "gpu/point_grid.h"
+#include "shaders/chamfer_grid_spv.h"
 #include "shaders/chamfer_hausdorff_spv.h"
 #include "shaders/fit_rotations_spv.h"
+#include "shaders/marching_cubes_signs_spv.h"
 #include "shaders/marching_cubes_spv.h"
 #include "shaders/percentile_spv.h"
+#include "shaders/scan_spv.h"
 
 namespace arapd::gpu {
 namespace {
@@ -31,7 +37,7 @@ struct PercentilePush {
 static_assert(sizeof(PercentilePush) == 16,
               "must match the push_constant block of percentile.comp");
 
-constexpr std::uint32_t kPercentileGroup = 256;  // local_size_x of percentile.comp
+constexpr std::uint32_t kPercentileGroup = 64;  // local_size_x of percentile.comp
 // Rows per submission are also capped by bytes, so a huge input does not ask for a staging and a
 // device buffer of maxStorageBufferRange each (up to 4 GiB on desktop GPUs).
 constexpr std::int64_t kMaxChunkBytes = std::int64_t{256} << 20;
@@ -57,7 +63,8 @@ struct ChamferJob {
 };
 static_assert(sizeof(ChamferJob) == 32, "must match struct Job of chamfer_hausdorff.comp");
 
-constexpr std::uint32_t kChamferGroup = 128;  // local_size_x of chamfer_hausdorff.comp
+constexpr std::uint32_t kChamferGroup = 128;     // local_size_x of chamfer_hausdorff.comp
+constexpr std::uint32_t kChamferGridGroup = 64;  // local_size_x of chamfer_grid.comp
 
 // Host mirror of the push-constant block of shaders/fit_rotations.comp.
 struct FitPush {
@@ -68,9 +75,8 @@ struct FitPush {
   std::uint32_t mode;        // 0 rigid, 1 similarity, 2 affine
   std::uint32_t outputs;     // bit 0 maps, bit 1 residuals
   float rcond;               // affine_rcond
-  std::uint32_t nbr_base;    // neighbours at topology word nbr_base (= n + 1)
-  std::uint32_t pairs_base;  // pairs at topology word pairs_base
-  std::uint32_t pad[3];
+  std::uint32_t pairs_base;  // pairs at topology ivec4 pairs_base (word 4 pairs_base)
+  std::uint32_t pad[4];
 };
 static_assert(sizeof(FitPush) == 48, "must match the push_constant block of fit_rotations.comp");
 
@@ -83,6 +89,55 @@ void check_fit_sizes(const char* what, std::int64_t n, const geometry::Adjacency
     throw geometry::InputError(std::string("fit_rotations: ") + what + " has " + std::to_string(n) +
                                " points per shape, the adjacency has " +
                                std::to_string(adjacency.num_vertices()) + " vertices");
+  }
+}
+
+// Binding 1 of fit_rotations.comp in ivec4 rows of four int32 words: the vertex headers (first
+// row, valence) at words 2i, 2i + 1; then each ring in ceil(valence / 4) rows, the tail padded
+// with the vertex itself (so dp = dq = 0 there); then the pairs from row pairs_row.
+struct FitTopology {
+  std::int64_t ring_rows = 0;  // rows of all rings
+  std::int64_t pairs_row = 0;  // first row of the pairs
+  std::int64_t rows = 0;       // total rows
+};
+
+FitTopology fit_topology(const geometry::Adjacency& adjacency, std::int64_t num_pairs) {
+  FitTopology t;
+  const geometry::Index n = adjacency.num_vertices();
+  for (geometry::Index i = 0; i < n; ++i) t.ring_rows += (adjacency.degree(i) + 3) / 4;
+  t.pairs_row = (std::int64_t{n} + 1) / 2 + t.ring_rows;
+  t.rows = t.pairs_row + (num_pairs + 3) / 4;
+  return t;
+}
+
+void write_fit_topology(const geometry::Adjacency& adjacency,
+                        const std::vector<geometry::Index>& pairs, const FitTopology& t,
+                        std::int32_t* out) {
+  static_assert(sizeof(geometry::Index) == 4, "topology words are int32");
+  std::fill(out, out + 4 * t.rows, 0);
+  const geometry::Index n = adjacency.num_vertices();
+  std::int64_t row = (std::int64_t{n} + 1) / 2;
+  for (geometry::Index i = 0; i < n; ++i) {
+    const geometry::Index valence = adjacency.degree(i);
+    out[2 * i] = static_cast<std::int32_t>(row);
+    out[2 * i + 1] = valence;
+    std::int32_t* ring = out + 4 * row;
+    std::copy(adjacency.begin(i), adjacency.end(i), ring);
+    const std::int64_t ring_rows = (valence + 3) / 4;
+    std::fill(ring + valence, ring + 4 * ring_rows, i);
+    row += ring_rows;
+  }
+  std::copy(pairs.begin(), pairs.end(), out + 4 * t.pairs_row);
+}
+
+// Binding 0 of fit_rotations.comp: the points of s as xyzw (w = 0), 4 floats each.
+void pad_points_xyzw(const geometry::ShapeStackView& s, float* out) {
+  const std::int64_t points = s.num_shapes * s.num_points;
+  for (std::int64_t k = 0; k < points; ++k) {
+    out[4 * k] = s.data[3 * k];
+    out[4 * k + 1] = s.data[3 * k + 1];
+    out[4 * k + 2] = s.data[3 * k + 2];
+    out[4 * k + 3] = 0.0f;
   }
 }
 
@@ -109,19 +164,75 @@ void check_shape(const geometry::ShapeStackView& s, std::int64_t k, const std::s
 
 // Host mirror of the push-constant block of shaders/marching_cubes.comp.
 struct MarchingCubesPush {
-  std::uint32_t nx, ny, nz;
-  std::uint32_t mode;  // 0 classify, 1 generate
+  std::uint32_t mode;             // 0 signs (marching_cubes_signs.comp), 1 count, 2 generate
+  std::uint32_t num_grids;        // entries of the grid table
+  std::uint32_t groups_per_grid;  // workgroups serving each grid
+  std::uint32_t active_lists;     // work word of the active-item lists (grid g's at item_start)
   float iso;
-  std::uint32_t first;  // first sample of this dispatch
-  std::uint32_t count;  // samples in this dispatch
-  std::uint32_t pad;
+  std::uint32_t mask_base;      // work word of the first sign mask
+  std::uint32_t tri_scan_base;  // work word of the first triangle count
+  std::uint32_t active_counts;  // work word of the active-item counters (one per grid)
 };
 static_assert(sizeof(MarchingCubesPush) == 32,
               "must match the push_constant block of marching_cubes.comp");
 
-constexpr std::uint32_t kMarchingCubesGroup = 64;  // local_size_x of marching_cubes.comp
-// Table words: num_triangles[256], triangles[256][15], kCubeEdgeCorner[e][0] for 12 edges.
-constexpr std::size_t kMcTableWords = 256 + 256 * 15 + 12;
+// Host mirror of a grid-table entry of shaders/marching_cubes.comp (8 words).
+struct McGrid {
+  std::uint32_t nx, ny, nz;
+  std::uint32_t segs;          // 32-sample segments per row, ceil(nz / 32)
+  std::uint32_t value_offset;  // values word of sample (0, 0, 0)
+  std::uint32_t item_start;    // the grid's first item in the batch
+  std::uint32_t vcount;        // work word of the grid's first vertex count
+  std::uint32_t tcount;        // work word of the grid's first triangle count
+};
+static_assert(sizeof(McGrid) == 32, "must match the grid table of marching_cubes.comp");
+
+// Host mirror of the push-constant block of shaders/scan.comp.
+struct ScanPush {
+  std::uint32_t mode;         // 0 reduce, 1 scan
+  std::uint32_t n;            // words to scan
+  std::uint32_t offset;       // work word of the first one
+  std::uint32_t sums_offset;  // work word of the per-workgroup sums
+  std::uint32_t chunk;        // words per workgroup, a multiple of kScanTile
+  std::uint32_t pad[3];
+};
+static_assert(sizeof(ScanPush) == 32, "must match the push_constant block of scan.comp");
+
+constexpr std::int64_t kMarchingCubesGroup = 256;  // local_size_x of marching_cubes.comp
+constexpr std::int64_t kMcSegment = 32;            // samples per item (one mask word)
+constexpr std::int64_t kScanTile = 4096;           // words per workgroup and step of scan.comp
+// Workgroups of a scan dispatch at most: each one of the second pass sums up to this many
+// per-workgroup sums itself.
+constexpr std::int64_t kScanMaxGroups = 4096;
+// Case table words: per case, its triangles' edges (4 bits each) and its triangle count.
+constexpr std::size_t kMcTableWords = 512;
+
+// Where marching_cubes.comp and scan.comp keep a batch in the work buffer (words): the case
+// table, the grid table, one sign mask per item, the counts (vertex counts of every grid, then
+// triangle counts, then one 0 so the scan's last word is the batch total), the active-item
+// counters (one per grid; zeroed with that 0), the scan's per-workgroup sums, and the
+// active-item lists (one word per item).
+struct McLayout {
+  std::int64_t mask_base = 0;
+  std::int64_t counts_base = 0;
+  std::int64_t num_counts = 0;
+  std::int64_t active_counts = 0;
+  std::int64_t sums_offset = 0;
+  std::int64_t active_lists = 0;
+  std::int64_t words = 0;
+};
+
+McLayout mc_layout(std::int64_t num_grids, std::int64_t items) {
+  McLayout l;
+  l.mask_base = static_cast<std::int64_t>(kMcTableWords) + 8 * num_grids;
+  l.counts_base = l.mask_base + items;
+  l.num_counts = 4 * items + 1;
+  l.active_counts = l.counts_base + l.num_counts;
+  l.sums_offset = l.active_counts + num_grids;
+  l.active_lists = l.sums_offset + kScanMaxGroups;
+  l.words = l.active_lists + items;
+  return l;
+}
 
 // The checks of geometry/marching_cubes.cpp (check_grid and the non-finite sample scan), with
 // the same error kind (InputError) and messages.
@@ -172,6 +283,13 @@ void memory_barrier(const vk::raii::CommandBuffer& cmd, vk::PipelineStageFlags s
   cmd.pipelineBarrier(src_stage, dst_stage, {}, barrier, {}, {});
 }
 
+// Shader writes -> shader reads and writes of the next pass (the scan rewrites its input).
+void compute_barrier(const vk::raii::CommandBuffer& cmd) {
+  memory_barrier(cmd, vk::PipelineStageFlagBits::eComputeShader, vk::AccessFlagBits::eShaderWrite,
+                 vk::PipelineStageFlagBits::eComputeShader,
+                 vk::AccessFlagBits::eShaderRead | vk::AccessFlagBits::eShaderWrite);
+}
+
 }  // namespace
 
 struct VulkanBackend::Impl {
@@ -180,8 +298,11 @@ struct VulkanBackend::Impl {
   BufferPool pool{context};
   ComputePipeline percentile{context, shaders::kPercentileSpv, 2, sizeof(PercentilePush)};
   ComputePipeline chamfer{context, shaders::kChamferHausdorffSpv, 3, sizeof(ChamferPush)};
+  ComputePipeline chamfer_grid{context, shaders::kChamferGridSpv, 6, sizeof(ChamferPush)};
   ComputePipeline fit{context, shaders::kFitRotationsSpv, 4, sizeof(FitPush)};
-  ComputePipeline mc{context, shaders::kMarchingCubesSpv, 5, sizeof(MarchingCubesPush)};
+  ComputePipeline mc{context, shaders::kMarchingCubesSpv, 4, sizeof(MarchingCubesPush)};
+  ComputePipeline mc_signs{context, shaders::kMarchingCubesSignsSpv, 2, sizeof(MarchingCubesPush)};
+  ComputePipeline mc_scan{context, shaders::kScanSpv, 1, sizeof(ScanPush)};
 
   explicit Impl(const VulkanBackendOptions& o) : options(o) {
     if (context.limits().maxComputeWorkGroupSize[0] < kPercentileGroup ||
@@ -195,179 +316,269 @@ struct VulkanBackend::Impl {
   std::vector<geometry::ChamferHausdorff> chamfer_pairs(
       const geometry::ShapeStackView& A, const geometry::ShapeStackView& B,
       const std::vector<geometry::ShapePair>& pairs);
-  // One validated grid; see VulkanBackend::marching_cubes.
-  geometry::TriMesh marching_cubes_one(const geometry::ScalarGridView& g, float iso);
+  // The validated grids[batch[b]] (each with >= 2 samples per axis, within the limits checked by
+  // VulkanBackend::marching_cubes) into meshes[batch[b]]; see VulkanBackend::marching_cubes.
+  void marching_cubes_batch(const std::vector<geometry::ScalarGridView>& grids,
+                            const std::vector<std::size_t>& batch, float iso,
+                            std::vector<geometry::TriMesh>& meshes);
+  // Records one marching_cubes.comp pass over push.num_grids grids of at most max_items items
+  // each, then a barrier.
+  void record_mc_pass(const vk::raii::CommandBuffer& cmd, MarchingCubesPush push,
+                      std::int64_t max_items) const;
+  // Records scan.comp over the counts of `layout` (reduce, scan), barriers after each.
+  void record_mc_scan(const vk::raii::CommandBuffer& cmd, const McLayout& layout) const;
+  // Workgroups per copy for `wanted` (>= 1) per copy of `copies` (one per grid) of
+  // marching_cubes.comp or scan.comp, whose invocations stride over the rest: in all at most
+  // maxComputeWorkGroupCount[0], and on a CPU-type device (lavapipe: a few microseconds of
+  // thread-pool overhead per workgroup) about four per hardware thread; per copy at most the
+  // test option; at least 1.
+  std::int64_t mc_groups(std::int64_t wanted, std::int64_t copies) const;
 };
 
-geometry::TriMesh VulkanBackend::Impl::marching_cubes_one(const geometry::ScalarGridView& g,
-                                                          float iso) {
-  geometry::TriMesh mesh;
-  mesh.V.resize(0, 3);
-  mesh.F.resize(0, 3);
-  if (g.nx < 2 || g.ny < 2 || g.nz < 2) return mesh;
-  const std::int64_t N = g.num_values();
-  const vk::PhysicalDeviceLimits& limits = context.limits();
-  const std::int64_t range = limits.maxStorageBufferRange;
-  const std::int64_t count_bytes = 16 * N;  // 4 uint words per sample
-  if (count_bytes > range || 4 * N > std::int64_t{0xffffffff}) {
-    throw geometry::InputError("marching_cubes: the " + std::to_string(g.nx) + "x" +
-                               std::to_string(g.ny) + "x" + std::to_string(g.nz) + " grid needs " +
-                               std::to_string(count_bytes) +
-                               " bytes of edge and cube counts; the Vulkan backend needs them "
-                               "within the device's maxStorageBufferRange of " +
-                               std::to_string(range) + " bytes");
+std::int64_t VulkanBackend::Impl::mc_groups(std::int64_t wanted, std::int64_t copies) const {
+  std::int64_t total = context.limits().maxComputeWorkGroupCount[0];
+  if (context.info().type == "cpu") {
+    total = std::min<std::int64_t>(
+        total, 4 * std::max<std::int64_t>(1, std::thread::hardware_concurrency()));
   }
-  const std::int64_t per_dispatch =
-      std::int64_t{limits.maxComputeWorkGroupCount[0]} * kMarchingCubesGroup;
+  std::int64_t groups = std::min(wanted, total / copies);
+  if (options.max_marching_cubes_groups_per_dispatch > 0) {
+    groups = std::min(groups, options.max_marching_cubes_groups_per_dispatch);
+  }
+  return std::max<std::int64_t>(1, groups);
+}
 
-  const vk::DeviceSize values_size = static_cast<vk::DeviceSize>(N) * 4;
-  const vk::DeviceSize table_size = kMcTableWords * 4;
-  const vk::DeviceSize counts_size = static_cast<vk::DeviceSize>(count_bytes);
-  // Buffers (7, within BufferPool::kMaxFree): one upload staging buffer (values + table, later
-  // the scanned counts), one readback buffer (counts, later vertices + triangles), and device
-  // values, table, counts, vertices, triangles.
-  BufferPool::Lease upload =
-      pool.acquire(std::max(values_size + table_size, counts_size), MemoryKind::kUpload);
-  BufferPool::Lease values_dev = pool.acquire(values_size, MemoryKind::kDevice);
-  BufferPool::Lease table_dev = pool.acquire(table_size, MemoryKind::kDevice);
-  BufferPool::Lease counts_dev = pool.acquire(counts_size, MemoryKind::kDevice);
+void VulkanBackend::Impl::record_mc_pass(const vk::raii::CommandBuffer& cmd, MarchingCubesPush push,
+                                         std::int64_t max_items) const {
+  const std::int64_t wanted = (max_items + kMarchingCubesGroup - 1) / kMarchingCubesGroup;
+  const std::int64_t groups = mc_groups(wanted, push.num_grids);
+  push.groups_per_grid = static_cast<std::uint32_t>(groups);
+  (push.mode == 0u ? mc_signs : mc)
+      .record(cmd, push, static_cast<std::uint32_t>(groups * push.num_grids));
+  compute_barrier(cmd);
+}
 
-  auto* staged = static_cast<char*>(upload->mapped);
-  std::memcpy(staged, g.values, values_size);
+void VulkanBackend::Impl::record_mc_scan(const vk::raii::CommandBuffer& cmd,
+                                         const McLayout& layout) const {
+  const std::int64_t n = layout.num_counts;
+  const std::int64_t tiles = (n + kScanTile - 1) / kScanTile;
+  const std::int64_t wanted = std::min(tiles, kScanMaxGroups);
+  const std::int64_t groups0 = mc_groups(wanted, 1);
+  const std::int64_t chunk = (tiles + groups0 - 1) / groups0 * kScanTile;
+  const std::int64_t groups = (n + chunk - 1) / chunk;
+  for (std::uint32_t mode : {0u, 1u}) {
+    const ScanPush push{mode,
+                        static_cast<std::uint32_t>(n),
+                        static_cast<std::uint32_t>(layout.counts_base),
+                        static_cast<std::uint32_t>(layout.sums_offset),
+                        static_cast<std::uint32_t>(chunk),
+                        {0u, 0u, 0u}};
+    mc_scan.record(cmd, push, static_cast<std::uint32_t>(groups));
+    compute_barrier(cmd);
+  }
+}
+
+void VulkanBackend::Impl::marching_cubes_batch(const std::vector<geometry::ScalarGridView>& grids,
+                                               const std::vector<std::size_t>& batch, float iso,
+                                               std::vector<geometry::TriMesh>& meshes) {
+  const std::size_t G = batch.size();
+  std::vector<McGrid> table(G);
+  std::int64_t num_values = 0, items = 0, max_items = 0;
+  for (std::size_t b = 0; b < G; ++b) {
+    const geometry::ScalarGridView& g = grids[batch[b]];
+    const std::int64_t segs = (g.nz + kMcSegment - 1) / kMcSegment;
+    max_items = std::max(max_items, g.nx * g.ny * segs);
+    table[b] = {static_cast<std::uint32_t>(g.nx),
+                static_cast<std::uint32_t>(g.ny),
+                static_cast<std::uint32_t>(g.nz),
+                static_cast<std::uint32_t>(segs),
+                static_cast<std::uint32_t>(num_values),
+                static_cast<std::uint32_t>(items),
+                0u,
+                0u};
+    num_values += g.num_values();
+    items += g.nx * g.ny * segs;
+  }
+  const McLayout layout = mc_layout(static_cast<std::int64_t>(G), items);
+  for (McGrid& t : table) {
+    t.vcount = static_cast<std::uint32_t>(layout.counts_base + 3 * std::int64_t{t.item_start});
+    t.tcount = static_cast<std::uint32_t>(layout.counts_base + 3 * items + t.item_start);
+  }
+  const std::int64_t end_word = layout.counts_base + 4 * items;  // the final 0, scanned: the total
+  const std::int64_t range = context.limits().maxStorageBufferRange;
+
+  // Buffers (at most 7, within BufferPool::kMaxFree): upload staging (values, then the case and
+  // grid tables), device values (none where the staging memory is device-local: lavapipe; the
+  // shaders then read the staged values), device work (tables, masks, counts, scan sums, active
+  // lists), the totals' readback; for (2) device vertices and triangles and their readback.
+  bool split = false;
   {
-    const geometry::MarchingCubesTable& t = geometry::marching_cubes_table();
+    const vk::DeviceSize values_size = static_cast<vk::DeviceSize>(num_values) * 4;
+    // The signs pass reads whole 32-sample segments; the padding keeps the last one in bounds.
+    const vk::DeviceSize values_dev_size = values_size + kMcSegment * 4;
+    const vk::DeviceSize meta_size = static_cast<vk::DeviceSize>(layout.mask_base) * 4;
+    const vk::DeviceSize work_size = static_cast<vk::DeviceSize>(layout.words) * 4;
+    const vk::DeviceSize totals_size = static_cast<vk::DeviceSize>(3 * G + 1) * 4;
+    BufferPool::Lease upload = pool.acquire(values_size + meta_size, MemoryKind::kUpload);
+    const bool direct = upload->device_local;
+    BufferPool::Lease values_dev;
+    if (!direct) values_dev = pool.acquire(values_dev_size, MemoryKind::kDevice);
+    // The staged values run on into the tables, which cover the padding.
+    const VulkanBuffer& values_buf = direct ? *upload : *values_dev;
+    BufferPool::Lease work_dev = pool.acquire(work_size, MemoryKind::kDevice);
+    BufferPool::Lease totals_back = pool.acquire(totals_size, MemoryKind::kReadback);
+
+    auto* staged = static_cast<char*>(upload->mapped);
+    for (std::size_t b = 0; b < G; ++b) {
+      const geometry::ScalarGridView& g = grids[batch[b]];
+      std::memcpy(staged + std::size_t{table[b].value_offset} * 4, g.values,
+                  static_cast<std::size_t>(g.num_values()) * 4);
+    }
     auto* words = reinterpret_cast<std::uint32_t*>(staged + values_size);
+    const geometry::MarchingCubesTable& t = geometry::marching_cubes_table();
     for (int c = 0; c < 256; ++c) {
-      words[c] = t.num_triangles[c];
-      for (int e = 0; e < 15; ++e) {
-        words[256 + 15 * c + e] = static_cast<std::uint32_t>(std::max<int>(0, t.triangles[c][e]));
+      std::uint64_t packed = std::uint64_t{static_cast<std::uint32_t>(t.num_triangles[c])} << 60;
+      for (int e = 0; e < 3 * t.num_triangles[c]; ++e) {
+        packed |= std::uint64_t{static_cast<std::uint32_t>(t.triangles[c][e])} << (4 * e);
       }
+      words[2 * c] = static_cast<std::uint32_t>(packed);
+      words[2 * c + 1] = static_cast<std::uint32_t>(packed >> 32);
     }
-    for (int e = 0; e < geometry::kCubeEdges; ++e) {
-      words[256 + 256 * 15 + e] = static_cast<std::uint32_t>(geometry::kCubeEdgeCorner[e][0]);
-    }
-  }
+    std::memcpy(words + kMcTableWords, table.data(), G * sizeof(McGrid));
 
-  MarchingCubesPush push{static_cast<std::uint32_t>(g.nx),
-                         static_cast<std::uint32_t>(g.ny),
-                         static_cast<std::uint32_t>(g.nz),
-                         0u,
-                         iso,
-                         0u,
-                         0u,
-                         0u};
-  auto record_all = [&](const vk::raii::CommandBuffer& cmd, std::uint32_t mode) {
-    push.mode = mode;
-    for (std::int64_t first = 0; first < N; first += per_dispatch) {
-      const std::int64_t n = std::min(per_dispatch, N - first);
-      push.first = static_cast<std::uint32_t>(first);
-      push.count = static_cast<std::uint32_t>(n);
-      mc.record(cmd, push,
-                static_cast<std::uint32_t>((n + kMarchingCubesGroup - 1) / kMarchingCubesGroup));
+    // (1) signs, counts, scan; read back the scan at the grid boundaries: word b the first
+    // vertex of grid b, word G + b its first triangle (+ #V), word 2G the batch's #V + #F; and
+    // words 2G + 1 + b the active items of grid b.
+    std::vector<vk::BufferCopy> boundaries;
+    for (std::size_t b = 0; b < G; ++b) {
+      boundaries.emplace_back(vk::DeviceSize{table[b].vcount} * 4, b * 4, 4);
     }
-  };
-
-  // (1) classify.
-  {
-    BufferPool::Lease readback = pool.acquire(counts_size, MemoryKind::kReadback);
-    // Mode 0 writes no vertices or triangles, but every binding of the layout needs a buffer.
-    BufferPool::Lease unused_v = pool.acquire(16, MemoryKind::kDevice);
-    BufferPool::Lease unused_f = pool.acquire(16, MemoryKind::kDevice);
-    mc.bind({{&*values_dev, values_size},
-             {&*table_dev, table_size},
-             {&*counts_dev, counts_size},
-             {&*unused_v, 16},
-             {&*unused_f, 16}});
+    for (std::size_t b = 0; b < G; ++b) {
+      boundaries.emplace_back(vk::DeviceSize{table[b].tcount} * 4, (G + b) * 4, 4);
+    }
+    boundaries.emplace_back(static_cast<vk::DeviceSize>(end_word) * 4, 2 * G * 4, 4);
+    boundaries.emplace_back(static_cast<vk::DeviceSize>(layout.active_counts) * 4, (2 * G + 1) * 4,
+                            G * 4);
+    mc.bind({{&values_buf, values_dev_size},
+             {&*work_dev, work_size},
+             {&*work_dev, work_size},  // passes 0 and 1 write no vertices or triangles
+             {&*work_dev, work_size}});
+    mc_signs.bind({{&values_buf, values_dev_size}, {&*work_dev, work_size}});
+    mc_scan.bind({{&*work_dev, work_size}});
+    MarchingCubesPush push{0u,
+                           static_cast<std::uint32_t>(G),
+                           0u,
+                           static_cast<std::uint32_t>(layout.active_lists),
+                           iso,
+                           static_cast<std::uint32_t>(layout.mask_base),
+                           static_cast<std::uint32_t>(layout.counts_base + 3 * items),
+                           static_cast<std::uint32_t>(layout.active_counts)};
     context.submit_and_wait([&](const vk::raii::CommandBuffer& cmd) {
-      cmd.copyBuffer(*upload->buffer, *values_dev->buffer, vk::BufferCopy(0, 0, values_size));
-      cmd.copyBuffer(*upload->buffer, *table_dev->buffer,
-                     vk::BufferCopy(values_size, 0, table_size));
+      if (!direct) {
+        cmd.copyBuffer(*upload->buffer, *values_dev->buffer, vk::BufferCopy(0, 0, values_size));
+      }
+      cmd.copyBuffer(*upload->buffer, *work_dev->buffer, vk::BufferCopy(values_size, 0, meta_size));
+      cmd.fillBuffer(*work_dev->buffer, static_cast<vk::DeviceSize>(end_word) * 4, (1 + G) * 4,
+                     0u);  // the final count and the active-item counters
       memory_barrier(cmd, vk::PipelineStageFlagBits::eTransfer, vk::AccessFlagBits::eTransferWrite,
-                     vk::PipelineStageFlagBits::eComputeShader, vk::AccessFlagBits::eShaderRead);
-      record_all(cmd, 0u);
+                     vk::PipelineStageFlagBits::eComputeShader,
+                     vk::AccessFlagBits::eShaderRead | vk::AccessFlagBits::eShaderWrite);
+      push.mode = 0u;
+      record_mc_pass(cmd, push, max_items);
+      push.mode = 1u;
+      record_mc_pass(cmd, push, max_items);
+      record_mc_scan(cmd, layout);
       memory_barrier(cmd, vk::PipelineStageFlagBits::eComputeShader,
                      vk::AccessFlagBits::eShaderWrite, vk::PipelineStageFlagBits::eTransfer,
                      vk::AccessFlagBits::eTransferRead);
-      cmd.copyBuffer(*counts_dev->buffer, *readback->buffer, vk::BufferCopy(0, 0, counts_size));
+      cmd.copyBuffer(*work_dev->buffer, *totals_back->buffer, boundaries);
       memory_barrier(cmd, vk::PipelineStageFlagBits::eTransfer, vk::AccessFlagBits::eTransferWrite,
                      vk::PipelineStageFlagBits::eHost, vk::AccessFlagBits::eHostRead);
     });
-    // (2) exclusive scans on the host, into the upload buffer.
-    const auto* in = static_cast<const std::uint32_t*>(readback->mapped);
-    auto* out = reinterpret_cast<std::uint32_t*>(staged);
-    std::int64_t nv = 0, nt = 0;
-    for (std::int64_t x = 0; x < 3 * N; ++x) {
-      out[x] = static_cast<std::uint32_t>(nv);
-      nv += in[x];
-    }
-    for (std::int64_t x = 3 * N; x < 4 * N; ++x) {
-      out[x] = static_cast<std::uint32_t>(nt);
-      nt += in[x];
-    }
+    const std::vector<std::uint32_t> w(
+        static_cast<const std::uint32_t*>(totals_back->mapped),
+        static_cast<const std::uint32_t*>(totals_back->mapped) + 3 * G + 1);
+    const std::int64_t total_v = w[G], total_t = std::int64_t{w[2 * G]} - w[G];
+    const std::int64_t max_active = *std::max_element(w.begin() + 2 * G + 1, w.end());
     constexpr std::int64_t kMaxIndex = std::numeric_limits<geometry::Index>::max();
-    if (nv > kMaxIndex || nt > kMaxIndex) {
-      throw geometry::InputError("marching_cubes: the surface of this " + std::to_string(g.nx) +
-                                 "x" + std::to_string(g.ny) + "x" + std::to_string(g.nz) +
-                                 " grid has " + std::to_string(nv) + " vertices and " +
-                                 std::to_string(nt) +
-                                 " triangles, more than the 2^31 - 1 an Index holds");
+    for (std::size_t b = 0; b < G; ++b) {
+      const std::int64_t nv = std::int64_t{w[b + 1]} - w[b];
+      const std::int64_t nt = std::int64_t{w[G + b + 1]} - w[G + b];
+      if (nv > kMaxIndex || nt > kMaxIndex) {
+        const geometry::ScalarGridView& g = grids[batch[b]];
+        throw geometry::InputError(
+            "grid " + std::to_string(batch[b]) + ": marching_cubes: the surface of this " +
+            std::to_string(g.nx) + "x" + std::to_string(g.ny) + "x" + std::to_string(g.nz) +
+            " grid has " + std::to_string(nv) + " vertices and " + std::to_string(nt) +
+            " triangles, more than the 2^31 - 1 an Index holds");
+      }
     }
-    mesh.V.resize(nv, 3);
-    mesh.F.resize(nt, 3);
+    if (total_v == 0 && total_t == 0) return;
+    const vk::DeviceSize v_size = std::max<vk::DeviceSize>(16, 16 * total_v);
+    const vk::DeviceSize f_size = std::max<vk::DeviceSize>(16, 12 * total_t);
+    if (static_cast<std::int64_t>(v_size) > range || static_cast<std::int64_t>(f_size) > range) {
+      if (G == 1) {
+        throw geometry::InputError("grid " + std::to_string(batch[0]) +
+                                   ": marching_cubes: the mesh of this grid exceeds the "
+                                   "device's maxStorageBufferRange of " +
+                                   std::to_string(range) + " bytes on the Vulkan backend");
+      }
+      split = true;
+    } else {
+      // (2) generate into buffers of exactly the mesh's size, read back.
+      BufferPool::Lease v_dev = pool.acquire(v_size, MemoryKind::kDevice);
+      BufferPool::Lease f_dev = pool.acquire(f_size, MemoryKind::kDevice);
+      BufferPool::Lease out_back = pool.acquire(v_size + f_size, MemoryKind::kReadback);
+      mc.bind({{&values_buf, values_dev_size},
+               {&*work_dev, work_size},
+               {&*v_dev, v_size},
+               {&*f_dev, f_size}});
+      context.submit_and_wait([&](const vk::raii::CommandBuffer& cmd) {
+        push.mode = 2u;
+        record_mc_pass(cmd, push, max_active);  // only the active items
+        memory_barrier(cmd, vk::PipelineStageFlagBits::eComputeShader,
+                       vk::AccessFlagBits::eShaderWrite, vk::PipelineStageFlagBits::eTransfer,
+                       vk::AccessFlagBits::eTransferRead);
+        cmd.copyBuffer(*v_dev->buffer, *out_back->buffer, vk::BufferCopy(0, 0, v_size));
+        cmd.copyBuffer(*f_dev->buffer, *out_back->buffer, vk::BufferCopy(0, v_size, f_size));
+        memory_barrier(cmd, vk::PipelineStageFlagBits::eTransfer,
+                       vk::AccessFlagBits::eTransferWrite, vk::PipelineStageFlagBits::eHost,
+                       vk::AccessFlagBits::eHostRead);
+      });
+      const auto* vw = static_cast<const std::uint32_t*>(out_back->mapped);
+      const char* fw = static_cast<const char*>(out_back->mapped) + v_size;
+      static_assert(sizeof(geometry::Index) == 4 && geometry::MatrixX3i::IsRowMajor,
+                    "triangles are copied as rows of three int32");
+      for (std::size_t b = 0; b < G; ++b) {
+        geometry::TriMesh& mesh = meshes[batch[b]];
+        const std::int64_t nv = std::int64_t{w[b + 1]} - w[b];
+        const std::int64_t nt = std::int64_t{w[G + b + 1]} - w[G + b];
+        mesh.V.resize(nv, 3);
+        mesh.F.resize(nt, 3);
+        const Eigen::RowVector3d& o = grids[batch[b]].box.origin;
+        const Eigen::RowVector3d& h = grids[batch[b]].box.spacing;
+        const std::uint32_t* src = vw + 4 * std::size_t{w[b]};
+        for (std::int64_t v = 0; v < nv; ++v, src += 4) {
+          float t;
+          std::memcpy(&t, &src[3], sizeof t);
+          double p[3] = {static_cast<double>(src[0] & 0x3fffffffu), static_cast<double>(src[1]),
+                         static_cast<double>(src[2])};
+          p[src[0] >> 30] += static_cast<double>(t);
+          for (int c = 0; c < 3; ++c) mesh.V(v, c) = o[c] + h[c] * p[c];
+        }
+        if (nt > 0) {
+          std::memcpy(mesh.F.data(), fw + 12 * (std::size_t{w[G + b]} - w[G]),
+                      static_cast<std::size_t>(nt) * 12);
+        }
+      }
+    }
   }
-  const std::int64_t nv = mesh.V.rows(), nt = mesh.F.rows();
-  if (nv == 0 && nt == 0) return mesh;
-  const vk::DeviceSize v_size = std::max<vk::DeviceSize>(16, static_cast<vk::DeviceSize>(8 * nv));
-  const vk::DeviceSize f_size = std::max<vk::DeviceSize>(16, static_cast<vk::DeviceSize>(12 * nt));
-  if (static_cast<std::int64_t>(v_size) > range || static_cast<std::int64_t>(f_size) > range) {
-    throw geometry::InputError(
-        "marching_cubes: the mesh of this grid exceeds the device's "
-        "maxStorageBufferRange of " +
-        std::to_string(range) + " bytes on the Vulkan backend");
+  if (split) {  // the buffers above are back in the pool
+    const std::vector<std::size_t> lo(batch.begin(), batch.begin() + G / 2);
+    const std::vector<std::size_t> hi(batch.begin() + G / 2, batch.end());
+    marching_cubes_batch(grids, lo, iso, meshes);
+    marching_cubes_batch(grids, hi, iso, meshes);
   }
-  // (3) generate.
-  BufferPool::Lease v_dev = pool.acquire(v_size, MemoryKind::kDevice);
-  BufferPool::Lease f_dev = pool.acquire(f_size, MemoryKind::kDevice);
-  BufferPool::Lease readback = pool.acquire(v_size + f_size, MemoryKind::kReadback);
-  mc.bind({{&*values_dev, values_size},
-           {&*table_dev, table_size},
-           {&*counts_dev, counts_size},
-           {&*v_dev, v_size},
-           {&*f_dev, f_size}});
-  context.submit_and_wait([&](const vk::raii::CommandBuffer& cmd) {
-    cmd.copyBuffer(*upload->buffer, *counts_dev->buffer, vk::BufferCopy(0, 0, counts_size));
-    memory_barrier(cmd, vk::PipelineStageFlagBits::eTransfer, vk::AccessFlagBits::eTransferWrite,
-                   vk::PipelineStageFlagBits::eComputeShader, vk::AccessFlagBits::eShaderRead);
-    record_all(cmd, 1u);
-    memory_barrier(cmd, vk::PipelineStageFlagBits::eComputeShader, vk::AccessFlagBits::eShaderWrite,
-                   vk::PipelineStageFlagBits::eTransfer, vk::AccessFlagBits::eTransferRead);
-    cmd.copyBuffer(*v_dev->buffer, *readback->buffer, vk::BufferCopy(0, 0, v_size));
-    cmd.copyBuffer(*f_dev->buffer, *readback->buffer, vk::BufferCopy(0, v_size, f_size));
-    memory_barrier(cmd, vk::PipelineStageFlagBits::eTransfer, vk::AccessFlagBits::eTransferWrite,
-                   vk::PipelineStageFlagBits::eHost, vk::AccessFlagBits::eHostRead);
-  });
-  const auto* vw = static_cast<const std::uint32_t*>(readback->mapped);
-  const std::int64_t ny = g.ny, nz = g.nz;
-  const Eigen::RowVector3d& o = g.box.origin;
-  const Eigen::RowVector3d& h = g.box.spacing;
-  for (std::int64_t v = 0; v < nv; ++v) {
-    const std::int64_t slot = vw[2 * v];
-    float t;
-    std::memcpy(&t, &vw[2 * v + 1], sizeof t);
-    const std::int64_t k = slot % nz, rest = slot / nz;
-    const int a = static_cast<int>(rest % 3);
-    const std::int64_t r = rest / 3;
-    double p[3] = {static_cast<double>(r / ny), static_cast<double>(r % ny),
-                   static_cast<double>(k)};
-    p[a] += static_cast<double>(t);
-    for (int c = 0; c < 3; ++c) mesh.V(v, c) = o[c] + h[c] * p[c];
-  }
-  const auto* fw =
-      reinterpret_cast<const std::uint32_t*>(static_cast<const char*>(readback->mapped) + v_size);
-  for (std::int64_t f = 0; f < nt; ++f) {
-    for (int c = 0; c < 3; ++c) mesh.F(f, c) = static_cast<geometry::Index>(fw[3 * f + c]);
-  }
-  return mesh;
 }
 
 // Directed job 2k is pairs[k].a of A -> pairs[k].b of B, job 2k + 1 the reverse. Both stacks
@@ -376,6 +587,9 @@ geometry::TriMesh VulkanBackend::Impl::marching_cubes_one(const geometry::Scalar
 // kMaxChunkBytes, one submission each. The shader writes each query's float32 min squared
 // distance; the host reduces them in double (mean of sqrt, mean of squares, max). Host reduction
 // is the simple first version: it reads back one float per query point.
+// The grid method (VulkanBackendOptions::chamfer_method) also uploads, once per call, a grid per
+// shape of both stacks (gpu/point_grid.h: the points sorted by cell, A's grids then B's), and a
+// job names its target by grid instead of by point range.
 std::vector<geometry::ChamferHausdorff> VulkanBackend::Impl::chamfer_pairs(
     const geometry::ShapeStackView& A, const geometry::ShapeStackView& B,
     const std::vector<geometry::ShapePair>& pairs) {
@@ -391,8 +605,11 @@ std::vector<geometry::ChamferHausdorff> VulkanBackend::Impl::chamfer_pairs(
                                " bytes, more than the device's maxStorageBufferRange of " +
                                std::to_string(range) + " bytes on the Vulkan backend");
   }
+  const bool grid = options.chamfer_method == ChamferMethod::kGrid ||
+                    (options.chamfer_method == ChamferMethod::kAuto && context.info().type == "cpu");
+  const std::int64_t group = grid ? kChamferGridGroup : kChamferGroup;
   const std::int64_t n_max = std::max(na, nb);
-  const std::int64_t groups_per_job = (n_max + kChamferGroup - 1) / kChamferGroup;
+  const std::int64_t groups_per_job = (n_max + group - 1) / group;
   const std::int64_t max_groups = limits.maxComputeWorkGroupCount[0];
   if (groups_per_job > max_groups || n_max * std::int64_t{sizeof(float)} > range) {
     throw geometry::InputError("chamfer_hausdorff: sets of " + std::to_string(n_max) +
@@ -407,20 +624,69 @@ std::vector<geometry::ChamferHausdorff> VulkanBackend::Impl::chamfer_pairs(
     chunk = std::min(chunk, options.max_chamfer_jobs_per_dispatch);
   }
 
+  // The grid method's tables: A's grids (index a), then B's (index A.num_shapes + b).
+  PointGrids grids;
+  if (grid) {
+    grids = build_point_grids(A.data, A.num_shapes, na);
+    PointGrids b = build_point_grids(B.data, B.num_shapes, nb,
+                                     static_cast<std::uint32_t>(a_points),
+                                     static_cast<std::uint32_t>(grids.cell_start.size()));
+    grids.grids.insert(grids.grids.end(), b.grids.begin(), b.grids.end());
+    grids.cell_start.insert(grids.cell_start.end(), b.cell_start.begin(), b.cell_start.end());
+    grids.points.insert(grids.points.end(), b.points.begin(), b.points.end());
+    const std::int64_t cell_bytes =
+        static_cast<std::int64_t>(grids.cell_start.size() * sizeof(std::uint32_t));
+    if (cell_bytes > range) {
+      throw geometry::InputError("chamfer_hausdorff: the grids of the two shape stacks take " +
+                                 std::to_string(cell_bytes) +
+                                 " bytes, more than the device's maxStorageBufferRange of " +
+                                 std::to_string(range) + " bytes on the Vulkan backend");
+    }
+  }
+
   const vk::DeviceSize points_size = static_cast<vk::DeviceSize>(point_bytes);
   const vk::DeviceSize jobs_size = static_cast<vk::DeviceSize>(chunk) * sizeof(ChamferJob);
   const vk::DeviceSize out_size = static_cast<vk::DeviceSize>(chunk * n_max) * sizeof(float);
+  // Grid tables (bytes; a binding of at least 4 bytes where the direct method has none).
+  const vk::DeviceSize cells_size =
+      std::max<vk::DeviceSize>(4, grids.cell_start.size() * sizeof(std::uint32_t));
+  const vk::DeviceSize grids_size =
+      std::max<vk::DeviceSize>(4, grids.grids.size() * sizeof(PointGrid));
   BufferPool::Lease points_upload = pool.acquire(points_size, MemoryKind::kUpload);
   BufferPool::Lease points_device = pool.acquire(points_size, MemoryKind::kDevice);
   BufferPool::Lease jobs_upload = pool.acquire(jobs_size, MemoryKind::kUpload);
   BufferPool::Lease jobs_device = pool.acquire(jobs_size, MemoryKind::kDevice);
   BufferPool::Lease out_device = pool.acquire(out_size, MemoryKind::kDevice);
   BufferPool::Lease readback = pool.acquire(out_size, MemoryKind::kReadback);
-  chamfer.bind(
-      {{&*points_device, points_size}, {&*jobs_device, jobs_size}, {&*out_device, out_size}});
   auto* staged = static_cast<float*>(points_upload->mapped);
   if (a_points > 0) std::memcpy(staged, A.data, 3 * a_points * sizeof(float));
   if (b_points > 0) std::memcpy(staged + 3 * a_points, B.data, 3 * b_points * sizeof(float));
+  std::optional<BufferPool::Lease> sorted_upload, sorted_device, cells_upload, cells_device,
+      grids_upload, grids_device;
+  if (grid) {
+    sorted_upload = pool.acquire(points_size, MemoryKind::kUpload);
+    sorted_device = pool.acquire(points_size, MemoryKind::kDevice);
+    cells_upload = pool.acquire(cells_size, MemoryKind::kUpload);
+    cells_device = pool.acquire(cells_size, MemoryKind::kDevice);
+    grids_upload = pool.acquire(grids_size, MemoryKind::kUpload);
+    grids_device = pool.acquire(grids_size, MemoryKind::kDevice);
+    std::memcpy((*sorted_upload)->mapped, grids.points.data(), points_size);
+    std::memcpy((*cells_upload)->mapped, grids.cell_start.data(),
+                grids.cell_start.size() * sizeof(std::uint32_t));
+    std::memcpy((*grids_upload)->mapped, grids.grids.data(), grids.grids.size() * sizeof(PointGrid));
+    // Queries from the sorted copy too: neighbouring invocations then search neighbouring
+    // cells, so their loops run alike (lavapipe executes 8 lanes in lock step) and hit the same
+    // cache lines. The per-point minima are only summed, so their order does not matter.
+    chamfer_grid.bind({{&**sorted_device, points_size},
+                       {&**sorted_device, points_size},
+                       {&**cells_device, cells_size},
+                       {&**grids_device, grids_size},
+                       {&*jobs_device, jobs_size},
+                       {&*out_device, out_size}});
+  } else {
+    chamfer.bind(
+        {{&*points_device, points_size}, {&*jobs_device, jobs_size}, {&*out_device, out_size}});
+  }
 
   // Per directed job: sum of distances, sum of squared distances, max distance (double).
   std::vector<geometry::DirectedDistanceSums> sums(static_cast<std::size_t>(total_jobs));
@@ -438,12 +704,12 @@ std::vector<geometry::ChamferHausdorff> VulkanBackend::Impl::chamfer_pairs(
       if (g % 2 == 0) {
         job.query_offset = static_cast<std::uint32_t>(a_first);
         job.query_count = static_cast<std::uint32_t>(na);
-        job.target_offset = static_cast<std::uint32_t>(b_first);
+        job.target_offset = static_cast<std::uint32_t>(grid ? A.num_shapes + p.b : b_first);
         job.target_count = static_cast<std::uint32_t>(nb);
       } else {
         job.query_offset = static_cast<std::uint32_t>(b_first);
         job.query_count = static_cast<std::uint32_t>(nb);
-        job.target_offset = static_cast<std::uint32_t>(a_first);
+        job.target_offset = static_cast<std::uint32_t>(grid ? p.a : a_first);
         job.target_count = static_cast<std::uint32_t>(na);
       }
       job.out_offset = out_offset;
@@ -457,11 +723,20 @@ std::vector<geometry::ChamferHausdorff> VulkanBackend::Impl::chamfer_pairs(
       if (!points_copied) {
         cmd.copyBuffer(*points_upload->buffer, *points_device->buffer,
                        vk::BufferCopy(0, 0, points_size));
+        if (grid) {
+          cmd.copyBuffer(*(*sorted_upload)->buffer, *(*sorted_device)->buffer,
+                         vk::BufferCopy(0, 0, points_size));
+          cmd.copyBuffer(*(*cells_upload)->buffer, *(*cells_device)->buffer,
+                         vk::BufferCopy(0, 0, cells_size));
+          cmd.copyBuffer(*(*grids_upload)->buffer, *(*grids_device)->buffer,
+                         vk::BufferCopy(0, 0, grids_size));
+        }
       }
       cmd.copyBuffer(*jobs_upload->buffer, *jobs_device->buffer, vk::BufferCopy(0, 0, n_jobs));
       memory_barrier(cmd, vk::PipelineStageFlagBits::eTransfer, vk::AccessFlagBits::eTransferWrite,
                      vk::PipelineStageFlagBits::eComputeShader, vk::AccessFlagBits::eShaderRead);
-      chamfer.record(cmd, push, static_cast<std::uint32_t>(n * groups_per_job));
+      (grid ? chamfer_grid : chamfer)
+          .record(cmd, push, static_cast<std::uint32_t>(n * groups_per_job));
       memory_barrier(cmd, vk::PipelineStageFlagBits::eComputeShader,
                      vk::AccessFlagBits::eShaderWrite, vk::PipelineStageFlagBits::eTransfer,
                      vk::AccessFlagBits::eTransferRead);
@@ -525,9 +800,12 @@ void VulkanBackend::percentile(const float* values, std::int64_t rows, std::int6
   std::int64_t k = static_cast<std::int64_t>(std::ceil(exact - 1e-9 * std::max(1.0, exact)));
   k = std::clamp<std::int64_t>(k, 1, cols);
 
+  // The shader reads the rows as uvec4, so the input binding is padded to a multiple of 16 bytes
+  // (the padding words are never used), within maxStorageBufferRange rounded down likewise.
+  constexpr std::int64_t kQuadBytes = 16;
   const vk::PhysicalDeviceLimits& limits = impl_->context.limits();
   const std::int64_t row_bytes = cols * static_cast<std::int64_t>(sizeof(float));
-  const std::int64_t range = limits.maxStorageBufferRange;
+  const std::int64_t range = limits.maxStorageBufferRange / kQuadBytes * kQuadBytes;
   if (row_bytes > range) {
     throw geometry::InputError("percentile: a row of " + std::to_string(cols) +
                                " values exceeds the device's maxStorageBufferRange of " +
@@ -540,14 +818,21 @@ void VulkanBackend::percentile(const float* values, std::int64_t rows, std::int6
     chunk = std::min(chunk, impl_->options.max_rows_per_dispatch);
   }
 
-  const vk::DeviceSize in_bytes = static_cast<vk::DeviceSize>(chunk * row_bytes);
+  const vk::DeviceSize in_bytes =
+      static_cast<vk::DeviceSize>((chunk * row_bytes + kQuadBytes - 1) / kQuadBytes * kQuadBytes);
   const vk::DeviceSize out_bytes = static_cast<vk::DeviceSize>(chunk) * sizeof(float);
   BufferPool& pool = impl_->pool;
   BufferPool::Lease upload = pool.acquire(in_bytes, MemoryKind::kUpload);
-  BufferPool::Lease device_in = pool.acquire(in_bytes, MemoryKind::kDevice);
+  // Where the staging memory is device-local too (lavapipe, unified memory), the kernel reads it
+  // directly: no device copy of the input (55 MB at the benchmark size). Host writes made before
+  // a submission are visible to it without a barrier.
+  const bool direct = upload->device_local;
+  BufferPool::Lease device_in;
+  if (!direct) device_in = pool.acquire(in_bytes, MemoryKind::kDevice);
+  const VulkanBuffer& input = direct ? *upload : *device_in;
   BufferPool::Lease device_out = pool.acquire(out_bytes, MemoryKind::kDevice);
   BufferPool::Lease readback = pool.acquire(out_bytes, MemoryKind::kReadback);
-  impl_->percentile.bind({{&*device_in, in_bytes}, {&*device_out, out_bytes}});
+  impl_->percentile.bind({{&input, in_bytes}, {&*device_out, out_bytes}});
 
   for (std::int64_t first = 0; first < rows; first += chunk) {
     const std::int64_t n = std::min(chunk, rows - first);
@@ -557,9 +842,12 @@ void VulkanBackend::percentile(const float* values, std::int64_t rows, std::int6
     const PercentilePush push{static_cast<std::uint32_t>(cols), static_cast<std::uint32_t>(k - 1),
                               static_cast<std::uint32_t>(n), 0u};
     impl_->context.submit_and_wait([&](const vk::raii::CommandBuffer& cmd) {
-      cmd.copyBuffer(*upload->buffer, *device_in->buffer, vk::BufferCopy(0, 0, n_in));
-      memory_barrier(cmd, vk::PipelineStageFlagBits::eTransfer, vk::AccessFlagBits::eTransferWrite,
-                     vk::PipelineStageFlagBits::eComputeShader, vk::AccessFlagBits::eShaderRead);
+      if (!direct) {
+        cmd.copyBuffer(*upload->buffer, *device_in->buffer, vk::BufferCopy(0, 0, n_in));
+        memory_barrier(cmd, vk::PipelineStageFlagBits::eTransfer,
+                       vk::AccessFlagBits::eTransferWrite,
+                       vk::PipelineStageFlagBits::eComputeShader, vk::AccessFlagBits::eShaderRead);
+      }
       impl_->percentile.record(cmd, push, static_cast<std::uint32_t>(n));
       memory_barrier(cmd, vk::PipelineStageFlagBits::eComputeShader,
                      vk::AccessFlagBits::eShaderWrite, vk::PipelineStageFlagBits::eTransfer,
@@ -573,8 +861,9 @@ void VulkanBackend::percentile(const float* values, std::int64_t rows, std::int6
 }
 
 // One invocation per (pair, vertex) item, item g = pair g / n, vertex g % n. P, the whole Q set
-// (one points buffer, P then Q) and the CSR adjacency are uploaded once per call and stay
-// resident; the items go in chunks bounded by maxComputeWorkGroupCount[0] * kFitGroup,
+// (one points buffer, P then Q, padded to xyzw so the shader reads a point in one load) and the
+// rings (in rows of four, FitTopology) are uploaded once per call and stay resident; the items
+// go in chunks bounded by maxComputeWorkGroupCount[0] * kFitGroup,
 // maxStorageBufferRange and kMaxChunkBytes (of the maps output), one submission each.
 void VulkanBackend::fit_rotations(const geometry::ShapeStackView& P,
                                   const geometry::ShapeStackView& Q,
@@ -606,10 +895,9 @@ void VulkanBackend::fit_rotations(const geometry::ShapeStackView& P,
   const std::int64_t range = limits.maxStorageBufferRange;
   const std::int64_t total = P.num_shapes * n;
   const std::int64_t point_bytes =
-      3 * (P.num_shapes + Q.num_shapes) * n * std::int64_t{sizeof(float)};
-  const std::int64_t topo_bytes =
-      4 * static_cast<std::int64_t>(adjacency.offsets.size() + adjacency.neighbors.size() +
-                                    pairs.size());
+      4 * (P.num_shapes + Q.num_shapes) * n * std::int64_t{sizeof(float)};
+  const FitTopology topology = fit_topology(adjacency, P.num_shapes);
+  const std::int64_t topo_bytes = 16 * topology.rows;
   if (point_bytes > range || topo_bytes > range || total > std::int64_t{0xffffffff}) {
     throw geometry::InputError(
         "fit_rotations: P and the Q set take " + std::to_string(point_bytes) + " bytes, the " +
@@ -631,11 +919,8 @@ void VulkanBackend::fit_rotations(const geometry::ShapeStackView& P,
   // (a 16-byte placeholder when not asked for) and their readback buffers: at most 7, within
   // BufferPool::kMaxFree so repeated calls reuse them all.
   BufferPool& pool = impl_->pool;
-  const std::int64_t nbr_base = static_cast<std::int64_t>(adjacency.offsets.size());
-  const std::int64_t pairs_base = nbr_base + static_cast<std::int64_t>(adjacency.neighbors.size());
-  const std::int64_t topo_words = pairs_base + static_cast<std::int64_t>(pairs.size());
   const vk::DeviceSize points_size = static_cast<vk::DeviceSize>(point_bytes);
-  const vk::DeviceSize topo_size = static_cast<vk::DeviceSize>(topo_words) * 4;
+  const vk::DeviceSize topo_size = static_cast<vk::DeviceSize>(topo_bytes);
   const vk::DeviceSize maps_size =
       maps ? static_cast<vk::DeviceSize>(chunk * item_bytes) : vk::DeviceSize{16};
   const vk::DeviceSize res_size =
@@ -654,19 +939,10 @@ void VulkanBackend::fit_rotations(const geometry::ShapeStackView& P,
                    {&*res_device, res_size}});
 
   auto* staged = static_cast<char*>(upload->mapped);
-  const std::int64_t p_floats = 3 * P.num_shapes * n, q_floats = 3 * Q.num_shapes * n;
-  std::memcpy(staged, P.data, static_cast<std::size_t>(p_floats) * sizeof(float));
-  if (q_floats > 0) {
-    std::memcpy(staged + p_floats * sizeof(float), Q.data,
-                static_cast<std::size_t>(q_floats) * sizeof(float));
-  }
-  auto* topo = reinterpret_cast<std::int32_t*>(staged + points_size);
-  static_assert(sizeof(geometry::Index) == 4, "topology words are int32");
-  std::memcpy(topo, adjacency.offsets.data(), adjacency.offsets.size() * 4);
-  if (!adjacency.neighbors.empty()) {
-    std::memcpy(topo + nbr_base, adjacency.neighbors.data(), adjacency.neighbors.size() * 4);
-  }
-  std::copy(pairs.begin(), pairs.end(), topo + pairs_base);
+  pad_points_xyzw(P, reinterpret_cast<float*>(staged));
+  pad_points_xyzw(Q, reinterpret_cast<float*>(staged) + 4 * P.num_shapes * n);
+  write_fit_topology(adjacency, pairs, topology,
+                     reinterpret_cast<std::int32_t*>(staged + points_size));
 
   std::uint32_t mode = 0;
   if (options.mode == geometry::FitMode::kSimilarity) mode = 1;
@@ -682,9 +958,8 @@ void VulkanBackend::fit_rotations(const geometry::ShapeStackView& P,
                        mode,
                        outputs,
                        static_cast<float>(options.affine_rcond),
-                       static_cast<std::uint32_t>(nbr_base),
-                       static_cast<std::uint32_t>(pairs_base),
-                       {0u, 0u, 0u}};
+                       static_cast<std::uint32_t>(topology.pairs_row),
+                       {0u, 0u, 0u, 0u}};
     const vk::DeviceSize n_maps = static_cast<vk::DeviceSize>(count * item_bytes);
     const vk::DeviceSize n_res = static_cast<vk::DeviceSize>(count) * sizeof(float);
     const std::uint32_t groups = static_cast<std::uint32_t>((count + kFitGroup - 1) / kFitGroup);
@@ -716,13 +991,17 @@ void VulkanBackend::fit_rotations(const geometry::ShapeStackView& P,
   }
 }
 
-// One grid after another, two submissions each: (1) classify (per edge slot: crossed or not; per
-// cube: triangle count), read back; (2) exclusive prefix scans of both arrays on the HOST (this
-// slice has no device scan), uploaded again; (3) generate (vertices as (slot, t) at their scanned
-// index, triangles at their cube's scanned offset), read back; the host maps (slot, t) through
-// the box in double. Positions equal the cpu backend's within ~1e-6 spacing (t in float32); F
-// is identical. A grid must fit one dispatch set: 4 * nx * ny * nz words within
-// maxStorageBufferRange (no chunking of a single grid's buffers in this slice).
+// All grids of a call at once, in batches as large as the buffer limits allow (values within
+// kMaxChunkBytes and maxStorageBufferRange, the work buffer within maxStorageBufferRange), each
+// batch in two submissions: (1) upload (on lavapipe the shaders read the staging buffer itself);
+// sign masks (shaders/marching_cubes_signs.comp); edge and cube counts of every item (row,
+// 32-sample segment) in one pass, with a list of the items that have any; the device scan of all
+// counts of the batch (shaders/scan.comp); read back the scan at the grid boundaries (every
+// grid's #V and #F) and the list lengths; (2) generate, over the listed items only, into buffers
+// of exactly that size, read back. The host maps (i, j, k, t) through the box in double.
+// Positions equal the cpu backend's within ~1e-6 spacing (t in float32); F is identical. A batch
+// whose mesh would exceed maxStorageBufferRange is split in halves and redone; a grid alone that
+// does, or whose values or work buffer exceed the limits, is an InputError.
 std::vector<geometry::TriMesh> VulkanBackend::marching_cubes(
     const std::vector<geometry::ScalarGridView>& grids, float iso) {
   for (std::size_t s = 0; s < grids.size(); ++s) {
@@ -734,13 +1013,44 @@ std::vector<geometry::TriMesh> VulkanBackend::marching_cubes(
     }
   }
   std::vector<geometry::TriMesh> meshes(grids.size());
-  for (std::size_t s = 0; s < grids.size(); ++s) {
-    try {
-      meshes[s] = impl_->marching_cubes_one(grids[s], iso);
-    } catch (const geometry::InputError& e) {
-      throw geometry::InputError("grid " + std::to_string(s) + ": " + e.what());
-    }
+  for (geometry::TriMesh& m : meshes) {
+    m.V.resize(0, 3);
+    m.F.resize(0, 3);
   }
+  const std::int64_t range = impl_->context.limits().maxStorageBufferRange;
+  const std::int64_t value_cap = std::min(range, kMaxChunkBytes) - 4 * kMcSegment;  // + padding
+  const std::int64_t max_groups = impl_->context.limits().maxComputeWorkGroupCount[0];
+  std::vector<std::size_t> batch;
+  std::int64_t num_values = 0, items = 0;
+  for (std::size_t s = 0; s < grids.size(); ++s) {
+    const geometry::ScalarGridView& g = grids[s];
+    if (g.nx < 2 || g.ny < 2 || g.nz < 2) continue;  // no cubes: an empty mesh
+    const std::int64_t n = g.num_values();
+    const std::int64_t m = g.nx * g.ny * ((g.nz + kMcSegment - 1) / kMcSegment);
+    const std::int64_t work_bytes = 4 * mc_layout(1, m).words;
+    if (4 * n > value_cap || work_bytes > range) {
+      throw geometry::InputError(
+          "grid " + std::to_string(s) + ": marching_cubes: the " + std::to_string(g.nx) + "x" +
+          std::to_string(g.ny) + "x" + std::to_string(g.nz) + " grid needs " +
+          std::to_string(4 * n) + " bytes of values and " + std::to_string(work_bytes) +
+          " bytes of masks and counts; the Vulkan backend needs them within " +
+          std::to_string(value_cap) + " and the device's maxStorageBufferRange of " +
+          std::to_string(range) + " bytes");
+    }
+    // One workgroup per grid at least, so a batch has at most maxComputeWorkGroupCount[0] grids.
+    if (!batch.empty() &&
+        (4 * (num_values + n) > value_cap ||
+         4 * mc_layout(static_cast<std::int64_t>(batch.size()) + 1, items + m).words > range ||
+         static_cast<std::int64_t>(batch.size()) >= max_groups)) {
+      impl_->marching_cubes_batch(grids, batch, iso, meshes);
+      batch.clear();
+      num_values = items = 0;
+    }
+    batch.push_back(s);
+    num_values += n;
+    items += m;
+  }
+  if (!batch.empty()) impl_->marching_cubes_batch(grids, batch, iso, meshes);
   return meshes;
 }
 

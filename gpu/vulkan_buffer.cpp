@@ -15,7 +15,7 @@ VulkanBuffer make_buffer(const VulkanContext& context, vk::DeviceSize bytes, Mem
       preferred = Mem::eDeviceLocal;
       break;
     case MemoryKind::kUpload:
-      usage = Usage::eTransferSrc;
+      usage = Usage::eTransferSrc | Usage::eStorageBuffer;
       required = Mem::eHostVisible | Mem::eHostCoherent;
       break;
     case MemoryKind::kReadback:
@@ -30,6 +30,7 @@ VulkanBuffer make_buffer(const VulkanContext& context, vk::DeviceSize bytes, Mem
       context.device(), vk::BufferCreateInfo({}, bytes, usage, vk::SharingMode::eExclusive));
   const vk::MemoryRequirements req = out.buffer.getMemoryRequirements();
   const std::uint32_t type = context.find_memory_type(req.memoryTypeBits, required, preferred);
+  out.device_local = static_cast<bool>(context.memory_type_flags(type) & Mem::eDeviceLocal);
   out.memory = vk::raii::DeviceMemory(context.device(), vk::MemoryAllocateInfo(req.size, type));
   out.buffer.bindMemory(*out.memory, 0);
   if (kind != MemoryKind::kDevice) out.mapped = out.memory.mapMemory(0, bytes);

@@ -4,8 +4,9 @@
 //
 // Data path (general, also right where device memory is not host-visible): kernels read and
 // write kDevice buffers; inputs are written into a kUpload staging buffer and copied to the
-// device, results are copied into a kReadback staging buffer and read there. (On lavapipe and
-// on resizable-BAR GPUs this costs one extra copy; a direct-mapping fast path is possible later.)
+// device, results are copied into a kReadback staging buffer and read there. Where the kUpload
+// memory is device-local as well (lavapipe and other unified-memory devices, resizable BAR), a
+// kernel may bind the kUpload buffer itself and skip the copy (VulkanBuffer::device_local).
 
 #include <cstdint>
 #include <memory>
@@ -19,7 +20,7 @@ namespace arapd::gpu {
 
 enum class MemoryKind {
   kDevice,    // device-local where available; storage buffer, transfer source and destination
-  kUpload,    // host-visible, coherent, persistently mapped; transfer source
+  kUpload,    // host-visible, coherent, persistently mapped; transfer source, storage buffer
   kReadback,  // host-visible, coherent (cached where available), persistently mapped; transfer dst
 };
 
@@ -27,8 +28,9 @@ enum class MemoryKind {
 struct VulkanBuffer {
   vk::raii::Buffer buffer{nullptr};
   vk::raii::DeviceMemory memory{nullptr};
-  vk::DeviceSize size = 0;  // bytes
-  void* mapped = nullptr;   // host address for kUpload / kReadback, null for kDevice
+  vk::DeviceSize size = 0;    // bytes
+  void* mapped = nullptr;     // host address for kUpload / kReadback, null for kDevice
+  bool device_local = false;  // its memory type is device-local (kUpload: bind it directly)
 };
 
 // Allocates a buffer of `bytes` (> 0) of `kind`.

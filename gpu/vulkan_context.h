@@ -39,6 +39,10 @@ class VulkanContext {
   // has all `preferred` flags. Throws std::runtime_error when none has the required flags.
   std::uint32_t find_memory_type(std::uint32_t type_bits, vk::MemoryPropertyFlags required,
                                  vk::MemoryPropertyFlags preferred) const;
+  // The property flags of memory type `type` (< memoryTypeCount).
+  vk::MemoryPropertyFlags memory_type_flags(std::uint32_t type) const {
+    return memory_properties_.memoryTypes[type].propertyFlags;
+  }
 
   // Records commands with `record` into the context's command buffer, submits them to the
   // compute queue and waits for completion (one-shot: the buffer is reset for the next call).

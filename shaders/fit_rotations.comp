@@ -4,25 +4,36 @@
 // pair g / n, vertex g % n; a dispatch covers items [first, first + count) and writes them at
 // g - first of its output buffers.
 //
-// Per item: M = sum_j dp dq^T over the CSR 1-ring (dp = p_i - p_j, dq = q_i - q_j, float32),
-// plus C = sum_j dp dp^T and pp = trace C for similarity/affine; the 3x3 SVD in registers (the
+// Per item: M = sum_j dp dq^T over the 1-ring (dp = p_i - p_j, dq = q_i - q_j, float32), plus
+// C = sum_j dp dp^T and pp = trace C for similarity/affine; the 3x3 SVD in registers (the
 // algorithm of geometry/svd3x3.cpp, ported: scale by max |a_ij|, 4 approximate Jacobi sweeps on
 // A^T A with the quaternion accumulated, one exact one-sided Jacobi sweep on B = A V, sorting
 // with sign-consistent swaps, QR by 3 Givens rotations, sigma = diag(U^T B)); then
 //   rigid       R = V U^T (U, V proper, sigma_2 signed)
 //   similarity  s R, s = max(sigma_0 + sigma_1 + sigma_2, 0) / pp (0 when pp = 0)
 //   affine      A = M^T C^+, C^+ = V_C diag(1/sigma or 0) U_C^T, cut at rcond |sigma_0|
-// and r_i = sqrt(sum_j |A dp - dq|^2) evaluated directly over a second pass of the ring.
+// and r_i = sqrt(sum_j |A dp - dq|^2) evaluated directly over the ring (not from M and C, which
+// would cancel catastrophically for small residuals).
 //
-// Layout: binding 0 holds P (B shapes) then the Q set (T shapes), packed xyz float32, n points
-// each; binding 1 the int32 words [CSR offsets (n + 1) | neighbours | pairs (B)]; bindings 2, 3
-// maps (9 floats per item, row-major) and residuals (1 per item). No shared memory, no
-// barriers, no subgroup operations.
+// Written for lavapipe/llvmpipe as much as for GPUs: there every buffer load or store
+// instruction is a loop over the SIMD lanes whatever its width, so the layout makes each read
+// one vec4 or ivec4 (points padded to xyzw, neighbours in rows of four), the first 8 neighbours'
+// dp, dq stay in named registers for the residual (no second pass over memory for rings of up to
+// 8), and no private array is indexed at all (llvmpipe spills indexed arrays to memory per
+// lane). The arithmetic is svd3x3.cpp's except that the approximate Jacobi rotations are
+// normalised by inversesqrt (see rsqrt_accurate).
+//
+// Layout: binding 0 holds P (B shapes) then the Q set (T shapes), n points each, as vec4 (xyz,
+// w unused); binding 1 the int32 words, in ivec4 units: [headers | neighbour rows | pairs (B)],
+// where vertex i's header is words (2i, 2i + 1) = (first row, count) and its neighbours fill
+// ceil(count / 4) rows of four from that row (the tail padded with i itself, so dp = dq = 0);
+// bindings 2, 3 maps (9 floats per item, row-major) and residuals (1 per item). No shared
+// memory, no barriers, no subgroup operations.
 
 layout(local_size_x = 64) in;
 
-layout(std430, set = 0, binding = 0) readonly buffer Points { float points[]; };
-layout(std430, set = 0, binding = 1) readonly buffer Topology { int topology[]; };
+layout(std430, set = 0, binding = 0) readonly buffer Points { vec4 points[]; };
+layout(std430, set = 0, binding = 1) readonly buffer Topology { ivec4 topology[]; };
 layout(std430, set = 0, binding = 2) writeonly buffer Maps { float maps[]; };
 layout(std430, set = 0, binding = 3) writeonly buffer Residuals { float residuals[]; };
 
@@ -35,11 +46,11 @@ layout(push_constant) uniform Push {
   uint mode;        // 0 rigid, 1 similarity, 2 affine
   uint outputs;     // bit 0: write maps, bit 1: write residuals
   float rcond;      // affine only
-  uint nbr_base;    // neighbours start at topology[nbr_base] (= n + 1)
-  uint pairs_base;  // pairs start at topology[pairs_base]
+  uint pairs_base;  // pairs start at topology[pairs_base] (ivec4 units)
   uint pad0;
   uint pad1;
   uint pad2;
+  uint pad3;
 } pc;
 
 const float kGamma = 5.828427124746190;  // (1 + sqrt 2)^2
@@ -48,11 +59,17 @@ const float kSStar = 0.382683432365090;  // sin(pi/8)
 const float kTiny = 1e-30;
 const int kSweeps = 4;
 
-// rsqrt by the bit-level seed and Newton steps, as on the CPU.
+// rsqrt_accurate: the bit-level seed and three Newton steps, as on the CPU (the exact rotations
+// of the polish and the QR need it to full float precision). The CPU's rsqrt_fast (two steps,
+// ~5e-6 relative) only normalises an approximate Jacobi rotation (ch, sh), where any scale error
+// multiplies S by a constant and the quaternion's norm, both harmless (quat_to_columns
+// normalises): there the device's inversesqrt does it in one dependent step instead of six (on
+// llvmpipe the 12 serial Newton chains were ~20% of the kernel).
 float rsqrt_seed(float x) { return intBitsToFloat(0x5f375a86 - (floatBitsToInt(x) >> 1)); }
 float newton_rsqrt(float x, float y) { return y * (1.5 - 0.5 * x * y * y); }
-float rsqrt_fast(float x) { return newton_rsqrt(x, newton_rsqrt(x, rsqrt_seed(x))); }
-float rsqrt_accurate(float x) { return newton_rsqrt(x, rsqrt_fast(x)); }
+float rsqrt_accurate(float x) {
+  return newton_rsqrt(x, newton_rsqrt(x, newton_rsqrt(x, rsqrt_seed(x))));
+}
 
 // q <- q * (ch, sh e_k) for a cyclic (p, q, k).
 void quat_mul_axis(inout float qp, inout float qq, inout float qk, inout float qw, float ch,
@@ -74,7 +91,7 @@ void jacobi_conjugate(inout float spp, inout float sqq, inout float spq, inout f
   float ch = 2.0 * (spp - sqq);
   float sh = spq;
   const bool approx_ok = kGamma * sh * sh < ch * ch;
-  const float w = rsqrt_fast(ch * ch + sh * sh);
+  const float w = inversesqrt(ch * ch + sh * sh);
   ch = approx_ok ? w * ch : kCStar;
   sh = approx_ok ? w * sh : kSStar;
   const bool done = spq * spq < kTiny;
@@ -96,35 +113,27 @@ void jacobi_conjugate(inout float spp, inout float sqq, inout float spq, inout f
   quat_mul_axis(qp, qq, qk, qw, ch, sh);
 }
 
-// Row-major rotation matrix of the quaternion (w, x, y, z), any nonzero norm.
-void quat_to_matrix(float w, float x, float y, float z, out float m[9]) {
+// Columns c0, c1, c2 of the rotation matrix of the quaternion (w, x, y, z), any nonzero norm.
+void quat_to_columns(float w, float x, float y, float z, out vec3 c0, out vec3 c1, out vec3 c2) {
   const float ww = w * w, xx = x * x, yy = y * y, zz = z * z;
   const float n2 = 1.0 / (ww + xx + yy + zz);
   const float two_n2 = 2.0 * n2;
   const float xy = x * y, xz = x * z, yz = y * z;
   const float wx = w * x, wy = w * y, wz = w * z;
-  m[0] = (ww + xx - yy - zz) * n2;
-  m[1] = (xy - wz) * two_n2;
-  m[2] = (xz + wy) * two_n2;
-  m[3] = (xy + wz) * two_n2;
-  m[4] = (ww - xx + yy - zz) * n2;
-  m[5] = (yz - wx) * two_n2;
-  m[6] = (xz - wy) * two_n2;
-  m[7] = (yz + wx) * two_n2;
-  m[8] = (ww - xx - yy + zz) * n2;
+  c0 = vec3((ww + xx - yy - zz) * n2, (xy + wz) * two_n2, (xz - wy) * two_n2);
+  c1 = vec3((xy - wz) * two_n2, (ww - xx + yy - zz) * n2, (yz + wx) * two_n2);
+  c2 = vec3((xz + wy) * two_n2, (yz - wx) * two_n2, (ww - xx - yy + zz) * n2);
 }
 
-// Swaps columns i and j of B and V where mask holds, negating the new column j (det V = +1).
-void cond_swap_columns(bool mask, int i, int j, inout float b[9], inout float v[9],
+// Swaps columns (bi, vi) and (bj, vj) of B and V where mask holds, negating the new column j
+// (det V = +1).
+void cond_swap_columns(bool mask, inout vec3 bi, inout vec3 bj, inout vec3 vi, inout vec3 vj,
                        inout float rho_i, inout float rho_j) {
-  for (int r = 0; r < 3; ++r) {
-    const float bi = b[3 * r + i], bj = b[3 * r + j];
-    b[3 * r + i] = mask ? bj : bi;
-    b[3 * r + j] = mask ? -bi : bj;
-    const float vi = v[3 * r + i], vj = v[3 * r + j];
-    v[3 * r + i] = mask ? vj : vi;
-    v[3 * r + j] = mask ? -vi : vj;
-  }
+  const vec3 b_i = bi, b_j = bj, v_i = vi, v_j = vj;
+  bi = mask ? b_j : b_i;
+  bj = mask ? -b_i : b_j;
+  vi = mask ? v_j : v_i;
+  vj = mask ? -v_i : v_j;
   const float ri = rho_i, rj = rho_j;
   rho_i = mask ? rj : ri;
   rho_j = mask ? ri : rj;
@@ -144,22 +153,22 @@ void qr_givens(float a1, float a2, out float ch, out float sh) {
   sh *= w;
 }
 
-// Givens rotation (ch, sh) on rows p and q of B, columns from first_col on.
-void givens_rows(float ch, float sh, int p, int q, int first_col, inout float b[9]) {
+// Givens rotation (ch, sh) on rows rp and rq of R.
+void givens_rows(float ch, float sh, inout vec3 rp, inout vec3 rq) {
   const float c = ch * ch - sh * sh;
   const float s = 2.0 * ch * sh;
-  for (int j = first_col; j < 3; ++j) {
-    const float bp = b[3 * p + j], bq = b[3 * q + j];
-    b[3 * p + j] = c * bp + s * bq;
-    b[3 * q + j] = c * bq - s * bp;
-  }
+  const vec3 p = rp, q = rq;
+  rp = c * p + s * q;
+  rq = c * q - s * p;
 }
 
-// One exact one-sided Jacobi rotation of columns i and j of B = A V, applied to V too.
-void hestenes_rotate(int i, int j, inout float b[9], inout float v[9]) {
-  const float alpha = b[i] * b[i] + b[3 + i] * b[3 + i] + b[6 + i] * b[6 + i];
-  const float beta = b[j] * b[j] + b[3 + j] * b[3 + j] + b[6 + j] * b[6 + j];
-  const float gamma = b[i] * b[j] + b[3 + i] * b[3 + j] + b[6 + i] * b[6 + j];
+float dot3(vec3 a, vec3 b) { return a.x * b.x + a.y * b.y + a.z * b.z; }
+
+// One exact one-sided Jacobi rotation of columns bi, bj of B = A V, applied to V too.
+void hestenes_rotate(inout vec3 bi, inout vec3 bj, inout vec3 vi, inout vec3 vj) {
+  const float alpha = dot3(bi, bi);
+  const float beta = dot3(bj, bj);
+  const float gamma = dot3(bi, bj);
   const float d = alpha - beta;
   const float h2 = d * d + 4.0 * gamma * gamma;
   const float h = h2 * rsqrt_accurate(max(h2, kTiny));
@@ -168,78 +177,96 @@ void hestenes_rotate(int i, int j, inout float b[9], inout float v[9]) {
   const float t = den > kTiny ? num / max(den, kTiny) : 0.0;
   const float c = rsqrt_accurate(1.0 + t * t);
   const float s = c * t;
-  for (int r = 0; r < 3; ++r) {
-    const float bi = b[3 * r + i], bj = b[3 * r + j];
-    b[3 * r + i] = c * bi + s * bj;
-    b[3 * r + j] = c * bj - s * bi;
-    const float vi = v[3 * r + i], vj = v[3 * r + j];
-    v[3 * r + i] = c * vi + s * vj;
-    v[3 * r + j] = c * vj - s * vi;
-  }
+  const vec3 b_i = bi, b_j = bj, v_i = vi, v_j = vj;
+  bi = c * b_i + s * b_j;
+  bj = c * b_j - s * b_i;
+  vi = c * v_i + s * v_j;
+  vj = c * v_j - s * v_i;
 }
 
-// A = U diag(sigma) V^T, U and V proper rotations, sigma_2 signed (row-major 3x3 arrays).
-void svd3x3(const float a_in[9], out float u[9], out float sigma[3], out float v[9]) {
-  float amax = abs(a_in[0]);
-  for (int k = 1; k < 9; ++k) amax = max(amax, abs(a_in[k]));
+// A = U diag(sigma) V^T, U and V proper rotations, sigma_2 signed. A is given by its rows
+// a0, a1, a2; U and V come back as columns u0..u2, v0..v2.
+void svd3x3(vec3 a0, vec3 a1, vec3 a2, out vec3 u0, out vec3 u1, out vec3 u2, out vec3 sigma,
+            out vec3 v0, out vec3 v1, out vec3 v2) {
+  const vec3 amax3 = max(max(abs(a0), abs(a1)), abs(a2));
+  const float amax = max(max(amax3.x, amax3.y), amax3.z);
   const float scale = amax > 1e-35 ? amax : 1.0;
   const float inv_scale = 1.0 / scale;
-  float a[9];
-  for (int k = 0; k < 9; ++k) a[k] = a_in[k] * inv_scale;
+  a0 *= inv_scale;
+  a1 *= inv_scale;
+  a2 *= inv_scale;
 
-  float s00 = a[0] * a[0] + a[3] * a[3] + a[6] * a[6];
-  float s01 = a[0] * a[1] + a[3] * a[4] + a[6] * a[7];
-  float s02 = a[0] * a[2] + a[3] * a[5] + a[6] * a[8];
-  float s11 = a[1] * a[1] + a[4] * a[4] + a[7] * a[7];
-  float s12 = a[1] * a[2] + a[4] * a[5] + a[7] * a[8];
-  float s22 = a[2] * a[2] + a[5] * a[5] + a[8] * a[8];
+  float s00 = a0.x * a0.x + a1.x * a1.x + a2.x * a2.x;
+  float s01 = a0.x * a0.y + a1.x * a1.y + a2.x * a2.y;
+  float s02 = a0.x * a0.z + a1.x * a1.z + a2.x * a2.z;
+  float s11 = a0.y * a0.y + a1.y * a1.y + a2.y * a2.y;
+  float s12 = a0.y * a0.z + a1.y * a1.z + a2.y * a2.z;
+  float s22 = a0.z * a0.z + a1.z * a1.z + a2.z * a2.z;
   float qw = 1.0, qx = 0.0, qy = 0.0, qz = 0.0;
   for (int sweep = 0; sweep < kSweeps; ++sweep) {
     jacobi_conjugate(s00, s11, s01, s12, s02, qx, qy, qz, qw);
     jacobi_conjugate(s11, s22, s12, s02, s01, qy, qz, qx, qw);
     jacobi_conjugate(s22, s00, s02, s01, s12, qz, qx, qy, qw);
   }
-  quat_to_matrix(qw, qx, qy, qz, v);
+  quat_to_columns(qw, qx, qy, qz, v0, v1, v2);
 
-  float b[9];
-  for (int r = 0; r < 3; ++r) {
-    for (int c = 0; c < 3; ++c) {
-      b[3 * r + c] = a[3 * r] * v[c] + a[3 * r + 1] * v[3 + c] + a[3 * r + 2] * v[6 + c];
-    }
-  }
-  hestenes_rotate(0, 1, b, v);
-  hestenes_rotate(1, 2, b, v);
-  hestenes_rotate(0, 2, b, v);
-  float rho0 = b[0] * b[0] + b[3] * b[3] + b[6] * b[6];
-  float rho1 = b[1] * b[1] + b[4] * b[4] + b[7] * b[7];
-  float rho2 = b[2] * b[2] + b[5] * b[5] + b[8] * b[8];
-  cond_swap_columns(rho0 < rho1, 0, 1, b, v, rho0, rho1);
-  cond_swap_columns(rho0 < rho2, 0, 2, b, v, rho0, rho2);
-  cond_swap_columns(rho1 < rho2, 1, 2, b, v, rho1, rho2);
+  // Columns of B = A V.
+  vec3 b0 = vec3(dot3(a0, v0), dot3(a1, v0), dot3(a2, v0));
+  vec3 b1 = vec3(dot3(a0, v1), dot3(a1, v1), dot3(a2, v1));
+  vec3 b2 = vec3(dot3(a0, v2), dot3(a1, v2), dot3(a2, v2));
+  hestenes_rotate(b0, b1, v0, v1);
+  hestenes_rotate(b1, b2, v1, v2);
+  hestenes_rotate(b0, b2, v0, v2);
+  float rho0 = dot3(b0, b0);
+  float rho1 = dot3(b1, b1);
+  float rho2 = dot3(b2, b2);
+  cond_swap_columns(rho0 < rho1, b0, b1, v0, v1, rho0, rho1);
+  cond_swap_columns(rho0 < rho2, b0, b2, v0, v2, rho0, rho2);
+  cond_swap_columns(rho1 < rho2, b1, b2, v1, v2, rho1, rho2);
 
-  float r[9];
-  for (int k = 0; k < 9; ++k) r[k] = b[k];
+  // QR of B by rows r0..r2.
+  vec3 r0 = vec3(b0.x, b1.x, b2.x);
+  vec3 r1 = vec3(b0.y, b1.y, b2.y);
+  vec3 r2 = vec3(b0.z, b1.z, b2.z);
   float ch, sh;
-  qr_givens(r[0], r[3], ch, sh);
-  givens_rows(ch, sh, 0, 1, 0, r);
+  qr_givens(r0.x, r1.x, ch, sh);
+  givens_rows(ch, sh, r0, r1);
   float uw = ch, ux = 0.0, uy = 0.0, uz = sh;
-  qr_givens(r[0], r[6], ch, sh);
-  givens_rows(ch, sh, 0, 2, 0, r);
+  qr_givens(r0.x, r2.x, ch, sh);
+  givens_rows(ch, sh, r0, r2);
   quat_mul_axis(uz, ux, uy, uw, ch, -sh);  // plane (0, 2) is anti-cyclic: axis -e_y
-  qr_givens(r[4], r[7], ch, sh);
-  givens_rows(ch, sh, 1, 2, 1, r);
+  qr_givens(r1.y, r2.y, ch, sh);
+  givens_rows(ch, sh, r1, r2);
   quat_mul_axis(uy, uz, ux, uw, ch, sh);
-  quat_to_matrix(uw, ux, uy, uz, u);
+  quat_to_columns(uw, ux, uy, uz, u0, u1, u2);
 
-  for (int c = 0; c < 3; ++c) {
-    sigma[c] = scale * (u[c] * b[c] + u[3 + c] * b[3 + c] + u[6 + c] * b[6 + c]);
-  }
+  sigma = scale * vec3(dot3(u0, b0), dot3(u1, b1), dot3(u2, b2));
 }
 
-vec3 point(uint shape, int i) {
-  const uint k = 3u * (shape * pc.n + uint(i));
-  return vec3(points[k], points[k + 1u], points[k + 2u]);
-}
+vec3 point(uint shape, int i) { return points[shape * pc.n + uint(i)].xyz; }
+
+// Adds the edge (dp, dq) to M (rows m0..m2), or dp to C (rigid fits skip C, which only
+// similarity and affine read).
+#define ACCUMULATE_M(dp, dq)                 \
+  m0 += dp.x * dq;                           \
+  m1 += dp.y * dq;                           \
+  m2 += dp.z * dq
+#define ACCUMULATE_C(dp)                     \
+  c00 += dp.x * dp.x;                        \
+  c01 += dp.x * dp.y;                        \
+  c02 += dp.x * dp.z;                        \
+  c11 += dp.y * dp.y;                        \
+  c12 += dp.y * dp.z;                        \
+  c22 += dp.z * dp.z
+#define ACCUMULATE(dp, dq) \
+  ACCUMULATE_M(dp, dq);    \
+  ACCUMULATE_C(dp)
+
+// |A dp - dq|^2 with A by rows A0..A2.
+#define EDGE_ERROR(dp, dq) \
+  (sq(dot3(A0, dp) - dq.x) + sq(dot3(A1, dp) - dq.y) + sq(dot3(A2, dp) - dq.z))
+
+float sq(float x) { return x * x; }
 
 void main() {
   const uint local = gl_GlobalInvocationID.x;
@@ -247,79 +274,135 @@ void main() {
   const uint item = pc.first + local;
   const uint pb = item / pc.n;
   const int i = int(item % pc.n);
-  const uint qb = pc.num_p + uint(topology[pc.pairs_base + pb]);
+  const uint qb = pc.num_p + uint(topology[pc.pairs_base + pb / 4u][pb % 4u]);
   const vec3 pi = point(pb, i), qi = point(qb, i);
-  const int j0 = topology[i], j1 = topology[i + 1];
+  const ivec4 h4 = topology[uint(i) >> 1];
+  const ivec2 header = (i & 1) == 0 ? h4.xy : h4.zw;
+  const uint row0 = uint(header.x);
+  const int valence = header.y;
 
-  float m[9];
-  for (int k = 0; k < 9; ++k) m[k] = 0.0;
+  // Slots 0..7 (the first two rows): dp, dq of slot k, zero where the ring is shorter; loaded
+  // only where some lane's ring reaches the slot.
+  vec3 dp0 = vec3(0.0), dp1 = vec3(0.0), dp2 = vec3(0.0), dp3 = vec3(0.0);
+  vec3 dp4 = vec3(0.0), dp5 = vec3(0.0), dp6 = vec3(0.0), dp7 = vec3(0.0);
+  vec3 dq0 = vec3(0.0), dq1 = vec3(0.0), dq2 = vec3(0.0), dq3 = vec3(0.0);
+  vec3 dq4 = vec3(0.0), dq5 = vec3(0.0), dq6 = vec3(0.0), dq7 = vec3(0.0);
+  ivec4 nb = ivec4(i);
+  if (valence > 0) nb = topology[row0];
+  if (valence > 0) { dp0 = pi - point(pb, nb.x); dq0 = qi - point(qb, nb.x); }
+  if (valence > 1) { dp1 = pi - point(pb, nb.y); dq1 = qi - point(qb, nb.y); }
+  if (valence > 2) { dp2 = pi - point(pb, nb.z); dq2 = qi - point(qb, nb.z); }
+  if (valence > 3) { dp3 = pi - point(pb, nb.w); dq3 = qi - point(qb, nb.w); }
+  if (valence > 4) nb = topology[row0 + 1u];
+  if (valence > 4) { dp4 = pi - point(pb, nb.x); dq4 = qi - point(qb, nb.x); }
+  if (valence > 5) { dp5 = pi - point(pb, nb.y); dq5 = qi - point(qb, nb.y); }
+  if (valence > 6) { dp6 = pi - point(pb, nb.z); dq6 = qi - point(qb, nb.z); }
+  if (valence > 7) { dp7 = pi - point(pb, nb.w); dq7 = qi - point(qb, nb.w); }
+
+  vec3 m0 = vec3(0.0), m1 = vec3(0.0), m2 = vec3(0.0);
   float c00 = 0.0, c01 = 0.0, c02 = 0.0, c11 = 0.0, c12 = 0.0, c22 = 0.0;
-  for (int e = j0; e < j1; ++e) {
-    const int j = topology[pc.nbr_base + uint(e)];
-    const vec3 dp = pi - point(pb, j), dq = qi - point(qb, j);
-    for (int r = 0; r < 3; ++r) {
-      m[3 * r] += dp[r] * dq.x;
-      m[3 * r + 1] += dp[r] * dq.y;
-      m[3 * r + 2] += dp[r] * dq.z;
-    }
-    c00 += dp.x * dp.x;
-    c01 += dp.x * dp.y;
-    c02 += dp.x * dp.z;
-    c11 += dp.y * dp.y;
-    c12 += dp.y * dp.z;
-    c22 += dp.z * dp.z;
+  ACCUMULATE_M(dp0, dq0);
+  ACCUMULATE_M(dp1, dq1);
+  ACCUMULATE_M(dp2, dq2);
+  ACCUMULATE_M(dp3, dq3);
+  ACCUMULATE_M(dp4, dq4);
+  ACCUMULATE_M(dp5, dq5);
+  ACCUMULATE_M(dp6, dq6);
+  ACCUMULATE_M(dp7, dq7);
+  if (pc.mode != 0u) {
+    ACCUMULATE_C(dp0);
+    ACCUMULATE_C(dp1);
+    ACCUMULATE_C(dp2);
+    ACCUMULATE_C(dp3);
+    ACCUMULATE_C(dp4);
+    ACCUMULATE_C(dp5);
+    ACCUMULATE_C(dp6);
+    ACCUMULATE_C(dp7);
+  }
+  // Rings longer than 8: rows 2.. from memory (padding contributes zero).
+  for (int row = 2; 4 * row < valence; ++row) {
+    const ivec4 nr = topology[row0 + uint(row)];
+    vec3 dp = pi - point(pb, nr.x), dq = qi - point(qb, nr.x);
+    ACCUMULATE(dp, dq);
+    dp = pi - point(pb, nr.y);
+    dq = qi - point(qb, nr.y);
+    ACCUMULATE(dp, dq);
+    dp = pi - point(pb, nr.z);
+    dq = qi - point(qb, nr.z);
+    ACCUMULATE(dp, dq);
+    dp = pi - point(pb, nr.w);
+    dq = qi - point(qb, nr.w);
+    ACCUMULATE(dp, dq);
   }
 
-  float A[9], u[9], s[3], v[9];
-  if (pc.mode != 2u) {
-    svd3x3(m, u, s, v);
-    for (int r = 0; r < 3; ++r) {
-      for (int c = 0; c < 3; ++c) {
-        A[3 * r + c] = v[3 * r] * u[3 * c] + v[3 * r + 1] * u[3 * c + 1] +
-                       v[3 * r + 2] * u[3 * c + 2];
-      }
-    }
+  // One SVD per item: of M (rigid, similarity) or of C (affine); uniform across a dispatch.
+  const bool affine = pc.mode == 2u;
+  vec3 u0, u1, u2, s, v0, v1, v2;
+  svd3x3(affine ? vec3(c00, c01, c02) : m0, affine ? vec3(c01, c11, c12) : m1,
+         affine ? vec3(c02, c12, c22) : m2, u0, u1, u2, s, v0, v1, v2);
+  // Rows A0..A2 of the map.
+  vec3 A0, A1, A2;
+  if (!affine) {
+    // R = V U^T: row r = sum_k V[r][k] u_k^T.
+    A0 = v0.x * u0 + v1.x * u1 + v2.x * u2;
+    A1 = v0.y * u0 + v1.y * u1 + v2.y * u2;
+    A2 = v0.z * u0 + v1.z * u1 + v2.z * u2;
     if (pc.mode == 1u) {
       const float pp = c00 + c11 + c22;
-      const float tr = s[0] + s[1] + s[2];
+      const float tr = s.x + s.y + s.z;
       const float scale = pp > 0.0 ? max(tr, 0.0) / pp : 0.0;
-      for (int k = 0; k < 9; ++k) A[k] *= scale;
+      A0 *= scale;
+      A1 *= scale;
+      A2 *= scale;
     }
   } else {
-    const float cm[9] = float[9](c00, c01, c02, c01, c11, c12, c02, c12, c22);
-    svd3x3(cm, u, s, v);
-    const float cut = pc.rcond * abs(s[0]);
-    float inv[3];
-    for (int k = 0; k < 3; ++k) inv[k] = abs(s[k]) > cut && s[k] != 0.0 ? 1.0 / s[k] : 0.0;
-    float cp[9];
-    for (int r = 0; r < 3; ++r) {
-      for (int c = 0; c < 3; ++c) {
-        float acc = 0.0;
-        for (int k = 0; k < 3; ++k) acc += v[3 * r + k] * inv[k] * u[3 * c + k];
-        cp[3 * r + c] = acc;
-      }
-    }
-    for (int r = 0; r < 3; ++r) {
-      for (int c = 0; c < 3; ++c) {
-        float acc = 0.0;
-        for (int k = 0; k < 3; ++k) acc += m[3 * k + r] * cp[3 * k + c];
-        A[3 * r + c] = acc;
-      }
-    }
+    const float cut = pc.rcond * abs(s.x);
+    const vec3 inv = vec3(abs(s.x) > cut && s.x != 0.0 ? 1.0 / s.x : 0.0,
+                          abs(s.y) > cut && s.y != 0.0 ? 1.0 / s.y : 0.0,
+                          abs(s.z) > cut && s.z != 0.0 ? 1.0 / s.z : 0.0);
+    // C^+ = V diag(inv) U^T by rows, then A = M^T C^+: row r = sum_k M[k][r] C^+ row k.
+    const vec3 cp0 = (v0.x * inv.x) * u0 + (v1.x * inv.y) * u1 + (v2.x * inv.z) * u2;
+    const vec3 cp1 = (v0.y * inv.x) * u0 + (v1.y * inv.y) * u1 + (v2.y * inv.z) * u2;
+    const vec3 cp2 = (v0.z * inv.x) * u0 + (v1.z * inv.y) * u1 + (v2.z * inv.z) * u2;
+    A0 = m0.x * cp0 + m1.x * cp1 + m2.x * cp2;
+    A1 = m0.y * cp0 + m1.y * cp1 + m2.y * cp2;
+    A2 = m0.z * cp0 + m1.z * cp1 + m2.z * cp2;
   }
 
   if ((pc.outputs & 1u) != 0u) {
-    for (int k = 0; k < 9; ++k) maps[9u * local + uint(k)] = A[k];
+    const uint k = 9u * local;
+    maps[k] = A0.x;
+    maps[k + 1u] = A0.y;
+    maps[k + 2u] = A0.z;
+    maps[k + 3u] = A1.x;
+    maps[k + 4u] = A1.y;
+    maps[k + 5u] = A1.z;
+    maps[k + 6u] = A2.x;
+    maps[k + 7u] = A2.y;
+    maps[k + 8u] = A2.z;
   }
   if ((pc.outputs & 2u) != 0u) {
-    float r2 = 0.0;
-    for (int e = j0; e < j1; ++e) {
-      const int j = topology[pc.nbr_base + uint(e)];
-      const vec3 dp = pi - point(pb, j), dq = qi - point(qb, j);
-      const float e0 = A[0] * dp.x + A[1] * dp.y + A[2] * dp.z - dq.x;
-      const float e1 = A[3] * dp.x + A[4] * dp.y + A[5] * dp.z - dq.y;
-      const float e2 = A[6] * dp.x + A[7] * dp.y + A[8] * dp.z - dq.z;
-      r2 += e0 * e0 + e1 * e1 + e2 * e2;
+    float r2 = EDGE_ERROR(dp0, dq0);
+    r2 += EDGE_ERROR(dp1, dq1);
+    r2 += EDGE_ERROR(dp2, dq2);
+    r2 += EDGE_ERROR(dp3, dq3);
+    r2 += EDGE_ERROR(dp4, dq4);
+    r2 += EDGE_ERROR(dp5, dq5);
+    r2 += EDGE_ERROR(dp6, dq6);
+    r2 += EDGE_ERROR(dp7, dq7);
+    for (int row = 2; 4 * row < valence; ++row) {
+      const ivec4 nr = topology[row0 + uint(row)];
+      vec3 dp = pi - point(pb, nr.x), dq = qi - point(qb, nr.x);
+      r2 += EDGE_ERROR(dp, dq);
+      dp = pi - point(pb, nr.y);
+      dq = qi - point(qb, nr.y);
+      r2 += EDGE_ERROR(dp, dq);
+      dp = pi - point(pb, nr.z);
+      dq = qi - point(qb, nr.z);
+      r2 += EDGE_ERROR(dp, dq);
+      dp = pi - point(pb, nr.w);
+      dq = qi - point(qb, nr.w);
+      r2 += EDGE_ERROR(dp, dq);
     }
     residuals[local] = sqrt(r2);
   }

@@ -1,25 +1,43 @@
 #version 450
+#extension GL_KHR_shader_subgroup_basic : require
+#extension GL_KHR_shader_subgroup_arithmetic : require
 // Per-row nearest-rank percentile (the p_c-th percentile of the residuals r_i in r_deform, paper
 // section "Stage III"); the CPU reference and the exact definition are in geometry/percentile.h.
 // The host computes the 0-based rank k - 1 exactly as geometry/percentile.cpp does, so this
 // kernel only selects the (rank + 1)-th smallest value of each row; the result is bit-identical
 // to the CPU one (an element of the row, or the canonical quiet NaN when it lands in the NaN
-// tail).
+// tail). Values are compared as order-preserving uint32 keys (-inf < finite < +inf < NaN, -0
+// before +0), as the CPU reference does.
 //
-// One workgroup of 256 invocations per row. Radix select on order-preserving uint32 keys (-inf <
-// finite < +inf < NaN, -0 before +0), as the CPU reference does it: first the key range [lo, hi]
-// of the row (per-invocation min/max, then one shared atomic each), which answers p = 0 and
-// p = 100 at once; then passes over the 8 leading bits of (key - lo) within the range still
-// open, each a shared-memory histogram (atomics) + a 256-bucket scan that keeps the bucket
-// holding the rank, until the range is a single key (at most 4 passes). Once the surviving
-// candidates fit in shared memory (kCap) they are gathered there, so later passes do not
-// re-read the row. Row length is bounded only by the binding (maxStorageBufferRange).
-// No subgroup operations, so nothing depends on the subgroup size (8 on lavapipe).
+// One workgroup of kGroup invocations per row; sample-bracketed selection (the idea of Floyd and
+// Rivest's SELECT: a sample brackets the rank, one pass over the row keeps only the bracket):
+//  1. A strided sample of kSample keys (kPerLane per invocation, in registers). A few 8-bucket
+//     steps over the sample's key range narrow [lo, hi] until it brackets the sample ranks
+//     rank * kSample / cols -/+ 3 binomial standard deviations (+ 3), widened to whole buckets.
+//  2. ONE pass over the row (read as uvec4): count the keys below lo, append the keys in
+//     [lo, hi] to the invocation's own list in shared memory (kCap each: no atomics, no
+//     cross-lane traffic), and count them in 8 buckets of [lo, hi] (the first step of 3.).
+//  3. If the rank falls inside the window and no list overflowed, 8-bucket steps on the
+//     candidates select the key (each step drops the candidates outside the bucket kept by the
+//     step before). Otherwise (an unrepresentative sample, heavy ties at the rank) the row
+//     takes the exact radix path, radix_select below: correct for every input, just slower.
+// Rows of at most kDirect values skip the sample: the whole row is the window.
+//
+// Shaped by Mesa's lavapipe (llvmpipe), which runs a workgroup as 8-lane SIMD subgroups on one
+// CPU thread and executes every shared-memory access and atomic lane by lane: shared atomics
+// (the old kernel's first histogram), per-element shared stores and workgroup reductions are
+// what costs there, row loads and register arithmetic are cheap (docs/benchmarks.md). Bucket
+// counts are therefore packed 8-bit fields in registers, reduced once per step (subgroupAdd,
+// one shared slot per subgroup, one barrier). Subgroup operations (basic, arithmetic) serve
+// only for reductions; nothing depends on the subgroup size.
 
-layout(local_size_x = 256) in;
+layout(local_size_x = 64) in;
 
-// Floats as raw bits: reading them as uint keeps NaN payloads and -0 exactly.
-layout(std430, set = 0, binding = 0) readonly buffer Values { uint values[]; };
+// Floats as raw bits, four per element: reading them as uint keeps NaN payloads and -0
+// exactly. The host pads the buffer to a multiple of 16 bytes; words outside the row are
+// masked out.
+layout(std430, set = 0, binding = 0) readonly buffer Values { uvec4 quads[]; };
+layout(std430, set = 0, binding = 0) readonly buffer Words { uint words[]; };  // same buffer
 layout(std430, set = 0, binding = 1) writeonly buffer Result { uint result[]; };
 
 // Mirrored on the host by PercentilePush in gpu/vulkan_backend.cpp.
@@ -30,14 +48,16 @@ layout(push_constant) uniform Push {
   uint pad;
 } pc;
 
-const uint kGroup = 256u;
-const uint kCap = 2048u;           // candidates gathered in shared memory (8 KiB)
-const uint kNanKey = 0xffffffffu;  // every NaN, after +inf (0xff800000)
+const uint kGroup = 64u;                  // = local_size_x
+const uint kCap = 48u;                    // window candidates per invocation
+const uint kPerLane = 16u;                // sample keys per invocation
+const uint kSample = kGroup * kPerLane;   // 1024
+const uint kDirect = kGroup * kCap / 2u;  // rows this short are their own window
+const uint kNanKey = 0xffffffffu;         // every NaN, after +inf (0xff800000)
 
-shared uint hist[256];
-shared uint cand[kCap];
-shared uint s_lo;
-shared uint s_hi;
+shared uint cand[kGroup * kCap];  // 12 KiB: invocation t owns [t * kCap, (t + 1) * kCap)
+shared uvec4 part[2][kGroup];     // per-subgroup partials, alternating between reductions
+shared uint hist[256];            // fallback only
 shared uint s_digit;
 shared uint s_rank;
 shared uint s_count;
@@ -53,42 +73,93 @@ uint value_of(uint key) {
   return (key & 0x80000000u) != 0u ? (key ^ 0x80000000u) : ~key;
 }
 
-void main() {
-  const uint row = gl_WorkGroupID.x;
-  if (row >= pc.rows) return;  // uniform over the workgroup
+uint word_at(uint i) { return words[i]; }
+
+// Workgroup-wide reductions: one shared slot per subgroup, one barrier. `parity` alternates the
+// slot array, so the next reduction may write while a slower subgroup still reads this one.
+uvec4 workgroup_add(uvec4 v, inout uint parity) {
+  const uvec4 s = subgroupAdd(v);
+  if (subgroupElect()) part[parity][gl_SubgroupID] = s;
+  barrier();
+  uvec4 total = uvec4(0u);
+  for (uint j = gl_SubgroupInvocationID; j < gl_NumSubgroups; j += gl_SubgroupSize) {
+    total += part[parity][j];
+  }
+  parity ^= 1u;
+  return subgroupAdd(total);
+}
+
+uvec2 workgroup_min_max(uvec2 v, inout uint parity) {
+  const uvec2 s = uvec2(subgroupMin(v.x), subgroupMax(v.y));
+  if (subgroupElect()) part[parity][gl_SubgroupID].xy = s;
+  barrier();
+  uvec2 m = uvec2(0xffffffffu, 0u);
+  for (uint j = gl_SubgroupInvocationID; j < gl_NumSubgroups; j += gl_SubgroupSize) {
+    const uvec2 o = part[parity][j].xy;
+    m = uvec2(min(m.x, o.x), max(m.y, o.y));
+  }
+  parity ^= 1u;
+  return uvec2(subgroupMin(m.x), subgroupMax(m.y));
+}
+
+// Bucket counts of 8 buckets as 8-bit fields: buckets 0-3 in .x, 4-7 in .y (at most 255 keys
+// per invocation per call).
+void count_bucket(inout uvec2 acc, uint digit) {
+  const uint inc = 1u << ((digit & 3u) * 8u);
+  acc += digit < 4u ? uvec2(inc, 0u) : uvec2(0u, inc);
+}
+
+// Workgroup totals of the 8 buckets (16-bit fields of a uvec4: bucket 2j in the low half of
+// component j, 2j + 1 in the high half; totals stay below 65536).
+uvec4 bucket_totals(uvec2 acc, inout uint parity) {
+  const uvec4 lo8 = uvec4(acc.x & 0xffu, (acc.x >> 16u) & 0xffu, acc.y & 0xffu,
+                          (acc.y >> 16u) & 0xffu);
+  const uvec4 hi8 = uvec4((acc.x >> 8u) & 0xffu, acc.x >> 24u, (acc.y >> 8u) & 0xffu,
+                          acc.y >> 24u);
+  return workgroup_add(lo8 | (hi8 << 16u), parity);
+}
+
+uint bucket(uvec4 totals, uint j) { return (totals[j >> 1u] >> ((j & 1u) * 16u)) & 0xffffu; }
+
+// The last bucket t with (keys in buckets < t) <= r; `before` returns that count.
+uint bucket_of_rank(uvec4 totals, uint r, out uint before) {
+  uint cum = 0u;
+  uint t = 0u;
+  before = 0u;
+  for (uint j = 0u; j < 8u; ++j) {
+    if (cum <= r) {
+      t = j;
+      before = cum;
+    }
+    cum += bucket(totals, j);
+  }
+  return t;
+}
+
+// Exact radix select of the row's key of rank `rank` (the slow path; the previous kernel's
+// algorithm): the key range [lo, hi] of the row, then passes over the 8 leading bits of
+// (key - lo) within the range still open, each a shared-memory histogram (atomics) whose scan
+// keeps the bucket holding the rank, until the range is a single key; the surviving candidates
+// are gathered into shared memory once they fit, so later passes do not re-read the row.
+uint radix_select(uint base, uint rank, inout uint parity) {
   const uint tid = gl_LocalInvocationID.x;
-  const uint base = row * pc.cols;
-
-  // Key range of the row.
-  uint lo = 0xffffffffu;
-  uint hi = 0u;
+  uvec2 m = uvec2(0xffffffffu, 0u);
   for (uint i = tid; i < pc.cols; i += kGroup) {
-    const uint key = key_of(values[base + i]);
-    lo = min(lo, key);
-    hi = max(hi, key);
+    const uint key = key_of(word_at(base + i));
+    m = uvec2(min(m.x, key), max(m.y, key));
   }
-  if (tid == 0u) {
-    s_lo = 0xffffffffu;
-    s_hi = 0u;
-  }
-  barrier();
-  atomicMin(s_lo, lo);
-  atomicMax(s_hi, hi);
-  barrier();
-  lo = s_lo;
-  hi = s_hi;
-
-  uint rank = pc.rank;
-  if (rank == 0u) hi = lo;
-  if (rank == pc.cols - 1u) lo = hi;
+  m = workgroup_min_max(m, parity);
+  uint lo = m.x;
+  const uint hi = m.y;
   // Open range: the answer is a key in [lo, lo + range], rank counted from lo. Every value below
   // is the same in all invocations, so the loop and its barriers are uniform.
   uint range = hi - lo;
   bool cached = false;  // candidates are cand[0, n) instead of the row
   uint n = 0u;
+  const uint cap = kGroup * kCap;
   while (range != 0u) {
     const uint shift = uint(max(findMSB(range) - 7, 0));  // (range >> shift) < 256
-    hist[tid] = 0u;
+    for (uint b = tid; b < 256u; b += kGroup) hist[b] = 0u;
     barrier();
     if (cached) {
       for (uint i = tid; i < n; i += kGroup) {
@@ -97,24 +168,22 @@ void main() {
       }
     } else {
       for (uint i = tid; i < pc.cols; i += kGroup) {
-        const uint d = key_of(values[base + i]) - lo;  // keys below lo wrap above range
+        const uint d = key_of(word_at(base + i)) - lo;  // keys below lo wrap above range
         if (d <= range) atomicAdd(hist[d >> shift], 1u);
       }
     }
     barrier();
-    // Inclusive Hillis-Steele scan of the 256 bucket counts.
-    for (uint offset = 1u; offset < kGroup; offset <<= 1u) {
-      const uint add = tid >= offset ? hist[tid - offset] : 0u;
-      barrier();
-      hist[tid] += add;
-      barrier();
-    }
-    const uint inclusive = hist[tid];
-    const uint exclusive = tid == 0u ? 0u : hist[tid - 1u];
-    if (exclusive <= rank && rank < inclusive) {  // exactly one bucket holds the rank
-      s_digit = tid;
-      s_rank = rank - exclusive;
-      s_count = inclusive - exclusive;
+    if (tid == 0u) {  // serial scan of the 256 bucket counts: this is the rare path
+      uint cum = 0u;
+      for (uint b = 0u; b < 256u; ++b) {
+        const uint next = cum + hist[b];
+        if (cum <= rank && rank < next) {
+          s_digit = b;
+          s_rank = rank - cum;
+          s_count = next - cum;
+        }
+        cum = next;
+      }
     }
     barrier();
     const uint first = s_digit << shift;  // <= range
@@ -122,14 +191,14 @@ void main() {
     rank = s_rank;
     lo += first;
     range = shift == 0u ? 0u : min(range - first, (1u << shift) - 1u);
-    if (!cached && range != 0u && count <= kCap) {
+    if (!cached && range != 0u && count <= cap) {
       if (tid == 0u) s_fill = 0u;
       barrier();
       for (uint i = tid; i < pc.cols; i += kGroup) {
-        const uint key = key_of(values[base + i]);
+        const uint key = key_of(word_at(base + i));
         if (key - lo <= range) {
-          const uint slot = atomicAdd(s_fill, 1u);  // < count <= kCap; guarded all the same
-          if (slot < kCap) cand[slot] = key;
+          const uint slot = atomicAdd(s_fill, 1u);  // < count <= cap; guarded all the same
+          if (slot < cap) cand[slot] = key;
         }
       }
       cached = true;
@@ -137,5 +206,128 @@ void main() {
     }
     barrier();  // hist, cand and s_* are complete / read before the next pass rewrites them
   }
-  if (tid == 0u) result[row] = value_of(lo);
+  return lo;
+}
+
+void main() {
+  const uint row = gl_WorkGroupID.x;
+  if (row >= pc.rows) return;  // uniform over the workgroup
+  const uint tid = gl_LocalInvocationID.x;
+  const uint n = pc.cols;
+  const uint rank = pc.rank;
+  const uint base = row * n;
+  uint parity = 0u;
+
+  // 1. The window [lo, hi] from the sample (or the whole key range for short rows).
+  uint lo = 0u;
+  uint hi = 0xffffffffu;
+  if (n > kDirect) {
+    uint smp[kPerLane];
+    for (uint s = 0u; s < kPerLane; ++s) {
+      const uint pos = s * kGroup + tid;  // floor(pos * n / kSample) without overflow
+      smp[s] = key_of(word_at(base + pos * (n / kSample) + (pos * (n % kSample)) / kSample));
+    }
+    // Sample ranks [a, b] to bracket: the rank's expected place -/+ 3 binomial deviations.
+    const float q = (float(rank) + 0.5) / float(n);
+    const float center = q * float(kSample);
+    const float margin = 3.0 * sqrt(float(kSample) * q * (1.0 - q)) + 3.0;
+    const int a = int(floor(center - margin));
+    const int b = int(ceil(center + margin));
+    uvec2 m = uvec2(0xffffffffu, 0u);
+    for (uint s = 0u; s < kPerLane; ++s) m = uvec2(min(m.x, smp[s]), max(m.y, smp[s]));
+    m = workgroup_min_max(m, parity);
+    lo = m.x;
+    hi = m.y;
+    uint below = 0u;  // sample keys < lo
+    for (uint step = 0u; step < 6u && hi != lo && (a >= 0 || b < int(kSample)); ++step) {
+      const uint range = hi - lo;
+      const uint shift = uint(max(findMSB(range) - 2, 0));  // (range >> shift) < 8
+      uvec2 acc = uvec2(0u);
+      for (uint s = 0u; s < kPerLane; ++s) {
+        const uint d = smp[s] - lo;  // keys below lo wrap above range
+        if (d <= range) count_bucket(acc, d >> shift);
+      }
+      const uvec4 totals = bucket_totals(acc, parity);
+      uint before_a = 0u, before_b = 0u;
+      const uint ta = a >= 0 ? bucket_of_rank(totals, uint(a) - below, before_a) : 0u;
+      uint new_hi = hi;
+      if (b < int(kSample)) {  // bucket tb holds sample rank b, so it starts at or below hi
+        const uint end = lo + (bucket_of_rank(totals, uint(b) - below, before_b) << shift);
+        new_hi = end + min((1u << shift) - 1u, hi - end);
+      }
+      const uint new_lo = lo + (ta << shift);
+      below += before_a;
+      lo = new_lo;
+      hi = new_hi;
+      if (hi - lo > range / 2u) break;  // the bracket no longer shrinks
+    }
+    if (a < 0) lo = 0u;
+    if (b >= int(kSample)) hi = 0xffffffffu;
+  }
+
+  // 2. One pass: keys below the window, the window's keys into this invocation's list, and the
+  //    first 8-bucket step of 3. over the window on the way.
+  const uint own = tid * kCap;
+  const uint width = hi - lo;
+  const uint shift = uint(max(findMSB(width) - 2, 0));  // (width >> shift) < 8
+  uint below = 0u;
+  uint fill = 0u;
+  uvec2 acc = uvec2(0u);  // bucket counts (valid unless this list overflows)
+  const uint end = base + n;
+  for (uint qi = base / 4u + tid; qi * 4u < end; qi += kGroup) {
+    const uvec4 u = quads[qi];
+    const uint i = qi * 4u;
+    for (uint c = 0u; c < 4u; ++c) {
+      if (i + c >= base && i + c < end) {
+        const uint key = key_of(u[c]);
+        below += key < lo ? 1u : 0u;
+        const uint d = key - lo;  // keys below lo wrap above width
+        if (d <= width) {
+          cand[own + min(fill, kCap - 1u)] = key;
+          fill += 1u;
+          count_bucket(acc, d >> shift);
+        }
+      }
+    }
+  }
+  const uvec4 counts = workgroup_add(uvec4(below, fill, fill > kCap ? 1u : 0u, 0u), parity);
+  const uvec4 first = bucket_totals(acc, parity);
+
+  uint key;
+  if (counts.z != 0u || rank < counts.x || rank - counts.x >= counts.y) {
+    key = radix_select(base, rank, parity);  // uniform: the window missed or overflowed
+  } else {
+    // 3. Select among the candidates: rank r within [lo, hi], 8 buckets a step; each step
+    //    drops the candidates outside the bucket the previous one kept.
+    uint r = rank - counts.x;
+    uint before = 0u;
+    const uint t0 = bucket_of_rank(first, r, before);
+    r -= before;
+    lo += t0 << shift;
+    hi = lo + min((1u << shift) - 1u, hi - lo);
+    uint count = fill;
+    while (hi != lo) {
+      const uint range = hi - lo;
+      const uint step_shift = uint(max(findMSB(range) - 2, 0));  // (range >> step_shift) < 8
+      uvec2 step_acc = uvec2(0u);
+      uint kept = 0u;
+      for (uint j = 0u; j < count; ++j) {
+        const uint k = cand[own + j];
+        const uint d = k - lo;
+        if (d <= range) {
+          if (kept != j) cand[own + kept] = k;
+          kept += 1u;
+          count_bucket(step_acc, d >> step_shift);
+        }
+      }
+      count = kept;
+      const uvec4 totals = bucket_totals(step_acc, parity);
+      const uint t = bucket_of_rank(totals, r, before);
+      r -= before;
+      lo += t << step_shift;
+      hi = lo + min((1u << step_shift) - 1u, hi - lo);
+    }
+    key = lo;
+  }
+  if (tid == 0u) result[row] = value_of(key);
 }

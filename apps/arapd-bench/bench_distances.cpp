@@ -1,5 +1,6 @@
 // Benchmarks of chamfer_hausdorff (family "distances"): one pair at 2048 and 6890 points, and
-// the all-pairs Chamfer cost matrix of 100 shapes (the d_W ground metric), on the inputs of
+// the all-pairs Chamfer cost matrix (the d_W ground metric) of 30 shapes on every backend and of
+// 100 on the cpu, on the inputs of
 // /work/shared/bench/peers.py case d (smoothly deformed sphere points). Errors are against the
 // brute-force double reference chamfer_hausdorff_reference.
 #include <algorithm>
@@ -28,28 +29,24 @@ double max_abs_err(const geometry::ChamferHausdorff& r, const geometry::ChamferH
                    std::abs(r.hausdorff - e.hausdorff)});
 }
 
-// The rows a non-cpu backend runs through gpu::Backend (brute force there, so smaller sizes).
-void bench_distances_backend(Bench& bench) {
-  std::mt19937_64 rng(10);
-  for (Eigen::Index n : {Eigen::Index(2048), Eigen::Index(6890)}) {
-    const MatrixX3f A = smooth_deform(sphere_points(n, rng), rng, 0.15, 5, false).cast<float>();
-    const MatrixX3f B = smooth_deform(sphere_points(n, rng), rng, 0.15, 5, false).cast<float>();
-    const geometry::ShapeStackView a{A.data(), 1, n}, b{B.data(), 1, n};
-    std::vector<geometry::ChamferHausdorff> r;
-    const double t = bench.time([&] { r = bench.backend().chamfer_hausdorff(a, b, {{0, 0}}); }, 3);
-    const auto e =
-        geometry::chamfer_hausdorff_reference(A.cast<double>().eval(), B.cast<double>().eval());
-    bench.add("chamfer+hausdorff", "N=" + std::to_string(n), t, double(n) * double(n), "pairs/s",
-              max_abs_err(r.at(0), e), "brute force on the device; err vs double brute force");
-  }
-  const int S = 10;
-  const Eigen::Index n = 2048;
+// S shapes of n deformed-sphere points in one stack (the cost-matrix inputs).
+std::vector<float> shape_stack(int S, Eigen::Index n, std::mt19937_64& rng,
+                               std::vector<MatrixX3f>& shapes) {
   std::vector<float> stack(std::size_t(3 * n * S));
-  std::vector<MatrixX3f> shapes;
   for (int s = 0; s < S; ++s) {
     shapes.push_back(smooth_deform(sphere_points(n, rng), rng, 0.3, 5, false).cast<float>());
     std::copy_n(shapes.back().data(), 3 * n, stack.data() + 3 * n * s);
   }
+  return stack;
+}
+
+// The all-pairs squared-Chamfer matrix of S shapes through the backend (both backends run this
+// row, so the ratio table compares them); entry (1, 2) checked against the double reference.
+void bench_cost_matrix_backend(Bench& bench, int S) {
+  std::mt19937_64 rng(78);
+  const Eigen::Index n = 2048;
+  std::vector<MatrixX3f> shapes;
+  const std::vector<float> stack = shape_stack(S, n, rng, shapes);
   const geometry::ShapeStackView view{stack.data(), S, n};
   geometry::RowMatrixXd C;
   const double t = bench.time(
@@ -61,9 +58,28 @@ void bench_distances_backend(Bench& bench) {
   const auto e = geometry::chamfer_hausdorff_reference(shapes[1].cast<double>().eval(),
                                                        shapes[2].cast<double>().eval());
   bench.add("chamfer_costmatrix",
-            std::to_string(S) + "x" + std::to_string(S) + " N=" + std::to_string(n), t,
+            std::to_string(S) + "x" + std::to_string(S) + " N=" + std::to_string(n) + " backend", t,
             double(S) * S, "shape-pairs/s", std::abs(C(1, 2) - e.chamfer_squared),
-            "chamfer_sq; err on entry (1, 2)");
+            "chamfer_sq through gpu::Backend; err on entry (1, 2)");
+}
+
+// The rows a non-cpu backend runs through gpu::Backend (one pair at both sizes; the cost
+// matrix at the size every backend runs).
+void bench_distances_backend(Bench& bench) {
+  std::mt19937_64 rng(10);
+  for (Eigen::Index n : {Eigen::Index(2048), Eigen::Index(6890)}) {
+    const MatrixX3f A = smooth_deform(sphere_points(n, rng), rng, 0.15, 5, false).cast<float>();
+    const MatrixX3f B = smooth_deform(sphere_points(n, rng), rng, 0.15, 5, false).cast<float>();
+    const geometry::ShapeStackView a{A.data(), 1, n}, b{B.data(), 1, n};
+    std::vector<geometry::ChamferHausdorff> r;
+    const double t = bench.time([&] { r = bench.backend().chamfer_hausdorff(a, b, {{0, 0}}); }, 3);
+    const auto e =
+        geometry::chamfer_hausdorff_reference(A.cast<double>().eval(), B.cast<double>().eval());
+    bench.add("chamfer+hausdorff", "N=" + std::to_string(n), t, double(n) * double(n), "pairs/s",
+              max_abs_err(r.at(0), e), "err vs double brute force");
+  }
+  // cuda: issue 7's target, the 2000 x 2000 matrix at 2048 points (~3.4e13 point pairs).
+  bench_cost_matrix_backend(bench, bench.quick() ? 6 : bench.backend_name() == "cuda" ? 2000 : 30);
 }
 
 void bench_distances(Bench& bench) {
@@ -90,15 +106,13 @@ void bench_distances(Bench& bench) {
   }
 
   // (b) all-pairs squared-Chamfer cost matrix, S x S shapes of 2048 points, trees built inside.
+  // cuda: issue 7's target, the 2000 x 2000 matrix at 2048 points (~3.4e13 point pairs).
+  bench_cost_matrix_backend(bench, bench.quick() ? 6 : bench.backend_name() == "cuda" ? 2000 : 30);
   const int S = bench.quick() ? 20 : 100;
   const Eigen::Index n = 2048;
   std::mt19937_64 rng(77);
-  std::vector<float> stack(std::size_t(3 * n * S));
   std::vector<MatrixX3f> shapes;
-  for (int s = 0; s < S; ++s) {
-    shapes.push_back(smooth_deform(sphere_points(n, rng), rng, 0.3, 5, false).cast<float>());
-    std::copy_n(shapes.back().data(), 3 * n, stack.data() + 3 * n * s);
-  }
+  const std::vector<float> stack = shape_stack(S, n, rng, shapes);
   const geometry::ShapeStackView view{stack.data(), S, n};
   geometry::RowMatrixXd C;
   const double t = bench.time(

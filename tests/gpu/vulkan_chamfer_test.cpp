@@ -181,6 +181,41 @@ TEST_F(VulkanChamfer, ChunkedDispatchesMatch) {
       chunked.chamfer_hausdorff(A.view(), B.view(), ChamferMeasure::kChamferSquared);
   EXPECT_EQ(m1, m2);
 }
+
+// Both nearest-neighbour methods against the cpu backend, whichever one kAuto picks here, on
+// random sets and on the grid's hard cases: a flat set, coincident points, clusters far apart.
+TEST_F(VulkanChamfer, BothMethodsMatchCpu) {
+  std::vector<Stack> cases = {random_stack(3, 1001, 21), random_stack(2, 7, 22)};
+  Stack flat = random_stack(3, 500, 23);
+  for (std::size_t i = 2; i < flat.data.size(); i += 3) flat.data[i] = 4.0f;
+  cases.push_back(flat);
+  Stack same{std::vector<float>(3 * 2 * 64, 1.5f), 2, 64};
+  cases.push_back(same);
+  Stack clusters = random_stack(2, 300, 24);
+  for (std::size_t i = 0; i < clusters.data.size() / 2; ++i) clusters.data[i] *= 1e-3f;
+  cases.push_back(clusters);
+  for (ChamferMethod method : {ChamferMethod::kBruteForce, ChamferMethod::kGrid}) {
+    VulkanBackendOptions options;
+    options.chamfer_method = method;
+    VulkanBackend backend(options);
+    for (std::size_t c = 0; c < cases.size(); ++c) {
+      const Stack& A = cases[c];
+      const Stack& B = cases[(c + 1) % cases.size()];
+      const auto pairs = random_pairs(6, A.shapes, B.shapes, 30 + c);
+      const auto want = cpu_.chamfer_hausdorff(A.view(), B.view(), pairs);
+      const auto got = backend.chamfer_hausdorff(A.view(), B.view(), pairs);
+      ASSERT_EQ(got.size(), want.size());
+      for (std::size_t k = 0; k < got.size(); ++k) {
+        expect_near(got[k], want[k],
+                    std::string(method == ChamferMethod::kGrid ? "grid" : "brute force") +
+                        ", case " + std::to_string(c) + ", pair " + std::to_string(k));
+      }
+      const geometry::RowMatrixXd m =
+          backend.chamfer_hausdorff(A.view(), A.view(), ChamferMeasure::kHausdorff);
+      for (std::int64_t i = 0; i < A.shapes; ++i) EXPECT_EQ(m(i, i), 0.0);
+    }
+  }
+}
 #endif
 
 TEST_F(VulkanChamfer, SameErrorsAsCpu) {

@@ -267,6 +267,52 @@ TEST_F(VulkanFitRotations, DegenerateRingsMatchCpu) {
   }
 }
 
+// Rings of valence 0 and 5 to 20: the shader keeps the first 8 neighbours in registers and reads
+// longer rings again from memory (rows of four, padded), so valences 4, 8, 12, 16 and those
+// around them are the edges of that split. (Valences 1 to 3 leave the map free or fit it exactly,
+// down to rounding, and 4 random edges can leave C ill-conditioned for kAffine, see
+// geometry/fit_rotations.h; DegenerateRingsMatchCpu covers the small rings.) Neighbours are
+// random (the ring need not be symmetric); Q is a rotation of P plus noise, three P shapes
+// against two Q shapes.
+TEST_F(VulkanFitRotations, RingsOfEveryValenceMatchCpu) {
+  const Index n = 61;
+  std::mt19937_64 rng(12);
+  Adjacency adj;
+  adj.offsets = {0};
+  std::uniform_int_distribution<Index> pick(0, n - 1);
+  for (Index i = 0; i < n; ++i) {
+    const Index valence = i % 17 == 0 ? 0 : 4 + i % 17;
+    for (Index k = 0; k < valence; ++k) {
+      Index j = pick(rng);
+      while (j == i) j = pick(rng);
+      adj.neighbors.push_back(j);
+    }
+    adj.offsets.push_back(static_cast<Index>(adj.neighbors.size()));
+  }
+  std::normal_distribution<double> g;
+  Stack P, Q;
+  for (int s = 0; s < 3; ++s) {
+    MatrixX3d X(n, 3);
+    for (Index i = 0; i < n; ++i) {
+      for (int c = 0; c < 3; ++c) X(i, c) = g(rng);
+    }
+    P.push(X);
+  }
+  for (int t = 0; t < 2; ++t) {
+    const Eigen::Matrix3d R = geometry::random_rotation(rng);
+    MatrixX3d X(n, 3);
+    for (Index i = 0; i < n; ++i) {
+      const Eigen::Vector3d p = P.at(t, i);
+      const Eigen::Vector3d q = R * p;
+      for (int c = 0; c < 3; ++c) X(i, c) = q(c) + 0.2 * g(rng);
+    }
+    Q.push(X);
+  }
+  for (FitMode mode : {FitMode::kRigid, FitMode::kSimilarity, FitMode::kAffine}) {
+    expect_match(P, Q, {0, 1, 0}, adj, mode, "valences 0, 5..20");
+  }
+}
+
 TEST_F(VulkanFitRotations, NullOutputsAreHandledAsOnTheCpu) {
   const Mesh m = sphere(3);
   Stack P, Q;

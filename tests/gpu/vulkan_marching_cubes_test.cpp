@@ -1,6 +1,6 @@
 // The Vulkan marching_cubes kernel (shaders/marching_cubes.comp via gpu/vulkan_backend.h) against
 // the cpu backend: F identical, V within kTol * spacing (the GPU computes the interpolation
-// parameter t in float32, the CPU in double; the host maps (slot, t) through the box in double).
+// parameter t in float32, the CPU in double; the host maps (i, j, k, t) through the box in double).
 // Skipped with a message only where no Vulkan device exists at all (lavapipe counts).
 
 #include "gpu/backend.h"
@@ -16,6 +16,9 @@
 #include "geometry/scalar_grid.h"
 #include "gpu/cpu_backend.h"
 #include "vulkan_test.h"
+#if ARAPD_WITH_VULKAN
+#include "gpu/vulkan_backend.h"
+#endif
 
 namespace arapd::gpu {
 namespace {
@@ -128,6 +131,76 @@ TEST_F(VulkanMarchingCubes, BatchedEqualsPerGrid) {
   }
   EXPECT_TRUE(vulkan_->marching_cubes({}, 0.0f).empty());
 }
+
+// Items are 32-sample segments of a row: sizes around multiples of 32 along z cross the segment
+// boundaries (a z-edge or cube whose upper end is the next segment's first sample).
+TEST_F(VulkanMarchingCubes, RowSegmentBoundaries) {
+  for (int nz : {2, 31, 32, 33, 64, 65, 97}) {
+    for (float iso : {0.0f, 0.25f}) {
+      expect_same(noise(4, 5, nz, iso, 0.1, 20 + nz), iso, "noise 4x5x" + std::to_string(nz));
+    }
+  }
+}
+
+// One submission set for grids of different sizes, with empty meshes among them: grids without
+// cubes (skipped), and grids with cubes but no surface, at the start, middle and end.
+TEST_F(VulkanMarchingCubes, BatchOfDifferentSizesAndEmptyGrids) {
+  const ScalarGrid outside(6, 5, 40, {}, 1.0f);
+  const ScalarGrid inside(3, 7, 2, {}, -1.0f);
+  const ScalarGrid none(0, 0, 0);
+  const ScalarGrid flat(1, 9, 9, {}, -1.0f);
+  const ScalarGrid a = noise(7, 13, 5, 0.0f, 0.1, 31);
+  const ScalarGrid b = sphere(37, 0.6);
+  const ScalarGrid c = noise(2, 2, 70, 0.0f, 0.05, 32);
+  const ScalarGrid d = noise(11, 3, 33, 0.0f, 0.0, 33);
+  const std::vector<ScalarGridView> grids{outside.view(), a.view(),      none.view(),
+                                          b.view(),       inside.view(), flat.view(),
+                                          c.view(),       d.view(),      outside.view()};
+  const auto got = vulkan_->marching_cubes(grids, 0.0f);
+  const auto want = cpu_.marching_cubes(grids, 0.0f);
+  ASSERT_EQ(got.size(), grids.size());
+  for (std::size_t s = 0; s < grids.size(); ++s) {
+    expect_same_mesh(got[s], want[s], grids[s].box, "batch grid " + std::to_string(s));
+  }
+  EXPECT_EQ(got[0].V.rows(), 0);
+  EXPECT_EQ(got[4].F.rows(), 0);
+  const std::vector<ScalarGridView> empty{outside.view(), none.view(), inside.view()};
+  for (const TriMesh& m : vulkan_->marching_cubes(empty, 0.0f)) {
+    EXPECT_EQ(m.V.rows(), 0);
+    EXPECT_EQ(m.F.rows(), 0);
+    EXPECT_EQ(m.V.cols(), 3);
+    EXPECT_EQ(m.F.cols(), 3);
+  }
+}
+
+// 520 x 520 x 2 has 270400 items (one segment per row), so 4 * 270400 + 1 counts: 1057 scan
+// tiles of 1024 words, several per workgroup (lavapipe runs few, large workgroups) or one each.
+TEST_F(VulkanMarchingCubes, CountsSpanManyScanTiles) {
+  expect_same(noise(520, 520, 2, 0.0f, 0.05, 41), 0.0f, "noise 520x520x2");
+}
+
+#if ARAPD_WITH_VULKAN
+// Every pass, the scan's included, in 3 workgroups whose invocations stride over all items and
+// scan tiles, over a batch.
+TEST_F(VulkanMarchingCubes, SmallDispatches) {
+  VulkanBackendOptions options;
+  options.max_marching_cubes_groups_per_dispatch = 3;
+  VulkanBackend small(options);
+  const ScalarGrid a = sphere(40, 0.7);
+  const ScalarGrid b = noise(9, 17, 70, 0.25f, 0.1, 42);
+  const ScalarGrid c = noise(300, 300, 2, 0.0f, 0.0, 43);
+  const std::vector<ScalarGridView> grids{a.view(), b.view(), c.view()};
+  for (float iso : {0.0f, 0.25f}) {
+    const auto got = small.marching_cubes(grids, iso);
+    const auto want = cpu_.marching_cubes(grids, iso);
+    ASSERT_EQ(got.size(), grids.size());
+    for (std::size_t s = 0; s < grids.size(); ++s) {
+      expect_same_mesh(got[s], want[s], grids[s].box, "small dispatches grid " + std::to_string(s));
+    }
+  }
+}
+
+#endif
 
 TEST_F(VulkanMarchingCubes, RepeatedCallsReuseBuffers) {
   const ScalarGrid g = sphere(24, 0.6);

@@ -146,12 +146,67 @@ TEST_F(VulkanPercentile, RepeatedCallsReuseBuffers) {
   std::vector<float> out(100);
   vulkan_->percentile(v.data(), 100, 1001, 50.0, out.data());
   const std::int64_t after_first = vulkan_->device_allocations();
-  EXPECT_EQ(after_first, 4);  // upload, device in, device out, readback
+  // upload, device in (absent where the upload memory is device-local: lavapipe), device out,
+  // readback
+  EXPECT_GE(after_first, 3);
+  EXPECT_LE(after_first, 4);
   for (int i = 0; i < 5; ++i) vulkan_->percentile(v.data(), 100, 1001, 80.0, out.data());
   vulkan_->percentile(v.data(), 50, 1001, 80.0, out.data());  // smaller: fits the same buffers
   EXPECT_EQ(vulkan_->device_allocations(), after_first);
   expect_same(v, 50, 1001, 80.0);
   EXPECT_EQ(vulkan_->device_allocations(), after_first);
+}
+
+// What the sample-bracketed kernel makes risky: row lengths around its thresholds (1, 7, the
+// short-row limit 1536, 8193), heavy ties at the rank (a window too full for the candidate lists,
+// so the exact fallback runs), all-NaN rows, and p = 0 / 100.
+TEST_F(VulkanPercentile, TiesNanAndThresholdLengths) {
+  const float nan = std::numeric_limits<float>::quiet_NaN();
+  std::uint64_t seed = 500;
+  for (std::int64_t cols : {1, 7, 8, 1535, 1536, 1537, 2049, 8193}) {
+    std::mt19937_64 rng(seed++);
+    std::uniform_int_distribution<int> small(0, 3);
+    const std::int64_t rows = 6;
+    std::vector<float> v(static_cast<std::size_t>(rows * cols));
+    for (std::int64_t c = 0; c < cols; ++c) {
+      v[0 * cols + c] = static_cast<float>(small(rng));             // four values, many ties
+      v[1 * cols + c] = 5.0f;                                       // one value
+      v[2 * cols + c] = c % 3 == 0 ? from_bits(0xffc00001u) : nan;  // all NaN
+      v[3 * cols + c] = c % 2 == 0 ? -0.0f : 0.0f;                  // zeros of both signs
+      v[4 * cols + c] = c % 5 == 0 ? nan : static_cast<float>(small(rng)) - 1.5f;
+      v[5 * cols + c] = c % 7 == 0 ? -kInf : (c % 7 == 1 ? kInf : std::ldexp(1.0f, -140));
+    }
+    for (double p : {0.0, 1e-6, 25.0, 50.0, 80.0, 99.9, 100.0}) expect_same(v, rows, cols, p);
+  }
+}
+
+// Rows whose strided sample misrepresents the row, so the sample's window misses the rank (or
+// holds too many values) and the kernel must take its exact fallback. White-box: the positions
+// mirror shaders/percentile.comp (1024 samples at floor(j * cols / 1024)).
+TEST_F(VulkanPercentile, RowsTheSampleMisrepresents) {
+  const std::int64_t cols = 6890, rows = 4;
+  std::vector<float> v = awkward_rows(rows, cols, 77, 0.0);
+  for (std::int64_t j = 0; j < 1024; ++j) {
+    const std::int64_t c = j * cols / 1024;
+    v[0 * cols + c] = 1e30f;                           // sample above everything else
+    v[1 * cols + c] = -1e30f;                          // sample below everything else
+    v[2 * cols + c] = j % 2 == 0 ? -1e30f : 1e30f;     // sample split at the extremes
+    v[3 * cols + c] = static_cast<float>(j % 4) + 10;  // sample of four tied values
+  }
+  for (double p : {0.0, 10.0, 50.0, 80.0, 90.0, 100.0}) expect_same(v, rows, cols, p);
+}
+
+// Many rows of the benchmark's distribution at many percentiles: windows just missing the rank
+// are rare per row, so they need volume to show up.
+TEST_F(VulkanPercentile, ManyRowsManyPercentiles) {
+  const std::int64_t rows = 500, cols = 6890;
+  std::mt19937 rng(4);
+  std::lognormal_distribution<float> dist(-5.f, 1.f);
+  std::vector<float> v(static_cast<std::size_t>(rows * cols));
+  for (float& x : v) x = dist(rng);
+  for (double p : {0.0, 0.5, 5.0, 20.0, 50.0, 80.0, 95.0, 99.5, 100.0}) {
+    expect_same(v, rows, cols, p);
+  }
 }
 
 #if ARAPD_WITH_VULKAN
