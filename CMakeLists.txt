@@ -2,8 +2,8 @@ cmake_minimum_required(VERSION 3.25)
 project(arapd VERSION 0.1.0 LANGUAGES CXX)
 
 # Layers (DESIGN.md section 3): geometry <- gpu <- learn <- apps. gpu/ holds the backend
-# interface, the cpu backend and (when Vulkan and glslangValidator are found) the Vulkan backend;
-# learn/ the LibTorch networks and training.
+# interface, the cpu backend, (when Vulkan and glslangValidator are found) the Vulkan backend and
+# (when nvcc is found) the CUDA backend; learn/ the LibTorch networks and training.
 option(ARAPD_BUILD_TESTS "Build the GoogleTest suite" ON)
 option(ARAPD_BUILD_APPS "Build the command-line programs" ON)
 option(ARAPD_USE_CCACHE "Use ccache when it is installed" ON)
@@ -32,6 +32,7 @@ include(arapd_json)
 add_subdirectory(geometry)
 include(arapd_vulkan)
 include(arapd_shaders)
+include(arapd_cuda)
 add_subdirectory(gpu)
 
 include(arapd_torch)

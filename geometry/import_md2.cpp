@@ -9,10 +9,12 @@
 #include <numeric>
 #include <vector>
 
+#if ARAPD_WITH_ASSIMP
 #include <assimp/config.h>
 #include <assimp/mesh.h>
 #include <assimp/scene.h>
 #include <assimp/Importer.hpp>
+#endif
 
 #include "geometry/enclosed_volume.h"
 #include "geometry/error.h"
@@ -74,6 +76,7 @@ Md2Header read_md2_header(const std::string& path) {
   return h;
 }
 
+#if ARAPD_WITH_ASSIMP
 // Key of one coordinate for welding: the bit pattern of the float (with -0 as +0), or the
 // index of its tolerance cell.
 std::int64_t weld_key(float x, double tolerance) {
@@ -119,16 +122,33 @@ std::int64_t remove_non_manifold_faces(std::vector<Index>& faces) {
     ++removed;
   }
 }
+#endif  // ARAPD_WITH_ASSIMP
 
 }  // namespace
+
+bool import_md2_available() {
+#if ARAPD_WITH_ASSIMP
+  return true;
+#else
+  return false;
+#endif
+}
 
 ShapeCollection import_md2(const std::string& path, const ImportOptions& options,
                            const ImportMd2Options& md2_options) {
   const Md2Header header = read_md2_header(path);
+#if !ARAPD_WITH_ASSIMP
+  // The header checks above need no assimp, so bad files get the same errors in every build.
+  (void)options;
+  (void)md2_options;
+  throw InputError(path + ": MD2 import needs assimp, and this build has none " +
+                   "(ARAPD_WITH_ASSIMP=OFF, " + std::to_string(header.num_frames) +
+                   " frames not read)");
+#else
   const std::int64_t S = header.num_frames;
 
   // corners[s] holds frame s's corner positions, 3 per triangle.
-  std::vector<std::vector<float>> corners(static_cast<std::size_t>(S));
+  std::vector<std::vector<float> > corners(static_cast<std::size_t>(S));
   std::int64_t num_triangles = -1;
   Assimp::Importer importer;
   for (std::int64_t s = 0; s < S; ++s) {
@@ -251,6 +271,7 @@ ShapeCollection import_md2(const std::string& path, const ImportOptions& options
                         "MD2 model '" + path + "' (" + std::to_string(S) +
                             " frames imported through assimp, corners welded across all frames)");
   return c;
+#endif  // ARAPD_WITH_ASSIMP
 }
 
 }  // namespace arapd::geometry

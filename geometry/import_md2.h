@@ -51,4 +51,8 @@ struct ImportMd2Options {
 ShapeCollection import_md2(const std::string& path, const ImportOptions& options = {},
                            const ImportMd2Options& md2_options = {});
 
+// False in builds without assimp (ARAPD_WITH_ASSIMP=OFF, e.g. scripts/gpu-build.sh), where
+// import_md2 checks the file's header and then throws InputError saying so.
+bool import_md2_available();
+
 }  // namespace arapd::geometry

@@ -1,6 +1,7 @@
 # arapd_gpu: the kernel backend interface and its implementations (DESIGN.md section 3). The cpu
 # backend forwards to arapd_geometry; the Vulkan backend (vk::raii over SPIR-V embedded from
-# shaders/) is built when ARAPD_WITH_VULKAN is ON. No Torch, nothing about networks.
+# shaders/) is built when ARAPD_WITH_VULKAN is ON, the CUDA backend (gpu/cuda/*.cu kernels over the
+# static CUDA runtime) when cmake/arapd_cuda.cmake enables CUDA. No Torch, nothing about networks.
 add_library(arapd_gpu STATIC backend.cpp cpu_backend.cpp point_grid.cpp r_deform.cpp)
 add_library(arapd::gpu ALIAS arapd_gpu)
 arapd_target_defaults(arapd_gpu)
@@ -20,4 +21,26 @@ if(ARAPD_WITH_VULKAN)
                               "${PROJECT_SOURCE_DIR}/shaders/marching_cubes.comp"
                               "${PROJECT_SOURCE_DIR}/shaders/marching_cubes_signs.comp"
                               "${PROJECT_SOURCE_DIR}/shaders/scan.comp")
+endif()
+
+if(ARAPD_CUDA_ENABLED)
+  # The kernels in their own library: raw pointers only (no Eigen or OpenMesh in device code),
+  # compiled by nvcc with its own warning flags; no separable compilation (no device calls across
+  # files), so no device link step.
+  add_library(arapd_cuda_kernels STATIC cuda/check.cu cuda/percentile.cu cuda/fit_rotations.cu
+                                        cuda/marching_cubes.cu cuda/chamfer_hausdorff.cu)
+  target_compile_features(arapd_cuda_kernels PUBLIC cxx_std_17 cuda_std_17)
+  set_target_properties(arapd_cuda_kernels PROPERTIES POSITION_INDEPENDENT_CODE ON
+                                                      CUDA_EXTENSIONS OFF)
+  target_include_directories(arapd_cuda_kernels PUBLIC "${PROJECT_SOURCE_DIR}")
+  target_compile_options(arapd_cuda_kernels PRIVATE
+                         $<$<COMPILE_LANGUAGE:CUDA>:-Xcompiler=-Wall,-Wextra>)
+  target_link_libraries(arapd_cuda_kernels PUBLIC CUDA::cudart_static)
+
+  target_sources(arapd_gpu PRIVATE cuda_backend.cpp)
+  # PRIVATE: only backend.cpp asks; the CUDA test target sets it for itself (tests/CMakeLists.txt).
+  # A PUBLIC define would change the flags of everything above arapd_gpu (learn/, apps/), so the
+  # first CUDA build of a folder would miss ccache on all of it (20+ minutes here).
+  target_compile_definitions(arapd_gpu PRIVATE ARAPD_WITH_CUDA=1)
+  target_link_libraries(arapd_gpu PRIVATE arapd_cuda_kernels CUDA::cudart_static)
 endif()

@@ -7,14 +7,19 @@
 #if ARAPD_WITH_VULKAN
 #include "gpu/vulkan_backend.h"
 #endif
+#if ARAPD_WITH_CUDA
+#include "gpu/cuda_backend.h"
+#endif
 
 namespace arapd::gpu {
 
 BackendKind parse_backend_kind(const std::string& name) {
   if (name == "cpu") return BackendKind::kCpu;
   if (name == "vulkan") return BackendKind::kVulkan;
+  if (name == "cuda") return BackendKind::kCuda;
   if (name == "auto") return BackendKind::kAuto;
-  throw std::invalid_argument("unknown GPU backend '" + name + "', expected cpu, vulkan or auto");
+  throw std::invalid_argument("unknown GPU backend '" + name +
+                              "', expected cpu, vulkan, cuda or auto");
 }
 
 const char* backend_kind_name(BackendKind kind) {
@@ -23,6 +28,8 @@ const char* backend_kind_name(BackendKind kind) {
       return "cpu";
     case BackendKind::kVulkan:
       return "vulkan";
+    case BackendKind::kCuda:
+      return "cuda";
     case BackendKind::kAuto:
       return "auto";
   }
@@ -31,6 +38,13 @@ const char* backend_kind_name(BackendKind kind) {
 
 #if !ARAPD_WITH_VULKAN
 std::vector<VulkanDeviceInfo> list_vulkan_devices() {
+  return {};
+}
+#endif
+
+#if !ARAPD_WITH_CUDA
+std::vector<CudaDeviceInfo> list_cuda_devices(std::string* why) {
+  if (why) *why = "this build has no CUDA (ARAPD_WITH_CUDA=OFF)";
   return {};
 }
 #endif
@@ -56,6 +70,18 @@ std::unique_ptr<Backend> make_vulkan(const std::string& why) {
 #endif
 }
 
+std::unique_ptr<Backend> make_cuda(const std::string& why) {
+#if ARAPD_WITH_CUDA
+  auto backend = std::make_unique<CudaBackend>();
+  backend->set_selection_message(why + ": cuda backend on " + backend->device_name());
+  return backend;
+#else
+  throw std::runtime_error(
+      "cuda backend: no usable CUDA device (this build has no CUDA (ARAPD_WITH_CUDA=OFF): nvcc "
+      "was not found at configure time)");
+#endif
+}
+
 }  // namespace
 
 std::unique_ptr<Backend> make_backend(BackendKind kind) {
@@ -64,27 +90,45 @@ std::unique_ptr<Backend> make_backend(BackendKind kind) {
       return make_cpu("asked for cpu");
     case BackendKind::kVulkan:
       return make_vulkan("asked for vulkan");
+    case BackendKind::kCuda:
+      return make_cuda("asked for cuda");
     case BackendKind::kAuto: {
 #if ARAPD_WITH_VULKAN
       const char* forced = std::getenv("ARAPD_VK_DEVICE");
       if (forced != nullptr && *forced != '\0') {
         return make_vulkan(std::string("auto with ARAPD_VK_DEVICE=") + forced);
       }
+#endif
+      // A CUDA device first: its backend runs every kernel natively. One that cannot run this
+      // build's kernels (architecture not compiled) falls through to the choices below.
+      std::string cuda_note;
+#if ARAPD_WITH_CUDA
+      if (!list_cuda_devices().empty()) {
+        try {
+          return make_cuda("auto found a CUDA device");
+        } catch (const std::runtime_error& e) {
+          cuda_note = std::string(" (CUDA skipped: ") + e.what() + ")";
+        }
+      }
+#endif
+#if ARAPD_WITH_VULKAN
       const std::vector<VulkanDeviceInfo> devices = list_vulkan_devices();
       std::string seen;
       for (const auto& d : devices) {
         if (d.usable && (d.type == "discrete" || d.type == "integrated")) {
-          return make_vulkan("auto found a " + d.type + " GPU");
+          return make_vulkan("auto found a " + d.type + " GPU" + cuda_note);
         }
         seen += (seen.empty() ? "" : ", ") + d.name + " (" + d.type + ")";
       }
-      return make_cpu(devices.empty()
-                          ? std::string("auto found no Vulkan device")
-                          : "auto found no discrete or integrated GPU (only " + seen +
-                                "; a CPU Vulkan device such as lavapipe is no faster than the "
-                                "cpu backend)");
+      return make_cpu((devices.empty()
+                           ? std::string("auto found no CUDA or Vulkan device")
+                           : "auto found no CUDA device and no discrete or integrated GPU (only " +
+                                 seen +
+                                 "; a CPU Vulkan device such as lavapipe is no faster than the "
+                                 "cpu backend)") +
+                      cuda_note);
 #else
-      return make_cpu("auto in a build without Vulkan");
+      return make_cpu("auto found no CUDA device, in a build without Vulkan" + cuda_note);
 #endif
     }
   }

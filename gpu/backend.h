@@ -1,18 +1,23 @@
 #pragma once
 // The kernel backend interface (DESIGN.md section 3): the four batched float32 kernel families
 // of the method, with one implementation per compute target. A backend is chosen once, from a
-// closed enum (`--gpu-backend cpu|vulkan|auto`), and passed down to whatever runs kernels.
+// closed enum (`--gpu-backend cpu|vulkan|cuda|auto`), and passed down to whatever runs kernels.
 //
 // Every method takes the arguments of its CPU reference in geometry/ (same shapes, units and
 // conventions; see geometry/percentile.h, fit_rotations.h, marching_cubes.h,
 // chamfer_hausdorff.h) and gives the same result within the tolerance documented there.
-// Per-backend status (issue 6):
+// Per-backend status (issues 6 and 7):
 //   cpu     all four kernels (forwards to geometry/).
-//   vulkan  percentile (bit-exact with the cpu backend), chamfer_hausdorff (tiled brute
-//           force, float32 distances reduced on the host in double) and fit_rotations (rigid,
+//   vulkan  all four kernels (gpu/vulkan_backend.h): percentile bit-exact with the cpu backend,
+//           chamfer_hausdorff (uniform grids on CPU-type devices, tiled brute force on GPUs;
+//           float32 distances reduced on the host in double), fit_rotations (rigid,
 //           similarity, affine; residuals within 2e-5 l_i of the cpu backend) and
 //           marching_cubes (F identical to the cpu backend, V within 1e-5 spacing: the
-//           interpolation parameter t is float32 on the device; prefix scans on the host).
+//           interpolation parameter t is float32 on the device; prefix scans on the device).
+//   cuda    all four kernels as CUDA C++ (gpu/cuda_backend.h; built where nvcc is found, runs
+//           on an NVIDIA GPU): percentile bit-exact, marching_cubes F and V identical,
+//           fit_rotations and chamfer_hausdorff within the vulkan bounds; device-pointer entry
+//           points for LibTorch CUDA tensors.
 // A backend object is not thread-safe: one caller at a time.
 
 #include <cstdint>
@@ -31,11 +36,12 @@ namespace arapd::gpu {
 enum class BackendKind {
   kCpu,     // geometry/ on the host's OpenMP threads
   kVulkan,  // Vulkan compute (device picked as in vulkan_context.h; ARAPD_VK_DEVICE forces one)
-  kAuto,    // Vulkan on a discrete or integrated GPU if there is one, else cpu
+  kCuda,    // CUDA kernels on an NVIDIA GPU (ARAPD_CUDA_DEVICE=<n> picks one; default 0)
+  kAuto,    // a CUDA device if there is one, else Vulkan on a discrete or integrated GPU, else cpu
 };
 
-// "cpu" | "vulkan" | "auto" -> BackendKind; anything else throws std::invalid_argument naming
-// the text and the choices.
+// "cpu" | "vulkan" | "cuda" | "auto" -> BackendKind; anything else throws std::invalid_argument
+// naming the text and the choices.
 BackendKind parse_backend_kind(const std::string& name);
 // Inverse of parse_backend_kind.
 const char* backend_kind_name(BackendKind kind);
@@ -47,7 +53,7 @@ class Backend {
   Backend(const Backend&) = delete;
   Backend& operator=(const Backend&) = delete;
 
-  // "cpu" or "vulkan".
+  // "cpu", "vulkan" or "cuda".
   virtual std::string name() const = 0;
   // What runs the kernels, e.g. "host CPU" or the Vulkan device name and type.
   virtual std::string device_name() const = 0;
@@ -104,11 +110,26 @@ struct VulkanDeviceInfo {
 // missing, or no device exists. Never throws.
 std::vector<VulkanDeviceInfo> list_vulkan_devices();
 
+// One CUDA device as the runtime reports it.
+struct CudaDeviceInfo {
+  int index = 0;                  // CUDA device index (what ARAPD_CUDA_DEVICE=<n> means)
+  std::string name;               // cudaDeviceProp::name, e.g. "NVIDIA H100 80GB HBM3"
+  int major = 0;                  // compute capability, e.g. 9 ...
+  int minor = 0;                  // ... 0 for sm_90
+  std::int64_t memory_bytes = 0;  // total global memory
+};
+
+// The CUDA devices present; empty when the build has no CUDA, no driver is loaded or no device
+// exists, and then *why (when given) says which. Never throws.
+std::vector<CudaDeviceInfo> list_cuda_devices(std::string* why = nullptr);
+
 // Makes the backend of `kind`. kVulkan throws std::runtime_error when the build has no Vulkan or
 // no usable Vulkan device exists (the message says what was looked for and what was found);
-// kAuto never fails for lack of a GPU: it falls back to cpu when only a cpu-type device
-// (lavapipe) or none exists, unless ARAPD_VK_DEVICE forces a device. selection_message() says
-// what was picked and why.
+// kCuda throws std::runtime_error "no usable CUDA device (<reason>)" when the build has no CUDA,
+// no driver or device is there, or the kernels were not built for the device's architecture;
+// kAuto never fails for lack of a GPU: ARAPD_VK_DEVICE forces Vulkan; else a usable CUDA device
+// is taken; else Vulkan on a discrete or integrated GPU; else cpu (a cpu-type Vulkan device such
+// as lavapipe does not count). selection_message() says what was picked and why.
 std::unique_ptr<Backend> make_backend(BackendKind kind);
 
 }  // namespace arapd::gpu

@@ -198,13 +198,11 @@ TrainSummary train(const TrainOptions& options) {
   const geometry::ShapeCollection data = read_mesh_collection(data_dir);
   std::string device_note;
   const torch::Device device = network_device(options.gpu_backend, &device_note);
-  // The kernel backend that scores in Stage III: the one named, cpu where networks need "cuda"
-  // (its kernels are issue #7) or "auto" found no GPU.
+  // The kernel backend that scores in Stage III: the one named (cuda: the CUDA kernels of
+  // gpu/cuda_backend.h; auto: CUDA, else a Vulkan GPU, else cpu).
   std::unique_ptr<gpu::Backend> backend;
   if (stage == Stage::kAll) {
-    const std::string kernels = options.gpu_backend == "vulkan" ? "vulkan"
-                                : options.gpu_backend == "auto" ? "auto"
-                                                                : "cpu";
+    const std::string& kernels = options.gpu_backend;
     try {
       backend = gpu::make_backend(gpu::parse_backend_kind(kernels));
     } catch (const std::runtime_error& e) {

@@ -18,6 +18,20 @@ endfunction()
 arapd_add_tests(geometry arapd::geometry)
 if(TARGET arapd_gpu)
   arapd_add_tests(gpu arapd::gpu)
+  # The cuda backend's device-pointer tests allocate device memory themselves.
+  if(ARAPD_CUDA_ENABLED)
+    target_link_libraries(gpu_cuda_backend_test PRIVATE CUDA::cudart_static)
+    target_compile_definitions(gpu_cuda_backend_test PRIVATE ARAPD_WITH_CUDA=1)
+    # The same tests against the CUDA kernels compiled for the CPU (scripts/cuda-emulation): a
+    # logic check of gpu/cuda/*.cu where no NVIDIA GPU is (CI). About a minute on 2 cores.
+    find_package(Python3 COMPONENTS Interpreter QUIET)
+    if(Python3_Interpreter_FOUND)
+      add_test(NAME gpu.cuda_emulation
+               COMMAND "${Python3_EXECUTABLE}" "${PROJECT_SOURCE_DIR}/scripts/cuda-emulation/run.py"
+                       "${CMAKE_BINARY_DIR}")
+      set_tests_properties(gpu.cuda_emulation PROPERTIES TIMEOUT 900)
+    endif()
+  endif()
 endif()
 
 # learn/: one executable for all its tests, so LibTorch's headers are precompiled and its
@@ -55,6 +69,13 @@ if(ARAPD_BUILD_APPS)
   set_tests_properties(apps.bench_validate PROPERTIES
                        PASS_REGULAR_EXPRESSION "validate: [1-9][0-9]* rows within tolerance"
                        SKIP_REGULAR_EXPRESSION "no usable Vulkan device;has no Vulkan;loader supports only")
+  # The cuda rows, validated; skipped where the build has no CUDA or no NVIDIA GPU is there.
+  add_test(NAME apps.bench_cuda_validate
+           COMMAND arapd-bench --gpu-backend cpu,cuda --quick --validate
+                   --only percentile,rotations,marching_cubes,distances)
+  set_tests_properties(apps.bench_cuda_validate PROPERTIES
+                       PASS_REGULAR_EXPRESSION "validate: [1-9][0-9]* rows within tolerance"
+                       SKIP_REGULAR_EXPRESSION "no usable CUDA device")
   add_test(NAME apps.bench_quick_json
            COMMAND arapd-bench --quick --only marching_cubes
                    --json "${CMAKE_CURRENT_BINARY_DIR}/bench-smoke.json")

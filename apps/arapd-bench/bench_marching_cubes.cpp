@@ -105,8 +105,9 @@ std::string peer_note(Index res) {
 
 void bench_marching_cubes(Bench& bench) {
   const bool cpu = bench.backend_name() == "cpu";
+  const bool cuda = bench.backend_name() == "cuda";
   const std::vector<Index> sizes = bench.quick() ? std::vector<Index>{32, 64}
-                                   : cpu         ? std::vector<Index>{64, 128, 256}
+                                   : cpu || cuda ? std::vector<Index>{64, 128, 256}
                                                  : std::vector<Index>{64, 128};
   for (Index res : sizes) {
     const ScalarGrid g = case_c_grid(res);

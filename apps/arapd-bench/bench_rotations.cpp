@@ -83,11 +83,15 @@ void bench_per_vertex(Bench& bench) {
     std::vector<int> pairs;
   };
   const bool cpu = bench.backend_name() == "cpu";
+  // cuda also runs issue 7's target size, 4000 pairs of ~7k vertices (28M fits; the time
+  // includes the host-device transfers of the Backend interface).
   const std::vector<Size> sizes = bench.quick() ? std::vector<Size>{{10, {1, 10}}, {26, {1, 10}}}
                                   : cpu         ? std::vector<Size>{{10, {1, 10, 100, 1000}},
                                                                     {16, {1, 10, 100, 1000}},
                                                                     {26, {1, 10, 100, 1000}}}
-                                                : std::vector<Size>{{26, {1, 100}}};
+                                  : bench.backend_name() == "cuda"
+                                      ? std::vector<Size>{{26, {1, 100, 4000}}}
+                                      : std::vector<Size>{{26, {1, 100}}};
   for (const Size& size : sizes) {
     const geometry::TriMesh mesh = geometry::icosphere(size.freq);
     const std::int64_t n = mesh.V.rows();

@@ -125,7 +125,8 @@ int main(int argc, char** argv) {
   std::string only;
   int threads = 0;
   app.add_option("--gpu-backend", backends,
-                 "comma-separated backends to time: cpu, vulkan, auto (cuda is issue 7). Kernel "
+                 "comma-separated backends to time: cpu, vulkan, cuda, auto (a backend that "
+                 "cannot start ends the run with exit code 2, naming what is missing). Kernel "
                  "families not yet on a backend are skipped for it with a note")
       ->capture_default_str();
   app.add_flag("--quick", quick, "small sizes only (under a minute on 2 cores)");

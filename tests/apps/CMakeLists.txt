@@ -235,10 +235,14 @@ arapd_data_test(bad_set PREFIX train_ PROGRAM arapd-train REQUIRES train_data
                 ARGS --config "${tiny}" --data "${work}/train-data" --out "${work}/train-bad"
                      --set stages.roundz=1
                 EXPECT 2 REGEX "unknown field stages.roundz" ABSENT "${work}/train-bad")
-arapd_data_test(no_cuda PREFIX train_ PROGRAM arapd-train REQUIRES train_data
-                ARGS --config "${tiny}" --data "${work}/train-data" --out "${work}/train-bad"
-                     --gpu-backend cuda
-                EXPECT 2 REGEX "no usable CUDA device" ABSENT "${work}/train-bad")
+# Only against a CPU-only LibTorch (Debian's): with the CUDA LibTorch of a GPU machine
+# (scripts/gpu-build.sh) --gpu-backend cuda trains.
+if(NOT TARGET torch_cuda AND NOT TARGET c10_cuda)
+  arapd_data_test(no_cuda PREFIX train_ PROGRAM arapd-train REQUIRES train_data
+                  ARGS --config "${tiny}" --data "${work}/train-data" --out "${work}/train-bad"
+                       --gpu-backend cuda
+                  EXPECT 2 REGEX "no usable CUDA device" ABSENT "${work}/train-bad")
+endif()
 arapd_data_test(random PREFIX sample_ PROGRAM arapd-sample REQUIRES train_run
                 CLEAN "${work}/samples"
                 ARGS --run "${work}/train-run" --n 3 --seed 2 --out "${work}/samples"

@@ -41,6 +41,7 @@ TEST_F(ImportMd2, SydneyGives198ShapesWithOneConnectivity) {
   if (!std::filesystem::exists(kSydney)) {
     GTEST_SKIP() << kSydney << " not found (Debian package assimp-testmodels); skipping";
   }
+  if (!import_md2_available()) GTEST_SKIP() << "built without assimp (ARAPD_WITH_ASSIMP=OFF)";
   const ShapeCollection c = import_md2(kSydney);
   EXPECT_EQ(c.shapes.num_shapes, 198);
   EXPECT_EQ(c.manifest.name, "sydney");
@@ -67,6 +68,7 @@ TEST_F(ImportMd2, FaerieAlsoWelds) {
   if (!std::filesystem::exists(kFaerie)) {
     GTEST_SKIP() << kFaerie << " not found (Debian package assimp-testmodels); skipping";
   }
+  if (!import_md2_available()) GTEST_SKIP() << "built without assimp (ARAPD_WITH_ASSIMP=OFF)";
   const ShapeCollection c = import_md2(kFaerie);
   EXPECT_GT(c.shapes.num_shapes, 1);
   EXPECT_TRUE(validate_mesh(c.template_mesh).ok()) << validate_mesh(c.template_mesh).summary();

@@ -23,24 +23,26 @@
 namespace arapd::gpu {
 namespace {
 
-TEST(BackendKind, ParsesTheThreeNames) {
+TEST(BackendKind, ParsesTheFourNames) {
   EXPECT_EQ(parse_backend_kind("cpu"), BackendKind::kCpu);
   EXPECT_EQ(parse_backend_kind("vulkan"), BackendKind::kVulkan);
+  EXPECT_EQ(parse_backend_kind("cuda"), BackendKind::kCuda);
   EXPECT_EQ(parse_backend_kind("auto"), BackendKind::kAuto);
-  for (BackendKind k : {BackendKind::kCpu, BackendKind::kVulkan, BackendKind::kAuto}) {
+  for (BackendKind k :
+       {BackendKind::kCpu, BackendKind::kVulkan, BackendKind::kCuda, BackendKind::kAuto}) {
     EXPECT_EQ(parse_backend_kind(backend_kind_name(k)), k);
   }
 }
 
 TEST(BackendKind, RejectsOtherNamesListingTheChoices) {
-  for (const char* bad : {"", "CPU", "cuda", "vulkan ", "gpu"}) {
+  for (const char* bad : {"", "CPU", "CUDA", "vulkan ", "gpu"}) {
     try {
       parse_backend_kind(bad);
       FAIL() << "accepted '" << bad << "'";
     } catch (const std::invalid_argument& e) {
       const std::string what = e.what();
       EXPECT_NE(what.find(std::string("'") + bad + "'"), std::string::npos) << what;
-      EXPECT_NE(what.find("cpu, vulkan or auto"), std::string::npos) << what;
+      EXPECT_NE(what.find("cpu, vulkan, cuda or auto"), std::string::npos) << what;
     }
   }
 }
@@ -61,6 +63,10 @@ TEST(MakeBackend, AutoPrefersARealGpuElseCpu) {
     gpu = gpu || (d.usable && (d.type == "discrete" || d.type == "integrated"));
   }
   const auto backend = make_backend(BackendKind::kAuto);
+  if (!list_cuda_devices().empty() && backend->name() == "cuda") {
+    std::printf("[ auto     ] %s\n", backend->selection_message().c_str());
+    return;  // a CUDA device comes first
+  }
   EXPECT_EQ(backend->name(), gpu ? "vulkan" : "cpu");
   EXPECT_NE(backend->selection_message().find("auto"), std::string::npos);
   std::printf("[ auto     ] %s\n", backend->selection_message().c_str());
