@@ -2,7 +2,8 @@
 # backend forwards to arapd_geometry; the Vulkan backend (vk::raii over SPIR-V embedded from
 # shaders/) is built when ARAPD_WITH_VULKAN is ON, the CUDA backend (gpu/cuda/*.cu kernels over the
 # static CUDA runtime) when cmake/arapd_cuda.cmake enables CUDA. No Torch, nothing about networks.
-add_library(arapd_gpu STATIC backend.cpp cpu_backend.cpp point_grid.cpp r_deform.cpp)
+add_library(arapd_gpu STATIC argument_checks.cpp backend.cpp cpu_backend.cpp point_grid.cpp
+                             r_deform.cpp)
 add_library(arapd::gpu ALIAS arapd_gpu)
 arapd_target_defaults(arapd_gpu)
 target_include_directories(arapd_gpu PUBLIC "${PROJECT_SOURCE_DIR}")

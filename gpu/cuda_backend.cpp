@@ -13,6 +13,7 @@
 
 #include "geometry/error.h"
 #include "geometry/marching_cubes_table.h"
+#include "gpu/argument_checks.h"
 #include "gpu/cuda/kernels.h"
 
 namespace arapd::gpu {
@@ -45,14 +46,6 @@ std::uint32_t percentile_rank(std::int64_t cols, double p) {
   return static_cast<std::uint32_t>(k - 1);
 }
 
-void check_fit_sizes(const char* what, std::int64_t n, const geometry::Adjacency& adjacency) {
-  if (n != adjacency.num_vertices()) {
-    throw geometry::InputError(std::string("fit_rotations: ") + what + " has " + std::to_string(n) +
-                               " points per shape, the adjacency has " +
-                               std::to_string(adjacency.num_vertices()) + " vertices");
-  }
-}
-
 void check_fit_options(const geometry::FitRotationsOptions& options) {
   if (!(options.affine_rcond >= 0 && options.affine_rcond < 1)) {
     throw geometry::InputError("fit_rotations: affine_rcond must be in [0, 1)");
@@ -69,50 +62,6 @@ int fit_mode(geometry::FitMode mode) {
       return 2;
   }
   throw std::invalid_argument("fit_rotations: invalid FitMode");
-}
-
-void check_stack(const geometry::ShapeStackView& s, const std::string& what) {
-  if (s.num_shapes < 0 || s.num_points < 0) {
-    throw geometry::InputError(what + ": negative shape stack dimensions");
-  }
-}
-
-void check_shape(const geometry::ShapeStackView& s, std::int64_t k, const std::string& what) {
-  if (s.num_points == 0) {
-    throw geometry::InputError(what + ": empty point set (expected at least one point)");
-  }
-  if (s.data == nullptr) throw geometry::InputError(what + ": null data pointer");
-  const float* p = s.shape(k);
-  for (std::int64_t i = 0; i < 3 * s.num_points; ++i) {
-    if (!std::isfinite(p[i])) {
-      throw geometry::InputError(what + ": non-finite coordinate at point " +
-                                 std::to_string(i / 3));
-    }
-  }
-}
-
-void check_mc_grid(const geometry::ScalarGridView& g, float iso) {
-  if (g.nx < 0 || g.ny < 0 || g.nz < 0) {
-    throw geometry::InputError("marching_cubes: grid size " + std::to_string(g.nx) + "x" +
-                               std::to_string(g.ny) + "x" + std::to_string(g.nz) +
-                               " has a negative extent; expected nx, ny, nz >= 0");
-  }
-  if (g.num_values() > 0 && g.values == nullptr) {
-    throw geometry::InputError("marching_cubes: grid values are null for a non-empty grid");
-  }
-  for (int a = 0; a < 3; ++a) {
-    if (!std::isfinite(g.box.origin[a])) {
-      throw geometry::InputError(
-          "marching_cubes: box origin is not finite; expected finite coordinates");
-    }
-    if (!(std::isfinite(g.box.spacing[a]) && g.box.spacing[a] > 0)) {
-      std::ostringstream s;
-      s << "marching_cubes: box spacing along axis " << a << " is " << g.box.spacing[a]
-        << "; expected a finite value > 0";
-      throw geometry::InputError(s.str());
-    }
-  }
-  if (!std::isfinite(iso)) throw geometry::InputError("marching_cubes: iso value is not finite");
 }
 
 // The message of geometry/marching_cubes.cpp for the first non-finite sample (linear index s).
@@ -587,24 +536,7 @@ std::vector<geometry::TriMesh> CudaBackend::marching_cubes(
 std::vector<geometry::ChamferHausdorff> CudaBackend::chamfer_hausdorff(
     const geometry::ShapeStackView& A, const geometry::ShapeStackView& B,
     const std::vector<geometry::ShapePair>& pairs) {
-  // Checks in the order of geometry::chamfer_hausdorff: every reference shape (B), then the
-  // pair indices, then the query shapes (A) that some pair uses.
-  check_stack(B, "reference collection");
-  for (std::int64_t k = 0; k < B.num_shapes; ++k) check_shape(B, k, "reference collection");
-  check_stack(A, "query collection");
-  std::vector<char> needed(static_cast<std::size_t>(A.num_shapes), 0);
-  for (const geometry::ShapePair& p : pairs) {
-    if (p.a < 0 || p.a >= A.num_shapes || p.b < 0 || p.b >= B.num_shapes) {
-      throw geometry::InputError("shape pair (" + std::to_string(p.a) + ", " + std::to_string(p.b) +
-                                 ") out of range: query collection has " +
-                                 std::to_string(A.num_shapes) + " shapes, reference collection " +
-                                 std::to_string(B.num_shapes));
-    }
-    needed[static_cast<std::size_t>(p.a)] = 1;
-  }
-  for (std::int64_t k = 0; k < A.num_shapes; ++k) {
-    if (needed[static_cast<std::size_t>(k)]) check_shape(A, k, "query collection");
-  }
+  check_chamfer_pairs(A, B, pairs);
   DeviceGuard guard(impl_->device);
   return impl_->chamfer_pairs(A, B, pairs);
 }
@@ -612,10 +544,7 @@ std::vector<geometry::ChamferHausdorff> CudaBackend::chamfer_hausdorff(
 geometry::RowMatrixXd CudaBackend::chamfer_hausdorff(const geometry::ShapeStackView& A,
                                                      const geometry::ShapeStackView& B,
                                                      geometry::ChamferMeasure measure) {
-  check_stack(B, "reference collection");
-  for (std::int64_t k = 0; k < B.num_shapes; ++k) check_shape(B, k, "reference collection");
-  check_stack(A, "query collection");
-  for (std::int64_t k = 0; k < A.num_shapes; ++k) check_shape(A, k, "query collection");
+  check_chamfer_all(A, B);
   geometry::RowMatrixXd m(A.num_shapes, B.num_shapes);
   if (m.size() == 0) return m;
   DeviceGuard guard(impl_->device);

@@ -53,8 +53,8 @@ for name in ["check", "percentile", "fit_rotations", "marching_cubes", "chamfer_
     src = work / f"{name}.cpp"
     src.write_text(f'#include "{here}/emu.h"\n' + s)
     objects.append(compile(src, work / f"{name}.o", ["-ffp-contract=off"]))
-for src in ["gpu/cuda_backend.cpp", "gpu/backend.cpp", "gpu/cpu_backend.cpp",
-            "tests/gpu/cuda_backend_test.cpp"]:
+for src in ["gpu/cuda_backend.cpp", "gpu/argument_checks.cpp", "gpu/backend.cpp",
+            "gpu/cpu_backend.cpp", "tests/gpu/cuda_backend_test.cpp"]:
     objects.append(compile(root / src, work / (pathlib.Path(src).stem + ".o")))
 objects.append(compile(here / "runtime.cpp", work / "runtime.o"))
 

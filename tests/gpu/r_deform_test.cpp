@@ -41,7 +41,11 @@ struct Scene {
     };
     for (std::int64_t s = 0; s < S; ++s) add(shapes);
     for (std::int64_t t = 0; t < T; ++t) add(reference);
-    for (std::int64_t s = 0; s < S; ++s) closest.push_back({s % T, (s + 3) % T, (s + 5) % T});
+    for (std::int64_t s = 0; s < S; ++s) {
+      closest.push_back({static_cast<geometry::Index>(s % T),
+                         static_cast<geometry::Index>((s + 3) % T),
+                         static_cast<geometry::Index>((s + 5) % T)});
+    }
   }
   geometry::ShapeStackView P() const { return {shapes.data(), S, mesh.V.rows()}; }
   geometry::ShapeStackView Q() const { return {reference.data(), T, mesh.V.rows()}; }

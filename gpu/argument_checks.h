@@ -1,0 +1,37 @@
+#pragma once
+// The argument checks that every device backend (vulkan, cuda) shares with geometry/: the same
+// error kind (geometry::InputError) and messages, so each backend rejects the same inputs the
+// same way as the cpu backend. Internal to gpu/ (the backends' .cpp files include it).
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "geometry/adjacency.h"
+#include "geometry/chamfer_hausdorff.h"
+#include "geometry/scalar_grid.h"
+
+namespace arapd::gpu {
+
+// fit_rotations: `what` ("P" or "Q") has n points per shape; the adjacency must have n vertices.
+void check_fit_sizes(const char* what, std::int64_t n, const geometry::Adjacency& adjacency);
+
+// A shape stack with non-negative dimensions.
+void check_stack(const geometry::ShapeStackView& s, const std::string& what);
+// Shape k of a stack: at least one point, data present, every coordinate finite.
+void check_shape(const geometry::ShapeStackView& s, std::int64_t k, const std::string& what);
+
+// chamfer_hausdorff's checks in the order of geometry::chamfer_hausdorff: every reference shape
+// (B), then the pair indices, then the query shapes (A) that some pair uses.
+void check_chamfer_pairs(const geometry::ShapeStackView& A, const geometry::ShapeStackView& B,
+                         const std::vector<geometry::ShapePair>& pairs);
+// The same for the all-pairs matrix: every shape of B, then every shape of A.
+void check_chamfer_all(const geometry::ShapeStackView& A, const geometry::ShapeStackView& B);
+// Every pair (a, b) of A x B, row-major: the pairs of the all-pairs matrix.
+std::vector<geometry::ShapePair> all_pairs(const geometry::ShapeStackView& A,
+                                           const geometry::ShapeStackView& B);
+
+// marching_cubes: extents >= 0, values present, a finite box with spacing > 0, a finite iso.
+void check_mc_grid(const geometry::ScalarGridView& g, float iso);
+
+}  // namespace arapd::gpu
