@@ -12,10 +12,11 @@
 
 #include "geometry/error.h"
 #include "geometry/marching_cubes_table.h"
+#include "gpu/argument_checks.h"
+#include "gpu/point_grid.h"
 #include "gpu/vulkan_buffer.h"
 #include "gpu/vulkan_context.h"
 #include "gpu/vulkan_pipeline.h"
-#include "gpu/point_grid.h"
 #include "shaders/chamfer_grid_spv.h"
 #include "shaders/chamfer_hausdorff_spv.h"
 #include "shaders/fit_rotations_spv.h"
@@ -69,97 +70,143 @@ constexpr std::uint32_t kChamferGridGroup = 64;  // local_size_x of chamfer_grid
 // Host mirror of the push-constant block of shaders/fit_rotations.comp.
 struct FitPush {
   std::uint32_t n;           // points per shape
-  std::uint32_t num_p;       // P shapes (the Q set follows them in the points buffer)
+  std::uint32_t num_p;       // P shapes in the points view (its Q slots follow them)
   std::uint32_t first;       // first (pair, vertex) item of this dispatch
   std::uint32_t count;       // items in this dispatch
   std::uint32_t mode;        // 0 rigid, 1 similarity, 2 affine
   std::uint32_t outputs;     // bit 0 maps, bit 1 residuals
   float rcond;               // affine_rcond
-  std::uint32_t pairs_base;  // pairs at topology ivec4 pairs_base (word 4 pairs_base)
-  std::uint32_t pad[4];
+  std::uint32_t pairs_base;  // Q slots of the pairs from topology row pairs_base
+  std::uint32_t p_first;     // pair of the first P shape in the points view
+  std::uint32_t pad[3];
 };
 static_assert(sizeof(FitPush) == 48, "must match the push_constant block of fit_rotations.comp");
 
 constexpr std::uint32_t kFitGroup = 64;  // local_size_x of fit_rotations.comp
 
-// The argument checks of geometry::fit_rotations, with the same error kind (InputError) and
-// messages. (options.simd concerns the CPU path only and is ignored here.)
-void check_fit_sizes(const char* what, std::int64_t n, const geometry::Adjacency& adjacency) {
-  if (n != adjacency.num_vertices()) {
-    throw geometry::InputError(std::string("fit_rotations: ") + what + " has " + std::to_string(n) +
-                               " points per shape, the adjacency has " +
-                               std::to_string(adjacency.num_vertices()) + " vertices");
-  }
-}
-
-// Binding 1 of fit_rotations.comp in ivec4 rows of four int32 words: the vertex headers (first
-// row, valence) at words 2i, 2i + 1; then each ring in ceil(valence / 4) rows, the tail padded
-// with the vertex itself (so dp = dq = 0 there); then the pairs from row pairs_row.
+// Binding 1 of fit_rotations.comp in rows of four int32 words: vertex i owns rows 2i, 2i + 1 =
+// (valence, ext_row, nb0, nb1), (nb2 .. nb5) (the valence folded into the first row, so one
+// fetch gives the valence and two neighbours); neighbours 6.. fill rows of four from ext_row;
+// unused slots hold the vertex itself (so dp = dq = 0 there); then the pairs' Q slots from row
+// pairs_row.
 struct FitTopology {
-  std::int64_t ring_rows = 0;  // rows of all rings
+  std::int64_t ext_rows = 0;   // rows of the ring tails beyond 6 neighbours
   std::int64_t pairs_row = 0;  // first row of the pairs
   std::int64_t rows = 0;       // total rows
 };
 
+constexpr geometry::Index kFitRingSlots = 6;  // neighbours in a vertex's own two rows
+
 FitTopology fit_topology(const geometry::Adjacency& adjacency, std::int64_t num_pairs) {
   FitTopology t;
   const geometry::Index n = adjacency.num_vertices();
-  for (geometry::Index i = 0; i < n; ++i) t.ring_rows += (adjacency.degree(i) + 3) / 4;
-  t.pairs_row = (std::int64_t{n} + 1) / 2 + t.ring_rows;
+  for (geometry::Index i = 0; i < n; ++i) {
+    t.ext_rows += (std::max(adjacency.degree(i) - kFitRingSlots, 0) + 3) / 4;
+  }
+  t.pairs_row = 2 * std::int64_t{n} + t.ext_rows;
   t.rows = t.pairs_row + (num_pairs + 3) / 4;
   return t;
 }
 
+// slots[b]: pair b's Q shape as a slot of its points view (FitPointGroup).
 void write_fit_topology(const geometry::Adjacency& adjacency,
-                        const std::vector<geometry::Index>& pairs, const FitTopology& t,
+                        const std::vector<std::int32_t>& slots, const FitTopology& t,
                         std::int32_t* out) {
   static_assert(sizeof(geometry::Index) == 4, "topology words are int32");
-  std::fill(out, out + 4 * t.rows, 0);
   const geometry::Index n = adjacency.num_vertices();
-  std::int64_t row = (std::int64_t{n} + 1) / 2;
+  std::int64_t ext = 2 * std::int64_t{n};
   for (geometry::Index i = 0; i < n; ++i) {
     const geometry::Index valence = adjacency.degree(i);
-    out[2 * i] = static_cast<std::int32_t>(row);
-    out[2 * i + 1] = valence;
-    std::int32_t* ring = out + 4 * row;
-    std::copy(adjacency.begin(i), adjacency.end(i), ring);
-    const std::int64_t ring_rows = (valence + 3) / 4;
-    std::fill(ring + valence, ring + 4 * ring_rows, i);
-    row += ring_rows;
-  }
-  std::copy(pairs.begin(), pairs.end(), out + 4 * t.pairs_row);
-}
-
-// Binding 0 of fit_rotations.comp: the points of s as xyzw (w = 0), 4 floats each.
-void pad_points_xyzw(const geometry::ShapeStackView& s, float* out) {
-  const std::int64_t points = s.num_shapes * s.num_points;
-  for (std::int64_t k = 0; k < points; ++k) {
-    out[4 * k] = s.data[3 * k];
-    out[4 * k + 1] = s.data[3 * k + 1];
-    out[4 * k + 2] = s.data[3 * k + 2];
-    out[4 * k + 3] = 0.0f;
-  }
-}
-
-// The checks of geometry/chamfer_hausdorff.cpp, with the same error kind (InputError).
-void check_stack(const geometry::ShapeStackView& s, const std::string& what) {
-  if (s.num_shapes < 0 || s.num_points < 0) {
-    throw geometry::InputError(what + ": negative shape stack dimensions");
-  }
-}
-
-void check_shape(const geometry::ShapeStackView& s, std::int64_t k, const std::string& what) {
-  if (s.num_points == 0) {
-    throw geometry::InputError(what + ": empty point set (expected at least one point)");
-  }
-  if (s.data == nullptr) throw geometry::InputError(what + ": null data pointer");
-  const float* p = s.shape(k);
-  for (std::int64_t i = 0; i < 3 * s.num_points; ++i) {
-    if (!std::isfinite(p[i])) {
-      throw geometry::InputError(what + ": non-finite coordinate at point " +
-                                 std::to_string(i / 3));
+    const geometry::Index* nb = adjacency.begin(i);
+    std::int32_t* own = out + 8 * std::int64_t{i};
+    own[0] = valence;
+    own[1] = static_cast<std::int32_t>(ext);
+    for (geometry::Index k = 0; k < kFitRingSlots; ++k) own[2 + k] = k < valence ? nb[k] : i;
+    if (valence > kFitRingSlots) {
+      std::int32_t* tail = out + 4 * ext;
+      const std::int64_t rows = (valence - kFitRingSlots + 3) / 4;
+      std::copy(nb + kFitRingSlots, nb + valence, tail);
+      std::fill(tail + (valence - kFitRingSlots), tail + 4 * rows, i);
+      ext += rows;
     }
   }
+  std::int32_t* pairs = out + 4 * t.pairs_row;
+  std::copy(slots.begin(), slots.end(), pairs);
+  std::fill(pairs + slots.size(), out + 4 * t.rows, 0);
+}
+
+// Pairs [first_pair, end_pair) read one points view: their P shapes, then the distinct Q shapes
+// they name (q_shapes, slot order), n texels each, from byte `offset` of the points buffer.
+struct FitPointGroup {
+  std::int64_t first_pair = 0;
+  std::int64_t end_pair = 0;
+  std::vector<geometry::Index> q_shapes;
+  vk::DeviceSize offset = 0;  // bytes, a multiple of the texel offset alignment
+  vk::DeviceSize bytes = 0;
+};
+
+// Splits the pairs into groups of at most max_texels texels each (greedily, in pair order), with
+// slots[b] the slot of pair b's Q shape in its group. max_texels >= 2 n (checked by the caller).
+std::vector<FitPointGroup> fit_point_groups(const std::vector<geometry::Index>& pairs,
+                                            std::int64_t num_q, std::int64_t n,
+                                            std::int64_t max_texels, vk::DeviceSize align,
+                                            std::vector<std::int32_t>& slots) {
+  std::vector<FitPointGroup> groups;
+  std::vector<std::int32_t> slot_of(num_q, -1);  // Q shape -> slot in the current group
+  slots.assign(pairs.size(), 0);
+  vk::DeviceSize offset = 0;
+  auto close = [&](FitPointGroup& g) {
+    for (geometry::Index q : g.q_shapes) slot_of[q] = -1;
+    g.offset = offset;
+    const std::int64_t shapes =
+        (g.end_pair - g.first_pair) + static_cast<std::int64_t>(g.q_shapes.size());
+    g.bytes = static_cast<vk::DeviceSize>(shapes * n * 16);
+    offset += (g.bytes + align - 1) / align * align;
+  };
+  for (std::int64_t b = 0; b < static_cast<std::int64_t>(pairs.size()); ++b) {
+    if (groups.empty()) groups.push_back({b, b, {}, 0, 0});
+    FitPointGroup* g = &groups.back();
+    const bool new_q = slot_of[pairs[b]] < 0;
+    const std::int64_t shapes =
+        (b + 1 - g->first_pair) + static_cast<std::int64_t>(g->q_shapes.size()) + (new_q ? 1 : 0);
+    if (shapes * n > max_texels) {
+      close(*g);
+      groups.push_back({b, b, {}, 0, 0});
+      g = &groups.back();
+    }
+    if (slot_of[pairs[b]] < 0) {
+      slot_of[pairs[b]] = static_cast<std::int32_t>(g->q_shapes.size());
+      g->q_shapes.push_back(pairs[b]);
+    }
+    slots[b] = slot_of[pairs[b]];
+    g->end_pair = b + 1;
+  }
+  close(groups.back());
+  return groups;
+}
+
+// Binding 2 of fit_rotations.comp (3 rows of 4 floats per item) into maps (9 floats per item).
+void unpad_maps(const float* padded, std::int64_t items, float* out) {
+  for (std::int64_t k = 0; k < items; ++k) {
+    for (int r = 0; r < 3; ++r) std::memcpy(out + 9 * k + 3 * r, padded + 12 * k + 4 * r, 12);
+  }
+}
+
+// Binding 0 of fit_rotations.comp for one group: its P shapes then its Q shapes as xyzw (w = 0).
+void pad_points_xyzw(const geometry::ShapeStackView& P, const geometry::ShapeStackView& Q,
+                     const FitPointGroup& g, float* out) {
+  const std::int64_t n = P.num_points;
+  auto copy_shape = [&](const float* in) {
+    for (std::int64_t k = 0; k < n; ++k) {
+      out[4 * k] = in[3 * k];
+      out[4 * k + 1] = in[3 * k + 1];
+      out[4 * k + 2] = in[3 * k + 2];
+      out[4 * k + 3] = 0.0f;
+    }
+    out += 4 * n;
+  };
+  for (std::int64_t b = g.first_pair; b < g.end_pair; ++b) copy_shape(P.data + 3 * b * n);
+  for (geometry::Index q : g.q_shapes) copy_shape(Q.data + 3 * std::int64_t{q} * n);
 }
 
 // Host mirror of the push-constant block of shaders/marching_cubes.comp.
@@ -234,31 +281,8 @@ McLayout mc_layout(std::int64_t num_grids, std::int64_t items) {
   return l;
 }
 
-// The checks of geometry/marching_cubes.cpp (check_grid and the non-finite sample scan), with
-// the same error kind (InputError) and messages.
-void check_mc_grid(const geometry::ScalarGridView& g, float iso) {
-  if (g.nx < 0 || g.ny < 0 || g.nz < 0) {
-    throw geometry::InputError("marching_cubes: grid size " + std::to_string(g.nx) + "x" +
-                               std::to_string(g.ny) + "x" + std::to_string(g.nz) +
-                               " has a negative extent; expected nx, ny, nz >= 0");
-  }
-  if (g.num_values() > 0 && g.values == nullptr) {
-    throw geometry::InputError("marching_cubes: grid values are null for a non-empty grid");
-  }
-  for (int a = 0; a < 3; ++a) {
-    if (!std::isfinite(g.box.origin[a])) {
-      throw geometry::InputError(
-          "marching_cubes: box origin is not finite; expected finite coordinates");
-    }
-    if (!(std::isfinite(g.box.spacing[a]) && g.box.spacing[a] > 0)) {
-      std::ostringstream s;
-      s << "marching_cubes: box spacing along axis " << a << " is " << g.box.spacing[a]
-        << "; expected a finite value > 0";
-      throw geometry::InputError(s.str());
-    }
-  }
-  if (!std::isfinite(iso)) throw geometry::InputError("marching_cubes: iso value is not finite");
-}
+// The non-finite sample scan of geometry/marching_cubes.cpp (check_mc_grid, in
+// gpu/argument_checks.h, has its grid checks), with the same error kind and messages.
 
 void check_mc_values(const geometry::ScalarGridView& g) {
   for (geometry::Index i = 0; i < g.nx; ++i) {
@@ -299,7 +323,13 @@ struct VulkanBackend::Impl {
   ComputePipeline percentile{context, shaders::kPercentileSpv, 2, sizeof(PercentilePush)};
   ComputePipeline chamfer{context, shaders::kChamferHausdorffSpv, 3, sizeof(ChamferPush)};
   ComputePipeline chamfer_grid{context, shaders::kChamferGridSpv, 6, sizeof(ChamferPush)};
-  ComputePipeline fit{context, shaders::kFitRotationsSpv, 4, sizeof(FitPush)};
+  ComputePipeline fit{context,
+                      shaders::kFitRotationsSpv,
+                      {{vk::DescriptorType::eUniformTexelBuffer, vk::Format::eR32G32B32A32Sfloat},
+                       {vk::DescriptorType::eUniformTexelBuffer, vk::Format::eR32G32B32A32Sint},
+                       {},
+                       {}},
+                      sizeof(FitPush)};
   ComputePipeline mc{context, shaders::kMarchingCubesSpv, 4, sizeof(MarchingCubesPush)};
   ComputePipeline mc_signs{context, shaders::kMarchingCubesSignsSpv, 2, sizeof(MarchingCubesPush)};
   ComputePipeline mc_scan{context, shaders::kScanSpv, 1, sizeof(ScanPush)};
@@ -605,8 +635,9 @@ std::vector<geometry::ChamferHausdorff> VulkanBackend::Impl::chamfer_pairs(
                                " bytes, more than the device's maxStorageBufferRange of " +
                                std::to_string(range) + " bytes on the Vulkan backend");
   }
-  const bool grid = options.chamfer_method == ChamferMethod::kGrid ||
-                    (options.chamfer_method == ChamferMethod::kAuto && context.info().type == "cpu");
+  const bool grid =
+      options.chamfer_method == ChamferMethod::kGrid ||
+      (options.chamfer_method == ChamferMethod::kAuto && context.info().type == "cpu");
   const std::int64_t group = grid ? kChamferGridGroup : kChamferGroup;
   const std::int64_t n_max = std::max(na, nb);
   const std::int64_t groups_per_job = (n_max + group - 1) / group;
@@ -628,8 +659,7 @@ std::vector<geometry::ChamferHausdorff> VulkanBackend::Impl::chamfer_pairs(
   PointGrids grids;
   if (grid) {
     grids = build_point_grids(A.data, A.num_shapes, na);
-    PointGrids b = build_point_grids(B.data, B.num_shapes, nb,
-                                     static_cast<std::uint32_t>(a_points),
+    PointGrids b = build_point_grids(B.data, B.num_shapes, nb, static_cast<std::uint32_t>(a_points),
                                      static_cast<std::uint32_t>(grids.cell_start.size()));
     grids.grids.insert(grids.grids.end(), b.grids.begin(), b.grids.end());
     grids.cell_start.insert(grids.cell_start.end(), b.cell_start.begin(), b.cell_start.end());
@@ -673,7 +703,8 @@ std::vector<geometry::ChamferHausdorff> VulkanBackend::Impl::chamfer_pairs(
     std::memcpy((*sorted_upload)->mapped, grids.points.data(), points_size);
     std::memcpy((*cells_upload)->mapped, grids.cell_start.data(),
                 grids.cell_start.size() * sizeof(std::uint32_t));
-    std::memcpy((*grids_upload)->mapped, grids.grids.data(), grids.grids.size() * sizeof(PointGrid));
+    std::memcpy((*grids_upload)->mapped, grids.grids.data(),
+                grids.grids.size() * sizeof(PointGrid));
     // Queries from the sorted copy too: neighbouring invocations then search neighbouring
     // cells, so their loops run alike (lavapipe executes 8 lanes in lock step) and hit the same
     // cache lines. The per-point minima are only summed, so their order does not matter.
@@ -860,10 +891,15 @@ void VulkanBackend::percentile(const float* values, std::int64_t rows, std::int6
   }
 }
 
-// One invocation per (pair, vertex) item, item g = pair g / n, vertex g % n. P, the whole Q set
-// (one points buffer, P then Q, padded to xyzw so the shader reads a point in one load) and the
-// rings (in rows of four, FitTopology) are uploaded once per call and stay resident; the items
-// go in chunks bounded by maxComputeWorkGroupCount[0] * kFitGroup,
+// One invocation per (pair, vertex) item, item g = pair g / n, vertex g % n. The points (P, and
+// the Q shapes the pairs name, padded to xyzw so the shader fetches a point in one texel) and
+// the rings (FitTopology) are uploaded once per call and stay resident, read through texel
+// buffers (a texel fetch is ~2.5x cheaper than a storage-buffer load on lavapipe; see
+// fit_rotations.comp). maxTexelBufferElements bounds a view: the points are chunked into groups
+// of pairs whose P and Q shapes fit one view each (FitPointGroup); the topology is one view and
+// must fit (no fallback: it is 2 rows per vertex plus ring tails and pairs, so the spec minimum
+// of 65536 texels takes meshes of ~30k vertices and desktop drivers' 2^27 any we meet). The
+// items of a group go in chunks bounded by maxComputeWorkGroupCount[0] * kFitGroup,
 // maxStorageBufferRange and kMaxChunkBytes (of the maps output), one submission each.
 void VulkanBackend::fit_rotations(const geometry::ShapeStackView& P,
                                   const geometry::ShapeStackView& Q,
@@ -894,19 +930,27 @@ void VulkanBackend::fit_rotations(const geometry::ShapeStackView& P,
   const vk::PhysicalDeviceLimits& limits = impl_->context.limits();
   const std::int64_t range = limits.maxStorageBufferRange;
   const std::int64_t total = P.num_shapes * n;
-  const std::int64_t point_bytes =
-      4 * (P.num_shapes + Q.num_shapes) * n * std::int64_t{sizeof(float)};
-  const FitTopology topology = fit_topology(adjacency, P.num_shapes);
-  const std::int64_t topo_bytes = 16 * topology.rows;
-  if (point_bytes > range || topo_bytes > range || total > std::int64_t{0xffffffff}) {
-    throw geometry::InputError(
-        "fit_rotations: P and the Q set take " + std::to_string(point_bytes) + " bytes, the " +
-        "adjacency and pairs " + std::to_string(topo_bytes) + " bytes, over " +
-        std::to_string(total) + " (pair, vertex) items; the Vulkan backend needs each buffer " +
-        "within the device's maxStorageBufferRange of " + std::to_string(range) +
-        " bytes and fewer than 2^32 items");
+  // Texel indices are int in the shader.
+  const std::int64_t max_texels = std::min<std::int64_t>(limits.maxTexelBufferElements, 0x7fffffff);
+  std::int64_t max_point_texels = max_texels;
+  if (impl_->options.max_fit_texels > 0) {
+    max_point_texels = std::min(max_point_texels, impl_->options.max_fit_texels);
   }
-  const std::int64_t item_bytes = 9 * std::int64_t{sizeof(float)};
+  const FitTopology topology = fit_topology(adjacency, P.num_shapes);
+  if (2 * n > max_point_texels || topology.rows > max_texels || total > std::int64_t{0xffffffff}) {
+    throw geometry::InputError(
+        "fit_rotations: a pair takes " + std::to_string(2 * n) + " texels, the adjacency and " +
+        "pairs " + std::to_string(topology.rows) + " texels, over " + std::to_string(total) +
+        " (pair, vertex) items; the Vulkan backend needs each within the device's " +
+        "maxTexelBufferElements of " + std::to_string(max_point_texels) +
+        " and fewer than 2^32 items");
+  }
+  const vk::DeviceSize align = std::max<vk::DeviceSize>(
+      {16, limits.minTexelBufferOffsetAlignment, limits.minStorageBufferOffsetAlignment});
+  std::vector<std::int32_t> slots;
+  const std::vector<FitPointGroup> groups =
+      fit_point_groups(pairs, Q.num_shapes, n, max_point_texels, align, slots);
+  const std::int64_t item_bytes = 12 * std::int64_t{sizeof(float)};  // 3 rows padded to vec4
   std::int64_t chunk =
       std::min<std::int64_t>({total, std::int64_t{limits.maxComputeWorkGroupCount[0]} * kFitGroup,
                               range / item_bytes, kMaxChunkBytes / item_bytes});
@@ -914,80 +958,109 @@ void VulkanBackend::fit_rotations(const geometry::ShapeStackView& P,
     chunk = std::min(chunk, impl_->options.max_fit_items_per_dispatch);
   }
 
-  // Buffers: one upload staging buffer (points then topology), points and topology (int32
-  // words: CSR offsets | neighbours | pairs) on the device, maps and residuals on the device
-  // (a 16-byte placeholder when not asked for) and their readback buffers: at most 7, within
-  // BufferPool::kMaxFree so repeated calls reuse them all.
+  // Buffers: one upload staging buffer (point groups, then the topology at an aligned offset);
+  // where its memory is device-local (lavapipe) the kernel reads it directly, else points and
+  // topology are copied to device buffers once; maps and residuals (a 16-byte placeholder when
+  // not asked for) are written into their readback buffers directly where those are
+  // device-local, else on the device and copied: at most 7, within BufferPool::kMaxFree so
+  // repeated calls reuse them all.
   BufferPool& pool = impl_->pool;
-  const vk::DeviceSize points_size = static_cast<vk::DeviceSize>(point_bytes);
-  const vk::DeviceSize topo_size = static_cast<vk::DeviceSize>(topo_bytes);
+  const vk::DeviceSize points_size = groups.back().offset + groups.back().bytes;
+  const vk::DeviceSize topo_offset = (points_size + align - 1) / align * align;
+  const vk::DeviceSize topo_size = static_cast<vk::DeviceSize>(16 * topology.rows);
   const vk::DeviceSize maps_size =
       maps ? static_cast<vk::DeviceSize>(chunk * item_bytes) : vk::DeviceSize{16};
   const vk::DeviceSize res_size =
       residuals ? static_cast<vk::DeviceSize>(chunk) * sizeof(float) : vk::DeviceSize{16};
-  BufferPool::Lease upload = pool.acquire(points_size + topo_size, MemoryKind::kUpload);
-  BufferPool::Lease points_device = pool.acquire(points_size, MemoryKind::kDevice);
-  BufferPool::Lease topo_device = pool.acquire(topo_size, MemoryKind::kDevice);
-  BufferPool::Lease maps_device = pool.acquire(maps_size, MemoryKind::kDevice);
-  BufferPool::Lease res_device = pool.acquire(res_size, MemoryKind::kDevice);
-  BufferPool::Lease maps_back, res_back;
-  if (maps) maps_back = pool.acquire(maps_size, MemoryKind::kReadback);
-  if (residuals) res_back = pool.acquire(res_size, MemoryKind::kReadback);
-  impl_->fit.bind({{&*points_device, points_size},
-                   {&*topo_device, topo_size},
-                   {&*maps_device, maps_size},
-                   {&*res_device, res_size}});
+  BufferPool::Lease upload = pool.acquire(topo_offset + topo_size, MemoryKind::kUpload);
+  const bool direct = upload->device_local;
+  BufferPool::Lease points_device, topo_device;
+  if (!direct) {
+    points_device = pool.acquire(points_size, MemoryKind::kDevice);
+    topo_device = pool.acquire(topo_size, MemoryKind::kDevice);
+  }
+  const VulkanBuffer& points_buf = direct ? *upload : *points_device;
+  const VulkanBuffer& topo_buf = direct ? *upload : *topo_device;
+  const vk::DeviceSize topo_at = direct ? topo_offset : 0;
+  BufferPool::Lease maps_back = pool.acquire(maps_size, MemoryKind::kReadback);
+  BufferPool::Lease res_back = pool.acquire(res_size, MemoryKind::kReadback);
+  const bool direct_out = maps_back->device_local && res_back->device_local;
+  BufferPool::Lease maps_device, res_device;
+  if (!direct_out) {
+    maps_device = pool.acquire(maps_size, MemoryKind::kDevice);
+    res_device = pool.acquire(res_size, MemoryKind::kDevice);
+  }
+  const VulkanBuffer& maps_out = direct_out ? *maps_back : *maps_device;
+  const VulkanBuffer& res_out = direct_out ? *res_back : *res_device;
 
   auto* staged = static_cast<char*>(upload->mapped);
-  pad_points_xyzw(P, reinterpret_cast<float*>(staged));
-  pad_points_xyzw(Q, reinterpret_cast<float*>(staged) + 4 * P.num_shapes * n);
-  write_fit_topology(adjacency, pairs, topology,
-                     reinterpret_cast<std::int32_t*>(staged + points_size));
+  for (const FitPointGroup& g : groups) {
+    pad_points_xyzw(P, Q, g, reinterpret_cast<float*>(staged + g.offset));
+  }
+  write_fit_topology(adjacency, slots, topology,
+                     reinterpret_cast<std::int32_t*>(staged + topo_offset));
 
   std::uint32_t mode = 0;
   if (options.mode == geometry::FitMode::kSimilarity) mode = 1;
   if (options.mode == geometry::FitMode::kAffine) mode = 2;
   const std::uint32_t outputs = (maps ? 1u : 0u) | (residuals ? 2u : 0u);
-  bool inputs_copied = false;
-  for (std::int64_t first = 0; first < total; first += chunk) {
-    const std::int64_t count = std::min(chunk, total - first);
-    const FitPush push{static_cast<std::uint32_t>(n),
-                       static_cast<std::uint32_t>(P.num_shapes),
-                       static_cast<std::uint32_t>(first),
-                       static_cast<std::uint32_t>(count),
-                       mode,
-                       outputs,
-                       static_cast<float>(options.affine_rcond),
-                       static_cast<std::uint32_t>(topology.pairs_row),
-                       {0u, 0u, 0u, 0u}};
-    const vk::DeviceSize n_maps = static_cast<vk::DeviceSize>(count * item_bytes);
-    const vk::DeviceSize n_res = static_cast<vk::DeviceSize>(count) * sizeof(float);
-    const std::uint32_t groups = static_cast<std::uint32_t>((count + kFitGroup - 1) / kFitGroup);
-    impl_->context.submit_and_wait([&](const vk::raii::CommandBuffer& cmd) {
-      if (!inputs_copied) {
-        cmd.copyBuffer(*upload->buffer, *points_device->buffer, vk::BufferCopy(0, 0, points_size));
-        cmd.copyBuffer(*upload->buffer, *topo_device->buffer,
-                       vk::BufferCopy(points_size, 0, topo_size));
+  bool inputs_copied = direct;
+  for (const FitPointGroup& g : groups) {
+    impl_->fit.bind({{&points_buf, g.bytes, g.offset},
+                     {&topo_buf, topo_size, topo_at},
+                     {&maps_out, maps_size},
+                     {&res_out, res_size}});
+    const std::int64_t group_end = g.end_pair * n;
+    for (std::int64_t first = g.first_pair * n; first < group_end; first += chunk) {
+      const std::int64_t count = std::min(chunk, group_end - first);
+      const FitPush push{static_cast<std::uint32_t>(n),
+                         static_cast<std::uint32_t>(g.end_pair - g.first_pair),
+                         static_cast<std::uint32_t>(first),
+                         static_cast<std::uint32_t>(count),
+                         mode,
+                         outputs,
+                         static_cast<float>(options.affine_rcond),
+                         static_cast<std::uint32_t>(topology.pairs_row),
+                         static_cast<std::uint32_t>(g.first_pair),
+                         {0u, 0u, 0u}};
+      const vk::DeviceSize n_maps = static_cast<vk::DeviceSize>(count * item_bytes);
+      const vk::DeviceSize n_res = static_cast<vk::DeviceSize>(count) * sizeof(float);
+      const std::uint32_t groups_x =
+          static_cast<std::uint32_t>((count + kFitGroup - 1) / kFitGroup);
+      impl_->context.submit_and_wait([&](const vk::raii::CommandBuffer& cmd) {
+        if (!inputs_copied) {
+          cmd.copyBuffer(*upload->buffer, *points_device->buffer,
+                         vk::BufferCopy(0, 0, points_size));
+          cmd.copyBuffer(*upload->buffer, *topo_device->buffer,
+                         vk::BufferCopy(topo_offset, 0, topo_size));
+          memory_barrier(
+              cmd, vk::PipelineStageFlagBits::eTransfer, vk::AccessFlagBits::eTransferWrite,
+              vk::PipelineStageFlagBits::eComputeShader, vk::AccessFlagBits::eShaderRead);
+        }
+        impl_->fit.record(cmd, push, groups_x);
+        if (direct_out) {
+          memory_barrier(cmd, vk::PipelineStageFlagBits::eComputeShader,
+                         vk::AccessFlagBits::eShaderWrite, vk::PipelineStageFlagBits::eHost,
+                         vk::AccessFlagBits::eHostRead);
+          return;
+        }
+        memory_barrier(cmd, vk::PipelineStageFlagBits::eComputeShader,
+                       vk::AccessFlagBits::eShaderWrite, vk::PipelineStageFlagBits::eTransfer,
+                       vk::AccessFlagBits::eTransferRead);
+        if (maps) {
+          cmd.copyBuffer(*maps_device->buffer, *maps_back->buffer, vk::BufferCopy(0, 0, n_maps));
+        }
+        if (residuals) {
+          cmd.copyBuffer(*res_device->buffer, *res_back->buffer, vk::BufferCopy(0, 0, n_res));
+        }
         memory_barrier(cmd, vk::PipelineStageFlagBits::eTransfer,
-                       vk::AccessFlagBits::eTransferWrite,
-                       vk::PipelineStageFlagBits::eComputeShader, vk::AccessFlagBits::eShaderRead);
-      }
-      impl_->fit.record(cmd, push, groups);
-      memory_barrier(cmd, vk::PipelineStageFlagBits::eComputeShader,
-                     vk::AccessFlagBits::eShaderWrite, vk::PipelineStageFlagBits::eTransfer,
-                     vk::AccessFlagBits::eTransferRead);
-      if (maps) {
-        cmd.copyBuffer(*maps_device->buffer, *maps_back->buffer, vk::BufferCopy(0, 0, n_maps));
-      }
-      if (residuals) {
-        cmd.copyBuffer(*res_device->buffer, *res_back->buffer, vk::BufferCopy(0, 0, n_res));
-      }
-      memory_barrier(cmd, vk::PipelineStageFlagBits::eTransfer, vk::AccessFlagBits::eTransferWrite,
-                     vk::PipelineStageFlagBits::eHost, vk::AccessFlagBits::eHostRead);
-    });
-    inputs_copied = true;
-    if (maps) std::memcpy(maps + 9 * first, maps_back->mapped, n_maps);
-    if (residuals) std::memcpy(residuals + first, res_back->mapped, n_res);
+                       vk::AccessFlagBits::eTransferWrite, vk::PipelineStageFlagBits::eHost,
+                       vk::AccessFlagBits::eHostRead);
+      });
+      inputs_copied = true;
+      if (maps) unpad_maps(static_cast<const float*>(maps_back->mapped), count, maps + 9 * first);
+      if (residuals) std::memcpy(residuals + first, res_back->mapped, n_res);
+    }
   }
 }
 
@@ -1057,41 +1130,15 @@ std::vector<geometry::TriMesh> VulkanBackend::marching_cubes(
 std::vector<geometry::ChamferHausdorff> VulkanBackend::chamfer_hausdorff(
     const geometry::ShapeStackView& A, const geometry::ShapeStackView& B,
     const std::vector<geometry::ShapePair>& pairs) {
-  // Checks in the order of geometry::chamfer_hausdorff: every reference shape (B), then the
-  // pair indices, then the query shapes (A) that some pair uses.
-  check_stack(B, "reference collection");
-  for (std::int64_t k = 0; k < B.num_shapes; ++k) check_shape(B, k, "reference collection");
-  check_stack(A, "query collection");
-  std::vector<char> needed(static_cast<std::size_t>(A.num_shapes), 0);
-  for (const geometry::ShapePair& p : pairs) {
-    if (p.a < 0 || p.a >= A.num_shapes || p.b < 0 || p.b >= B.num_shapes) {
-      throw geometry::InputError("shape pair (" + std::to_string(p.a) + ", " + std::to_string(p.b) +
-                                 ") out of range: query collection has " +
-                                 std::to_string(A.num_shapes) + " shapes, reference collection " +
-                                 std::to_string(B.num_shapes));
-    }
-    needed[static_cast<std::size_t>(p.a)] = 1;
-  }
-  for (std::int64_t k = 0; k < A.num_shapes; ++k) {
-    if (needed[static_cast<std::size_t>(k)]) check_shape(A, k, "query collection");
-  }
+  check_chamfer_pairs(A, B, pairs);
   return impl_->chamfer_pairs(A, B, pairs);
 }
 
 geometry::RowMatrixXd VulkanBackend::chamfer_hausdorff(const geometry::ShapeStackView& A,
                                                        const geometry::ShapeStackView& B,
                                                        geometry::ChamferMeasure measure) {
-  check_stack(B, "reference collection");
-  for (std::int64_t k = 0; k < B.num_shapes; ++k) check_shape(B, k, "reference collection");
-  check_stack(A, "query collection");
-  for (std::int64_t k = 0; k < A.num_shapes; ++k) check_shape(A, k, "query collection");
-  std::vector<geometry::ShapePair> pairs;
-  pairs.reserve(static_cast<std::size_t>(A.num_shapes * B.num_shapes));
-  for (std::int64_t a = 0; a < A.num_shapes; ++a) {
-    for (std::int64_t b = 0; b < B.num_shapes; ++b) {
-      pairs.push_back({static_cast<geometry::Index>(a), static_cast<geometry::Index>(b)});
-    }
-  }
+  check_chamfer_all(A, B);
+  const std::vector<geometry::ShapePair> pairs = all_pairs(A, B);
   const std::vector<geometry::ChamferHausdorff> r = impl_->chamfer_pairs(A, B, pairs);
   geometry::RowMatrixXd m(A.num_shapes, B.num_shapes);
   for (std::size_t k = 0; k < r.size(); ++k) {

@@ -49,6 +49,9 @@ struct VulkanBackendOptions {
   // Upper bound on (pair, vertex) items per fit_rotations dispatch; 0 = as many as
   // maxComputeWorkGroupCount[0] and maxStorageBufferRange allow. Tests set it small.
   std::int64_t max_fit_items_per_dispatch = 0;
+  // Upper bound on texels of a fit_rotations points view (P shapes and their Q shapes are
+  // grouped by pairs to fit); 0 = maxTexelBufferElements. Tests set it small.
+  std::int64_t max_fit_texels = 0;
   // Upper bound on marching_cubes workgroups per grid in a pass, and per scan dispatch (their
   // invocations stride over the rest); 0 = as the device limits and the per-device default
   // allow. Tests set it small to exercise the striding.

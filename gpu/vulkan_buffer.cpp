@@ -7,19 +7,23 @@ namespace arapd::gpu {
 VulkanBuffer make_buffer(const VulkanContext& context, vk::DeviceSize bytes, MemoryKind kind) {
   using Usage = vk::BufferUsageFlagBits;
   using Mem = vk::MemoryPropertyFlagBits;
+  // Kernel inputs may be storage buffers or texel buffers (ComputePipeline::Binding).
+  const vk::BufferUsageFlags kernel_input =
+      Usage::eStorageBuffer | Usage::eUniformTexelBuffer | Usage::eStorageTexelBuffer;
   vk::BufferUsageFlags usage;
   vk::MemoryPropertyFlags required, preferred;
   switch (kind) {
     case MemoryKind::kDevice:
-      usage = Usage::eStorageBuffer | Usage::eTransferSrc | Usage::eTransferDst;
+      usage = kernel_input | Usage::eTransferSrc | Usage::eTransferDst;
       preferred = Mem::eDeviceLocal;
       break;
     case MemoryKind::kUpload:
-      usage = Usage::eTransferSrc | Usage::eStorageBuffer;
+      usage = Usage::eTransferSrc | kernel_input;
       required = Mem::eHostVisible | Mem::eHostCoherent;
       break;
     case MemoryKind::kReadback:
-      usage = Usage::eTransferDst;
+      // A kernel may write a device-local readback buffer directly (VulkanBuffer::device_local).
+      usage = Usage::eTransferDst | Usage::eStorageBuffer;
       required = Mem::eHostVisible | Mem::eHostCoherent;
       preferred = Mem::eHostVisible | Mem::eHostCoherent | Mem::eHostCached;
       break;

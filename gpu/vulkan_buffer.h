@@ -6,7 +6,8 @@
 // write kDevice buffers; inputs are written into a kUpload staging buffer and copied to the
 // device, results are copied into a kReadback staging buffer and read there. Where the kUpload
 // memory is device-local as well (lavapipe and other unified-memory devices, resizable BAR), a
-// kernel may bind the kUpload buffer itself and skip the copy (VulkanBuffer::device_local).
+// kernel may bind the kUpload buffer itself and skip the copy (VulkanBuffer::device_local), and
+// likewise write a device-local kReadback buffer.
 
 #include <cstdint>
 #include <memory>
@@ -19,9 +20,9 @@
 namespace arapd::gpu {
 
 enum class MemoryKind {
-  kDevice,    // device-local where available; storage buffer, transfer source and destination
-  kUpload,    // host-visible, coherent, persistently mapped; transfer source, storage buffer
-  kReadback,  // host-visible, coherent (cached where available), persistently mapped; transfer dst
+  kDevice,    // device-local where available; storage or texel buffer, transfer source and dst
+  kUpload,    // host-visible, coherent, persistently mapped; transfer source, storage/texel buffer
+  kReadback,  // host-visible, coherent (cached where available), mapped; transfer dst, storage
 };
 
 // One buffer with its own memory (one move-only owner each).

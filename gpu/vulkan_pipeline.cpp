@@ -1,21 +1,32 @@
 #include "gpu/vulkan_pipeline.h"
 
+#include <map>
 #include <vector>
 
 namespace arapd::gpu {
 
 ComputePipeline::ComputePipeline(const VulkanContext& context, const std::uint32_t* spirv,
-                                 std::size_t words, std::uint32_t num_buffers,
+                                 std::size_t words, std::vector<BindingLayout> layout,
                                  std::uint32_t push_constant_bytes)
-    : context_(&context), num_buffers_(num_buffers), push_constant_bytes_(push_constant_bytes) {
+    : context_(&context),
+      layout_bindings_(std::move(layout)),
+      push_constant_bytes_(push_constant_bytes) {
   const vk::raii::Device& device = context.device();
   module_ = vk::raii::ShaderModule(
       device, vk::ShaderModuleCreateInfo({}, words * sizeof(std::uint32_t), spirv));
 
   std::vector<vk::DescriptorSetLayoutBinding> bindings;
-  for (std::uint32_t b = 0; b < num_buffers; ++b) {
-    bindings.emplace_back(b, vk::DescriptorType::eStorageBuffer, 1,
-                          vk::ShaderStageFlagBits::eCompute);
+  std::map<vk::DescriptorType, std::uint32_t> per_type;
+  for (std::uint32_t b = 0; b < layout_bindings_.size(); ++b) {
+    const vk::DescriptorType type = layout_bindings_[b].type;
+    if (type != vk::DescriptorType::eStorageBuffer &&
+        type != vk::DescriptorType::eUniformTexelBuffer &&
+        type != vk::DescriptorType::eStorageTexelBuffer) {
+      throw std::logic_error("vulkan: binding " + std::to_string(b) +
+                             " is neither a storage buffer nor a texel buffer");
+    }
+    bindings.emplace_back(b, type, 1, vk::ShaderStageFlagBits::eCompute);
+    ++per_type[type];
   }
   set_layout_ =
       vk::raii::DescriptorSetLayout(device, vk::DescriptorSetLayoutCreateInfo({}, bindings));
@@ -30,26 +41,44 @@ ComputePipeline::ComputePipeline(const VulkanContext& context, const std::uint32
   pipeline_ =
       vk::raii::Pipeline(device, nullptr, vk::ComputePipelineCreateInfo({}, stage, *layout_));
 
-  const vk::DescriptorPoolSize pool_size(vk::DescriptorType::eStorageBuffer,
-                                         std::max<std::uint32_t>(1, num_buffers));
+  std::vector<vk::DescriptorPoolSize> pool_sizes;
+  for (const auto& [type, count] : per_type) pool_sizes.emplace_back(type, count);
+  if (pool_sizes.empty()) pool_sizes.emplace_back(vk::DescriptorType::eStorageBuffer, 1);
   descriptor_pool_ = vk::raii::DescriptorPool(
       device, vk::DescriptorPoolCreateInfo(vk::DescriptorPoolCreateFlagBits::eFreeDescriptorSet, 1,
-                                           pool_size));
+                                           pool_sizes));
   vk::raii::DescriptorSets sets(device,
                                 vk::DescriptorSetAllocateInfo(*descriptor_pool_, set_layout));
   set_ = std::move(sets[0]);
 }
 
 void ComputePipeline::bind(std::initializer_list<Binding> buffers) {
-  if (buffers.size() != num_buffers_) {
+  if (buffers.size() != layout_bindings_.size()) {
     throw std::logic_error("vulkan: " + std::to_string(buffers.size()) +
-                           " buffers bound to a pipeline with " + std::to_string(num_buffers_));
+                           " buffers bound to a pipeline with " +
+                           std::to_string(layout_bindings_.size()));
   }
-  std::vector<vk::DescriptorBufferInfo> infos;
-  for (const Binding& b : buffers) infos.emplace_back(*b.buffer->buffer, 0, b.bytes);
+  // The old views may go now: the descriptors that name them are rewritten below and no
+  // submitted work uses the set (see bind's contract).
+  views_.clear();
+  views_.reserve(buffers.size());
+  std::vector<vk::DescriptorBufferInfo> infos(buffers.size());
+  std::vector<vk::BufferView> view_handles(buffers.size());
   std::vector<vk::WriteDescriptorSet> writes;
-  for (std::uint32_t i = 0; i < infos.size(); ++i) {
-    writes.emplace_back(*set_, i, 0, 1, vk::DescriptorType::eStorageBuffer, nullptr, &infos[i]);
+  std::uint32_t i = 0;
+  for (const Binding& b : buffers) {
+    const BindingLayout& layout = layout_bindings_[i];
+    if (layout.type == vk::DescriptorType::eStorageBuffer) {
+      infos[i] = vk::DescriptorBufferInfo(*b.buffer->buffer, b.offset, b.bytes);
+      writes.emplace_back(*set_, i, 0, 1, layout.type, nullptr, &infos[i]);
+    } else {
+      views_.emplace_back(
+          context_->device(),
+          vk::BufferViewCreateInfo({}, *b.buffer->buffer, layout.format, b.offset, b.bytes));
+      view_handles[i] = *views_.back();
+      writes.emplace_back(*set_, i, 0, 1, layout.type, nullptr, nullptr, &view_handles[i]);
+    }
+    ++i;
   }
   context_->device().updateDescriptorSets(writes, {});
 }

@@ -15,39 +15,43 @@
 // and r_i = sqrt(sum_j |A dp - dq|^2) evaluated directly over the ring (not from M and C, which
 // would cancel catastrophically for small residuals).
 //
-// Written for lavapipe/llvmpipe as much as for GPUs: there every buffer load or store
-// instruction is a loop over the SIMD lanes whatever its width, so the layout makes each read
-// one vec4 or ivec4 (points padded to xyzw, neighbours in rows of four), the first 8 neighbours'
-// dp, dq stay in named registers for the residual (no second pass over memory for rings of up to
-// 8), and no private array is indexed at all (llvmpipe spills indexed arrays to memory per
-// lane). The arithmetic is svd3x3.cpp's except that the approximate Jacobi rotations are
-// normalised by inversesqrt (see rsqrt_accurate).
+// Written for lavapipe/llvmpipe as much as for GPUs. There every storage-buffer load is a scalar
+// loop over the SIMD lanes with mask and bounds checks (~4 ns per item per load), while a texel
+// fetch is a straight gather (~1.5 ns; measured with a micro-kernel of random vec4 reads on Mesa
+// 22.3 lavapipe, docs/benchmarks.md), so all inputs are read through texel buffers, each read
+// one vec4 or ivec4 (points padded to xyzw, neighbours in rows of four); the first 6
+// neighbours' dp, dq stay in named registers for the residual (no second pass over memory for
+// rings of up to 6), and no private array is indexed at all (llvmpipe spills indexed arrays to
+// memory per lane). The arithmetic is svd3x3.cpp's except that the approximate Jacobi rotations
+// are normalised by inversesqrt (see rsqrt_accurate).
 //
-// Layout: binding 0 holds P (B shapes) then the Q set (T shapes), n points each, as vec4 (xyz,
-// w unused); binding 1 the int32 words, in ivec4 units: [headers | neighbour rows | pairs (B)],
-// where vertex i's header is words (2i, 2i + 1) = (first row, count) and its neighbours fill
-// ceil(count / 4) rows of four from that row (the tail padded with i itself, so dp = dq = 0);
-// bindings 2, 3 maps (9 floats per item, row-major) and residuals (1 per item). No shared
-// memory, no barriers, no subgroup operations.
+// Layout: binding 0 (samplerBuffer, rgba32f) holds P shapes p_first .. p_first + num_p - 1 then
+// the Q shapes of their pairs, n points each, as xyzw (w unused); binding 1 (isamplerBuffer,
+// rgba32i) the topology in rows of four int32: vertex i owns rows 2i, 2i + 1 =
+// (valence, ext_row, nb0, nb1), (nb2, nb3, nb4, nb5); neighbours 6.. fill rows of four from
+// ext_row; unused slots hold i itself (so dp = dq = 0); then from pairs_base the Q slot of each
+// pair (pair b's Q shape is shape num_p + slot of binding 0). Bindings 2, 3 (storage buffers):
+// maps (3 vec4 per item: the rows, w = 0) and residuals (1 per item). No shared memory, no
+// barriers, no subgroup operations.
 
 layout(local_size_x = 64) in;
 
-layout(std430, set = 0, binding = 0) readonly buffer Points { vec4 points[]; };
-layout(std430, set = 0, binding = 1) readonly buffer Topology { ivec4 topology[]; };
-layout(std430, set = 0, binding = 2) writeonly buffer Maps { float maps[]; };
+layout(set = 0, binding = 0) uniform samplerBuffer points;
+layout(set = 0, binding = 1) uniform isamplerBuffer topology;
+layout(std430, set = 0, binding = 2) writeonly buffer Maps { vec4 maps[]; };
 layout(std430, set = 0, binding = 3) writeonly buffer Residuals { float residuals[]; };
 
 // Mirrored on the host by FitPush in gpu/vulkan_backend.cpp.
 layout(push_constant) uniform Push {
   uint n;           // points per shape
-  uint num_p;       // B, P shapes (Q starts at point B n)
+  uint num_p;       // P shapes in binding 0 (the Q slots start at point num_p n)
   uint first;       // first item of this dispatch
   uint count;       // items in this dispatch
   uint mode;        // 0 rigid, 1 similarity, 2 affine
   uint outputs;     // bit 0: write maps, bit 1: write residuals
   float rcond;      // affine only
-  uint pairs_base;  // pairs start at topology[pairs_base] (ivec4 units)
-  uint pad0;
+  uint pairs_base;  // pairs start at topology row pairs_base
+  uint p_first;     // pair of the first P shape in binding 0
   uint pad1;
   uint pad2;
   uint pad3;
@@ -243,7 +247,8 @@ void svd3x3(vec3 a0, vec3 a1, vec3 a2, out vec3 u0, out vec3 u1, out vec3 u2, ou
   sigma = scale * vec3(dot3(u0, b0), dot3(u1, b1), dot3(u2, b2));
 }
 
-vec3 point(uint shape, int i) { return points[shape * pc.n + uint(i)].xyz; }
+vec3 point(uint shape, int i) { return texelFetch(points, int(shape * pc.n) + i).xyz; }
+ivec4 topology_row(uint row) { return texelFetch(topology, int(row)); }
 
 // Adds the edge (dp, dq) to M (rows m0..m2), or dp to C (rigid fits skip C, which only
 // similarity and affine read).
@@ -272,32 +277,25 @@ void main() {
   const uint local = gl_GlobalInvocationID.x;
   if (local >= pc.count) return;
   const uint item = pc.first + local;
-  const uint pb = item / pc.n;
+  const uint pair = item / pc.n;
   const int i = int(item % pc.n);
-  const uint qb = pc.num_p + uint(topology[pc.pairs_base + pb / 4u][pb % 4u]);
+  const uint pb = pair - pc.p_first;
+  const uint qb = pc.num_p + uint(topology_row(pc.pairs_base + pair / 4u)[pair % 4u]);
   const vec3 pi = point(pb, i), qi = point(qb, i);
-  const ivec4 h4 = topology[uint(i) >> 1];
-  const ivec2 header = (i & 1) == 0 ? h4.xy : h4.zw;
-  const uint row0 = uint(header.x);
-  const int valence = header.y;
+  const ivec4 head = topology_row(2u * uint(i));
+  const int valence = head.x;
+  const uint ext_row = uint(head.y);
 
-  // Slots 0..7 (the first two rows): dp, dq of slot k, zero where the ring is shorter; loaded
-  // only where some lane's ring reaches the slot.
-  vec3 dp0 = vec3(0.0), dp1 = vec3(0.0), dp2 = vec3(0.0), dp3 = vec3(0.0);
-  vec3 dp4 = vec3(0.0), dp5 = vec3(0.0), dp6 = vec3(0.0), dp7 = vec3(0.0);
-  vec3 dq0 = vec3(0.0), dq1 = vec3(0.0), dq2 = vec3(0.0), dq3 = vec3(0.0);
-  vec3 dq4 = vec3(0.0), dq5 = vec3(0.0), dq6 = vec3(0.0), dq7 = vec3(0.0);
-  ivec4 nb = ivec4(i);
-  if (valence > 0) nb = topology[row0];
-  if (valence > 0) { dp0 = pi - point(pb, nb.x); dq0 = qi - point(qb, nb.x); }
-  if (valence > 1) { dp1 = pi - point(pb, nb.y); dq1 = qi - point(qb, nb.y); }
-  if (valence > 2) { dp2 = pi - point(pb, nb.z); dq2 = qi - point(qb, nb.z); }
-  if (valence > 3) { dp3 = pi - point(pb, nb.w); dq3 = qi - point(qb, nb.w); }
-  if (valence > 4) nb = topology[row0 + 1u];
-  if (valence > 4) { dp4 = pi - point(pb, nb.x); dq4 = qi - point(qb, nb.x); }
-  if (valence > 5) { dp5 = pi - point(pb, nb.y); dq5 = qi - point(qb, nb.y); }
-  if (valence > 6) { dp6 = pi - point(pb, nb.z); dq6 = qi - point(qb, nb.z); }
-  if (valence > 7) { dp7 = pi - point(pb, nb.w); dq7 = qi - point(qb, nb.w); }
+  // Slots 0..5 (rows 2i, 2i + 1): dp, dq of slot k; unused slots hold i, so dp = dq = 0 there
+  // without a branch (on llvmpipe a fetch costs all lanes whenever any lane needs it, so
+  // skipping the fetches for short rings saved less than the branches cost).
+  const ivec4 nb = topology_row(2u * uint(i) + 1u);
+  const vec3 dp0 = pi - point(pb, head.z), dq0 = qi - point(qb, head.z);
+  const vec3 dp1 = pi - point(pb, head.w), dq1 = qi - point(qb, head.w);
+  const vec3 dp2 = pi - point(pb, nb.x), dq2 = qi - point(qb, nb.x);
+  const vec3 dp3 = pi - point(pb, nb.y), dq3 = qi - point(qb, nb.y);
+  const vec3 dp4 = pi - point(pb, nb.z), dq4 = qi - point(qb, nb.z);
+  const vec3 dp5 = pi - point(pb, nb.w), dq5 = qi - point(qb, nb.w);
 
   vec3 m0 = vec3(0.0), m1 = vec3(0.0), m2 = vec3(0.0);
   float c00 = 0.0, c01 = 0.0, c02 = 0.0, c11 = 0.0, c12 = 0.0, c22 = 0.0;
@@ -307,8 +305,6 @@ void main() {
   ACCUMULATE_M(dp3, dq3);
   ACCUMULATE_M(dp4, dq4);
   ACCUMULATE_M(dp5, dq5);
-  ACCUMULATE_M(dp6, dq6);
-  ACCUMULATE_M(dp7, dq7);
   if (pc.mode != 0u) {
     ACCUMULATE_C(dp0);
     ACCUMULATE_C(dp1);
@@ -316,12 +312,10 @@ void main() {
     ACCUMULATE_C(dp3);
     ACCUMULATE_C(dp4);
     ACCUMULATE_C(dp5);
-    ACCUMULATE_C(dp6);
-    ACCUMULATE_C(dp7);
   }
-  // Rings longer than 8: rows 2.. from memory (padding contributes zero).
-  for (int row = 2; 4 * row < valence; ++row) {
-    const ivec4 nr = topology[row0 + uint(row)];
+  // Rings longer than 6: the rows from ext_row (padding contributes zero).
+  for (int k = 6; k < valence; k += 4) {
+    const ivec4 nr = topology_row(ext_row + uint(k - 6) / 4u);
     vec3 dp = pi - point(pb, nr.x), dq = qi - point(qb, nr.x);
     ACCUMULATE(dp, dq);
     dp = pi - point(pb, nr.y);
@@ -370,16 +364,10 @@ void main() {
   }
 
   if ((pc.outputs & 1u) != 0u) {
-    const uint k = 9u * local;
-    maps[k] = A0.x;
-    maps[k + 1u] = A0.y;
-    maps[k + 2u] = A0.z;
-    maps[k + 3u] = A1.x;
-    maps[k + 4u] = A1.y;
-    maps[k + 5u] = A1.z;
-    maps[k + 6u] = A2.x;
-    maps[k + 7u] = A2.y;
-    maps[k + 8u] = A2.z;
+    // Rows padded to vec4: three stores instead of nine (each a per-lane loop on llvmpipe).
+    maps[3u * local] = vec4(A0, 0.0);
+    maps[3u * local + 1u] = vec4(A1, 0.0);
+    maps[3u * local + 2u] = vec4(A2, 0.0);
   }
   if ((pc.outputs & 2u) != 0u) {
     float r2 = EDGE_ERROR(dp0, dq0);
@@ -388,10 +376,8 @@ void main() {
     r2 += EDGE_ERROR(dp3, dq3);
     r2 += EDGE_ERROR(dp4, dq4);
     r2 += EDGE_ERROR(dp5, dq5);
-    r2 += EDGE_ERROR(dp6, dq6);
-    r2 += EDGE_ERROR(dp7, dq7);
-    for (int row = 2; 4 * row < valence; ++row) {
-      const ivec4 nr = topology[row0 + uint(row)];
+    for (int k = 6; k < valence; k += 4) {
+      const ivec4 nr = topology_row(ext_row + uint(k - 6) / 4u);
       vec3 dp = pi - point(pb, nr.x), dq = qi - point(qb, nr.x);
       r2 += EDGE_ERROR(dp, dq);
       dp = pi - point(pb, nr.y);

@@ -18,9 +18,14 @@
 //     [lo, hi] to the invocation's own list in shared memory (kCap each: no atomics, no
 //     cross-lane traffic), and count them in 8 buckets of [lo, hi] (the first step of 3.).
 //  3. If the rank falls inside the window and no list overflowed, 8-bucket steps on the
-//     candidates select the key (each step drops the candidates outside the bucket kept by the
-//     step before). Otherwise (an unrepresentative sample, heavy ties at the rank) the row
-//     takes the exact radix path, radix_select below: correct for every input, just slower.
+//     candidates narrow it (each step drops the candidates outside the bucket kept by the step
+//     before) until the bucket holding the rank is one key or holds at most kFinal candidates;
+//     those are gathered into one shared array and ranked against each other in ONE step (each
+//     invocation counts the candidates below and equal to its own: uniform loops, no
+//     reductions), which replaces the ~5 further steps and reductions that narrowing the key
+//     range down to a single key took. Otherwise (an unrepresentative sample, heavy ties at
+//     the rank) the row takes the exact radix path, radix_select below: correct for every
+//     input, just slower.
 // Rows of at most kDirect values skip the sample: the whole row is the window.
 //
 // Shaped by Mesa's lavapipe (llvmpipe), which runs a workgroup as 8-lane SIMD subgroups on one
@@ -28,7 +33,11 @@
 // (the old kernel's first histogram), per-element shared stores and workgroup reductions are
 // what costs there, row loads and register arithmetic are cheap (docs/benchmarks.md). Bucket
 // counts are therefore packed 8-bit fields in registers, reduced once per step (subgroupAdd,
-// one shared slot per subgroup, one barrier). Subgroup operations (basic, arithmetic) serve
+// one shared slot per subgroup, one barrier); the reductions after the pass and after each
+// step are scans, so they also give each invocation its slots in the final array. lavapipe
+// also runs both sides of every branch (masked) and every loop at least once, so a path costs
+// whether taken or not: fewer loop trips, not skipped branches, save time there. Subgroup
+// operations (basic, arithmetic) serve
 // only for reductions; nothing depends on the subgroup size.
 
 layout(local_size_x = 64) in;
@@ -54,9 +63,13 @@ const uint kPerLane = 16u;                // sample keys per invocation
 const uint kSample = kGroup * kPerLane;   // 1024
 const uint kDirect = kGroup * kCap / 2u;  // rows this short are their own window
 const uint kNanKey = 0xffffffffu;         // every NaN, after +inf (0xff800000)
+const uint kFinal = 32u;                  // candidates few enough to rank in one step
+const uint kFinalPerLane = (kFinal + kGroup - 1u) / kGroup;
 
 shared uint cand[kGroup * kCap];  // 12 KiB: invocation t owns [t * kCap, (t + 1) * kCap)
 shared uvec4 part[2][kGroup];     // per-subgroup partials, alternating between reductions
+shared uvec4 part_b[2][kGroup];   // the same for the second operand of workgroup_scan
+shared uint fin[kFinal];          // the last candidates, contiguous, ranked against each other
 shared uint hist[256];            // fallback only
 shared uint s_digit;
 shared uint s_rank;
@@ -102,6 +115,33 @@ uvec2 workgroup_min_max(uvec2 v, inout uint parity) {
   return uvec2(subgroupMin(m.x), subgroupMax(m.y));
 }
 
+// Workgroup sums of `a` and of `b`, and the sum of `b` over the invocations before this one
+// (subgroups in gl_SubgroupID order, lanes in order within them: a consistent partition, so
+// [before_b, before_b + b) are disjoint slots), with one barrier.
+void workgroup_scan(uvec4 a, uvec4 b, inout uint parity, out uvec4 sum_a, out uvec4 sum_b,
+                    out uvec4 before_b) {
+  const uvec4 sa = subgroupAdd(a);
+  const uvec4 sb = subgroupAdd(b);
+  if (subgroupElect()) {
+    part[parity][gl_SubgroupID] = sa;
+    part_b[parity][gl_SubgroupID] = sb;
+  }
+  barrier();
+  uvec4 ta = uvec4(0u);
+  uvec4 tb = uvec4(0u);
+  uvec4 pb = uvec4(0u);
+  for (uint j = gl_SubgroupInvocationID; j < gl_NumSubgroups; j += gl_SubgroupSize) {
+    ta += part[parity][j];
+    const uvec4 o = part_b[parity][j];
+    tb += o;
+    if (j < gl_SubgroupID) pb += o;
+  }
+  parity ^= 1u;
+  sum_a = subgroupAdd(ta);
+  sum_b = subgroupAdd(tb);
+  before_b = subgroupAdd(pb) + subgroupExclusiveAdd(b);
+}
+
 // Bucket counts of 8 buckets as 8-bit fields: buckets 0-3 in .x, 4-7 in .y (at most 255 keys
 // per invocation per call).
 void count_bucket(inout uvec2 acc, uint digit) {
@@ -109,14 +149,19 @@ void count_bucket(inout uvec2 acc, uint digit) {
   acc += digit < 4u ? uvec2(inc, 0u) : uvec2(0u, inc);
 }
 
-// Workgroup totals of the 8 buckets (16-bit fields of a uvec4: bucket 2j in the low half of
-// component j, 2j + 1 in the high half; totals stay below 65536).
-uvec4 bucket_totals(uvec2 acc, inout uint parity) {
+// The 8 bucket counts widened to 16-bit fields of a uvec4 (bucket 2j in the low half of
+// component j, 2j + 1 in the high half), the layout of the workgroup totals (below 65536).
+uvec4 widen_buckets(uvec2 acc) {
   const uvec4 lo8 = uvec4(acc.x & 0xffu, (acc.x >> 16u) & 0xffu, acc.y & 0xffu,
                           (acc.y >> 16u) & 0xffu);
   const uvec4 hi8 = uvec4((acc.x >> 8u) & 0xffu, acc.x >> 24u, (acc.y >> 8u) & 0xffu,
                           acc.y >> 24u);
-  return workgroup_add(lo8 | (hi8 << 16u), parity);
+  return lo8 | (hi8 << 16u);
+}
+
+// Workgroup totals of the 8 buckets, in the layout of widen_buckets.
+uvec4 bucket_totals(uvec2 acc, inout uint parity) {
+  return workgroup_add(widen_buckets(acc), parity);
 }
 
 uint bucket(uvec4 totals, uint j) { return (totals[j >> 1u] >> ((j & 1u) * 16u)) & 0xffffu; }
@@ -290,25 +335,38 @@ void main() {
       }
     }
   }
-  const uvec4 counts = workgroup_add(uvec4(below, fill, fill > kCap ? 1u : 0u, 0u), parity);
-  const uvec4 first = bucket_totals(acc, parity);
+  uvec4 counts;     // keys below the window, in it, lists overflowed
+  uvec4 totals;     // keys in each of the 8 buckets of the window
+  uvec4 before_me;  // the same, over the invocations before this one
+  workgroup_scan(uvec4(below, fill, fill > kCap ? 1u : 0u, 0u), widen_buckets(acc), parity,
+                 counts, totals, before_me);
 
-  uint key;
   if (counts.z != 0u || rank < counts.x || rank - counts.x >= counts.y) {
-    key = radix_select(base, rank, parity);  // uniform: the window missed or overflowed
-  } else {
-    // 3. Select among the candidates: rank r within [lo, hi], 8 buckets a step; each step
-    //    drops the candidates outside the bucket the previous one kept.
-    uint r = rank - counts.x;
-    uint before = 0u;
-    const uint t0 = bucket_of_rank(first, r, before);
-    r -= before;
-    lo += t0 << shift;
-    hi = lo + min((1u << shift) - 1u, hi - lo);
-    uint count = fill;
-    while (hi != lo) {
+    // Uniform: the window missed or overflowed.
+    const uint key = radix_select(base, rank, parity);
+    if (tid == 0u) result[row] = value_of(key);
+    return;
+  }
+  // 3. Select among the candidates: rank r within [lo, hi], 8 buckets a step (each step drops
+  //    the candidates outside the bucket the previous one kept), until the bucket holding the
+  //    rank is a single key or holds at most kFinal candidates; those are then gathered into
+  //    fin and ranked against each other in one step.
+  uint r = rank - counts.x;
+  uint count = fill;  // this invocation's candidates cand[own, own + count)
+  uint step_shift = shift;
+  uint before = 0u;
+  uint t = bucket_of_rank(totals, r, before);
+  r -= before;
+  lo += t << step_shift;
+  hi = lo + min((1u << step_shift) - 1u, hi - lo);
+  uint c = bucket(totals, t);        // candidates in the kept bucket
+  uint slot = bucket(before_me, t);  // this invocation's first slot of them in fin
+  if (hi != lo && c > kFinal) {
+    // A do-while: lavapipe runs a loop body at least once (masked where no lane takes it),
+    // so a loop that tests first would cost one dead step per row.
+    do {
       const uint range = hi - lo;
-      const uint step_shift = uint(max(findMSB(range) - 2, 0));  // (range >> step_shift) < 8
+      step_shift = uint(max(findMSB(range) - 2, 0));  // (range >> step_shift) < 8
       uvec2 step_acc = uvec2(0u);
       uint kept = 0u;
       for (uint j = 0u; j < count; ++j) {
@@ -321,13 +379,51 @@ void main() {
         }
       }
       count = kept;
-      const uvec4 totals = bucket_totals(step_acc, parity);
-      const uint t = bucket_of_rank(totals, r, before);
+      uvec4 unused;
+      workgroup_scan(uvec4(0u), widen_buckets(step_acc), parity, unused, totals, before_me);
+      t = bucket_of_rank(totals, r, before);
       r -= before;
       lo += t << step_shift;
       hi = lo + min((1u << step_shift) - 1u, hi - lo);
-    }
-    key = lo;
+      c = bucket(totals, t);
+      slot = bucket(before_me, t);
+    } while (hi != lo && c > kFinal);
   }
-  if (tid == 0u) result[row] = value_of(key);
+  if (hi == lo) {  // uniform: every candidate left is the key
+    if (tid == 0u) result[row] = value_of(lo);
+    return;
+  }
+  // Rank by counting: the kept candidates at fin[0, c), this invocation's own ones from `slot`
+  // on. Candidate x is the key iff (candidates < x) <= r < (candidates <= x); ties make several
+  // invocations find the same key and write the same value.
+  const uint range = hi - lo;
+  for (uint j = 0u; j < count; ++j) {
+    const uint k = cand[own + j];
+    if (k - lo <= range) {
+      fin[slot] = k;
+      slot += 1u;
+    }
+  }
+  barrier();
+  uint mine[kFinalPerLane];
+  uint less[kFinalPerLane];
+  uint equal[kFinalPerLane];
+  for (uint i = 0u; i < kFinalPerLane; ++i) {
+    mine[i] = fin[min(tid + i * kGroup, c - 1u)];
+    less[i] = 0u;
+    equal[i] = 0u;
+  }
+  for (uint j = 0u; j < c; ++j) {
+    const uint v = fin[j];
+    for (uint i = 0u; i < kFinalPerLane; ++i) {
+      less[i] += v < mine[i] ? 1u : 0u;
+      equal[i] += v == mine[i] ? 1u : 0u;
+    }
+  }
+  for (uint i = 0u; i < kFinalPerLane; ++i) {
+    if (tid + i * kGroup < c && less[i] <= r && r < less[i] + equal[i]) {
+      result[row] = value_of(mine[i]);
+    }
+  }
 }
+

@@ -180,6 +180,32 @@ TEST_F(VulkanFitRotations, ChunkedDispatchesMatch) {
 }
 #endif
 
+// Points views smaller than the device's maxTexelBufferElements: pairs go in groups, each with
+// its P shapes and the distinct Q shapes they name.
+TEST_F(VulkanFitRotations, PointGroupsMatch) {
+  const Mesh m = sphere(2);
+  const std::int64_t n = m.V.rows();
+  Stack P, Q;
+  std::vector<Index> pairs;
+  make_problem(m, 11, 5, P, Q, pairs);
+  for (std::int64_t shapes : {2, 3, 5}) {
+    VulkanBackendOptions options;
+    options.max_fit_texels = shapes * n;
+    options.max_fit_items_per_dispatch = 101;  // dispatches within groups, across pairs
+    VulkanBackend grouped(options);
+    for (FitMode mode : {FitMode::kRigid, FitMode::kAffine}) {
+      expect_match(P, Q, pairs, m.adj, mode, "groups of " + std::to_string(shapes) + " shapes",
+                   &grouped);
+    }
+  }
+  VulkanBackendOptions options;
+  options.max_fit_texels = 2 * n - 1;  // not even one pair fits
+  VulkanBackend tiny(options);
+  std::vector<float> res(static_cast<std::size_t>(P.shapes * n));
+  EXPECT_THROW(tiny.fit_rotations(P.view(), Q.view(), pairs, m.adj, {}, nullptr, res.data()),
+               geometry::InputError);
+}
+
 TEST_F(VulkanFitRotations, RigidMotionIsRecoveredWithZeroResidual) {
   const Mesh m = sphere(3);
   std::mt19937_64 rng(5);
@@ -281,7 +307,9 @@ TEST_F(VulkanFitRotations, RingsOfEveryValenceMatchCpu) {
   adj.offsets = {0};
   std::uniform_int_distribution<Index> pick(0, n - 1);
   for (Index i = 0; i < n; ++i) {
-    const Index valence = i % 17 == 0 ? 0 : 4 + i % 17;
+    // 0, or 3..20 (a ring of 1 or 2 edges has no unique rotation); the two own rows hold 6
+    // neighbours, the rest go in rows of 4.
+    const Index valence = i % 19 == 0 ? 0 : 2 + i % 19;
     for (Index k = 0; k < valence; ++k) {
       Index j = pick(rng);
       while (j == i) j = pick(rng);
@@ -309,7 +337,7 @@ TEST_F(VulkanFitRotations, RingsOfEveryValenceMatchCpu) {
     Q.push(X);
   }
   for (FitMode mode : {FitMode::kRigid, FitMode::kSimilarity, FitMode::kAffine}) {
-    expect_match(P, Q, {0, 1, 0}, adj, mode, "valences 0, 5..20");
+    expect_match(P, Q, {0, 1, 0}, adj, mode, "valences 0, 3..20");
   }
 }
 

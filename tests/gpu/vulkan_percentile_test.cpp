@@ -4,6 +4,7 @@
 
 #include "gpu/backend.h"
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <cstring>
@@ -194,6 +195,39 @@ TEST_F(VulkanPercentile, RowsTheSampleMisrepresents) {
     v[3 * cols + c] = static_cast<float>(j % 4) + 10;  // sample of four tied values
   }
   for (double p : {0.0, 10.0, 50.0, 80.0, 90.0, 100.0}) expect_same(v, rows, cols, p);
+}
+
+// A cluster of m keys around the rank (consecutive float bit patterns, pairs of ties, or one
+// value m times), the rest of the row far below or above it: the kernel's bucket steps then
+// reach a bucket holding exactly the cluster, so m sweeps the count at which the last
+// candidates are ranked against each other in one step (kFinal = 32 in
+// shaders/percentile.comp), and the rank sits at the cluster's first, middle and last key.
+TEST_F(VulkanPercentile, ClustersAtTheRankAroundTheOneStepThreshold) {
+  const std::int64_t cols = 6890;
+  const std::int64_t rank = 3444;  // 0-based, p = 50
+  std::mt19937_64 rng(31);
+  std::uniform_real_distribution<float> below(1.0f, 1.4f), above(1.6f, 2.0f);
+  std::vector<float> v;
+  std::int64_t rows = 0;
+  for (std::int64_t m : {1, 2, 3, 16, 31, 32, 33, 34, 63, 64, 65, 100, 300}) {
+    for (std::int64_t off : {std::int64_t{0}, m / 2, m - 1}) {
+      for (int ties = 0; ties < 3; ++ties) {
+        std::vector<float> row;
+        for (std::int64_t i = 0; i < rank - off; ++i) row.push_back(below(rng));
+        for (std::int64_t i = 0; i < m; ++i) {
+          const std::int64_t step = ties == 0 ? i : (ties == 1 ? i / 2 : 0);
+          row.push_back(from_bits(bits(1.5f) + static_cast<std::uint32_t>(step)));
+        }
+        while (static_cast<std::int64_t>(row.size()) < cols) row.push_back(above(rng));
+        std::shuffle(row.begin(), row.end(), rng);
+        v.insert(v.end(), row.begin(), row.end());
+        ++rows;
+      }
+    }
+  }
+  expect_same(v, rows, cols, 50.0);
+  // The same rows at other ranks: the cluster then lies outside the kept bucket.
+  for (double p : {49.0, 51.0}) expect_same(v, rows, cols, p);
 }
 
 // Many rows of the benchmark's distribution at many percentiles: windows just missing the rank

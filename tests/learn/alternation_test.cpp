@@ -283,7 +283,9 @@ TEST(StageAll, AblationsAndBaselineTrainAndSample) {
       if (row.contains("l_reg") && !row.contains("event")) ++decoder_rows;
       if (row.contains("synthetic_loss")) {
         ++latent_rows;
-        if (name == "NoLaReg") EXPECT_EQ(row["synthetic_loss"].get<double>(), 0.0);
+        if (name == "NoLaReg") {
+          EXPECT_EQ(row["synthetic_loss"].get<double>(), 0.0);
+        }
       }
     }
     EXPECT_EQ(decoder_rows, name == "NoReg" || name == "NoDeReg" ? 0 : 2);
