@@ -15,6 +15,32 @@ void check_fit_sizes(const char* what, std::int64_t n, const geometry::Adjacency
   }
 }
 
+void check_fit_options(const geometry::FitRotationsOptions& options) {
+  if (!(options.affine_rcond >= 0 && options.affine_rcond < 1)) {
+    throw geometry::InputError("fit_rotations: affine_rcond must be in [0, 1)");
+  }
+}
+
+void check_fit_args(const geometry::ShapeStackView& P, const geometry::ShapeStackView& Q,
+                    const std::vector<geometry::Index>& pairs, const geometry::Adjacency& adjacency,
+                    const geometry::FitRotationsOptions& options) {
+  check_fit_sizes("P", P.num_points, adjacency);
+  check_fit_sizes("Q", Q.num_points, adjacency);
+  if (static_cast<std::int64_t>(pairs.size()) != P.num_shapes) {
+    throw geometry::InputError("fit_rotations: pairs has " + std::to_string(pairs.size()) +
+                               " entries, expected one per P shape (" +
+                               std::to_string(P.num_shapes) + ")");
+  }
+  for (std::size_t b = 0; b < pairs.size(); ++b) {
+    if (pairs[b] < 0 || pairs[b] >= Q.num_shapes) {
+      throw geometry::InputError("fit_rotations: pairs[" + std::to_string(b) +
+                                 "] = " + std::to_string(pairs[b]) + ", expected [0, " +
+                                 std::to_string(Q.num_shapes) + ")");
+    }
+  }
+  check_fit_options(options);
+}
+
 void check_stack(const geometry::ShapeStackView& s, const std::string& what) {
   if (s.num_shapes < 0 || s.num_points < 0) {
     throw geometry::InputError(what + ": negative shape stack dimensions");

@@ -9,12 +9,20 @@
 
 #include "geometry/adjacency.h"
 #include "geometry/chamfer_hausdorff.h"
+#include "geometry/fit_rotations.h"
 #include "geometry/scalar_grid.h"
 
 namespace arapd::gpu {
 
 // fit_rotations: `what` ("P" or "Q") has n points per shape; the adjacency must have n vertices.
 void check_fit_sizes(const char* what, std::int64_t n, const geometry::Adjacency& adjacency);
+// fit_rotations: affine_rcond in [0, 1).
+void check_fit_options(const geometry::FitRotationsOptions& options);
+// All of fit_rotations' checks: P and Q have the adjacency's vertex count per shape, one pair index
+// into Q per P shape, affine_rcond in [0, 1). (options.simd concerns the CPU path only.)
+void check_fit_args(const geometry::ShapeStackView& P, const geometry::ShapeStackView& Q,
+                    const std::vector<geometry::Index>& pairs, const geometry::Adjacency& adjacency,
+                    const geometry::FitRotationsOptions& options);
 
 // A shape stack with non-negative dimensions.
 void check_stack(const geometry::ShapeStackView& s, const std::string& what);

@@ -46,12 +46,6 @@ std::uint32_t percentile_rank(std::int64_t cols, double p) {
   return static_cast<std::uint32_t>(k - 1);
 }
 
-void check_fit_options(const geometry::FitRotationsOptions& options) {
-  if (!(options.affine_rcond >= 0 && options.affine_rcond < 1)) {
-    throw geometry::InputError("fit_rotations: affine_rcond must be in [0, 1)");
-  }
-}
-
 int fit_mode(geometry::FitMode mode) {
   switch (mode) {
     case geometry::FitMode::kRigid:
@@ -464,21 +458,7 @@ void CudaBackend::fit_rotations(const geometry::ShapeStackView& P,
                                 const geometry::Adjacency& adjacency,
                                 const geometry::FitRotationsOptions& options, float* maps,
                                 float* residuals) {
-  check_fit_sizes("P", P.num_points, adjacency);
-  check_fit_sizes("Q", Q.num_points, adjacency);
-  if (static_cast<std::int64_t>(pairs.size()) != P.num_shapes) {
-    throw geometry::InputError("fit_rotations: pairs has " + std::to_string(pairs.size()) +
-                               " entries, expected one per P shape (" +
-                               std::to_string(P.num_shapes) + ")");
-  }
-  for (std::size_t b = 0; b < pairs.size(); ++b) {
-    if (pairs[b] < 0 || pairs[b] >= Q.num_shapes) {
-      throw geometry::InputError("fit_rotations: pairs[" + std::to_string(b) +
-                                 "] = " + std::to_string(pairs[b]) + ", expected [0, " +
-                                 std::to_string(Q.num_shapes) + ")");
-    }
-  }
-  check_fit_options(options);
+  check_fit_args(P, Q, pairs, adjacency, options);
   const std::int64_t n = P.num_points;
   if (n == 0 || P.num_shapes == 0 || (!maps && !residuals)) return;
   DeviceGuard guard(impl_->device);
