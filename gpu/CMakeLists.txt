@@ -16,6 +16,7 @@ if(ARAPD_WITH_VULKAN)
   target_compile_definitions(arapd_gpu PUBLIC ARAPD_WITH_VULKAN=1)
   target_link_libraries(arapd_gpu PRIVATE Vulkan::Vulkan)
   arapd_add_shaders(arapd_gpu "${PROJECT_SOURCE_DIR}/shaders/percentile.comp"
+                              "${PROJECT_SOURCE_DIR}/shaders/percentile_fallback.comp"
                               "${PROJECT_SOURCE_DIR}/shaders/chamfer_hausdorff.comp"
                               "${PROJECT_SOURCE_DIR}/shaders/chamfer_grid.comp"
                               "${PROJECT_SOURCE_DIR}/shaders/fit_rotations.comp"

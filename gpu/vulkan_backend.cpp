@@ -9,6 +9,7 @@
 #include <stdexcept>
 #include <string>
 #include <thread>
+#include <vector>
 
 #include "geometry/error.h"
 #include "geometry/marching_cubes_table.h"
@@ -22,13 +23,15 @@
 #include "shaders/fit_rotations_spv.h"
 #include "shaders/marching_cubes_signs_spv.h"
 #include "shaders/marching_cubes_spv.h"
+#include "shaders/percentile_fallback_spv.h"
 #include "shaders/percentile_spv.h"
 #include "shaders/scan_spv.h"
 
 namespace arapd::gpu {
 namespace {
 
-// Host mirror of the push-constant block of shaders/percentile.comp.
+// Host mirror of the push-constant block of shaders/percentile.comp (and of
+// shaders/percentile_fallback.comp, where `rows` counts the flagged rows it is given).
 struct PercentilePush {
   std::uint32_t cols;  // values per row
   std::uint32_t rank;  // 0-based rank to select
@@ -39,6 +42,9 @@ static_assert(sizeof(PercentilePush) == 16,
               "must match the push_constant block of percentile.comp");
 
 constexpr std::uint32_t kPercentileGroup = 64;  // local_size_x of percentile.comp
+// What percentile.comp writes for a row whose sample window missed the rank (kFallback there): a
+// NaN payload that no result has, so the host can pick those rows out of the results.
+constexpr std::uint32_t kPercentileFallback = 0xffffffffu;
 // Rows per submission are also capped by bytes, so a huge input does not ask for a staging and a
 // device buffer of maxStorageBufferRange each (up to 4 GiB on desktop GPUs).
 constexpr std::int64_t kMaxChunkBytes = std::int64_t{256} << 20;
@@ -321,6 +327,8 @@ struct VulkanBackend::Impl {
   VulkanContext context;
   BufferPool pool{context};
   ComputePipeline percentile{context, shaders::kPercentileSpv, 2, sizeof(PercentilePush)};
+  ComputePipeline percentile_fallback{context, shaders::kPercentileFallbackSpv, 3,
+                                      sizeof(PercentilePush)};
   ComputePipeline chamfer{context, shaders::kChamferHausdorffSpv, 3, sizeof(ChamferPush)};
   ComputePipeline chamfer_grid{context, shaders::kChamferGridSpv, 6, sizeof(ChamferPush)};
   ComputePipeline fit{context,
@@ -887,6 +895,34 @@ void VulkanBackend::percentile(const float* values, std::int64_t rows, std::int6
       memory_barrier(cmd, vk::PipelineStageFlagBits::eTransfer, vk::AccessFlagBits::eTransferWrite,
                      vk::PipelineStageFlagBits::eHost, vk::AccessFlagBits::eHostRead);
     });
+    // Rows whose sample window missed the rank come back flagged; the exact radix select runs
+    // over those rows only, in a second submission (none on typical data). The chunk's input is
+    // still in place (upload, and device_in where it was copied).
+    std::vector<std::uint32_t> flagged;
+    const auto* words = static_cast<const std::uint32_t*>(readback->mapped);
+    for (std::int64_t i = 0; i < n; ++i) {
+      if (words[i] == kPercentileFallback) flagged.push_back(static_cast<std::uint32_t>(i));
+    }
+    if (!flagged.empty()) {
+      const vk::DeviceSize list_bytes = flagged.size() * sizeof(std::uint32_t);
+      BufferPool::Lease list = pool.acquire(list_bytes, MemoryKind::kUpload);
+      std::memcpy(list->mapped, flagged.data(), list_bytes);
+      impl_->percentile_fallback.bind(
+          {{&input, in_bytes}, {&*device_out, out_bytes}, {&*list, list_bytes}});
+      const PercentilePush fallback_push{push.cols, push.rank,
+                                         static_cast<std::uint32_t>(flagged.size()), 0u};
+      impl_->context.submit_and_wait([&](const vk::raii::CommandBuffer& cmd) {
+        impl_->percentile_fallback.record(cmd, fallback_push,
+                                          static_cast<std::uint32_t>(flagged.size()));
+        memory_barrier(cmd, vk::PipelineStageFlagBits::eComputeShader,
+                       vk::AccessFlagBits::eShaderWrite, vk::PipelineStageFlagBits::eTransfer,
+                       vk::AccessFlagBits::eTransferRead);
+        cmd.copyBuffer(*device_out->buffer, *readback->buffer, vk::BufferCopy(0, 0, n_out));
+        memory_barrier(cmd, vk::PipelineStageFlagBits::eTransfer,
+                       vk::AccessFlagBits::eTransferWrite, vk::PipelineStageFlagBits::eHost,
+                       vk::AccessFlagBits::eHostRead);
+      });
+    }
     std::memcpy(out + first, readback->mapped, n_out);
   }
 }

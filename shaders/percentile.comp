@@ -24,8 +24,10 @@
 //     invocation counts the candidates below and equal to its own: uniform loops, no
 //     reductions), which replaces the ~5 further steps and reductions that narrowing the key
 //     range down to a single key took. Otherwise (an unrepresentative sample, heavy ties at
-//     the rank) the row takes the exact radix path, radix_select below: correct for every
-//     input, just slower.
+//     the rank) the row is flagged (kFallback) and the host runs the exact radix select of
+//     shaders/percentile_fallback.comp over the flagged rows only, in a second dispatch:
+//     correct for every input, just slower. It is a separate shader because lavapipe runs
+//     both sides of every branch: inlined here, the never-taken path cost 8-10 ms per call.
 // Rows of at most kDirect values skip the sample: the whole row is the window.
 //
 // Shaped by Mesa's lavapipe (llvmpipe), which runs a workgroup as 8-lane SIMD subgroups on one
@@ -65,16 +67,14 @@ const uint kDirect = kGroup * kCap / 2u;  // rows this short are their own windo
 const uint kNanKey = 0xffffffffu;         // every NaN, after +inf (0xff800000)
 const uint kFinal = 32u;                  // candidates few enough to rank in one step
 const uint kFinalPerLane = (kFinal + kGroup - 1u) / kGroup;
+// Result of a row that needs the exact path: a NaN with a payload value_of never returns (it
+// returns only the canonical quiet NaN), so it cannot be mistaken for a result.
+const uint kFallback = 0xffffffffu;
 
 shared uint cand[kGroup * kCap];  // 12 KiB: invocation t owns [t * kCap, (t + 1) * kCap)
 shared uvec4 part[2][kGroup];     // per-subgroup partials, alternating between reductions
 shared uvec4 part_b[2][kGroup];   // the same for the second operand of workgroup_scan
 shared uint fin[kFinal];          // the last candidates, contiguous, ranked against each other
-shared uint hist[256];            // fallback only
-shared uint s_digit;
-shared uint s_rank;
-shared uint s_count;
-shared uint s_fill;
 
 uint key_of(uint u) {
   if ((u & 0x7fffffffu) > 0x7f800000u) return kNanKey;
@@ -181,79 +181,6 @@ uint bucket_of_rank(uvec4 totals, uint r, out uint before) {
   return t;
 }
 
-// Exact radix select of the row's key of rank `rank` (the slow path; the previous kernel's
-// algorithm): the key range [lo, hi] of the row, then passes over the 8 leading bits of
-// (key - lo) within the range still open, each a shared-memory histogram (atomics) whose scan
-// keeps the bucket holding the rank, until the range is a single key; the surviving candidates
-// are gathered into shared memory once they fit, so later passes do not re-read the row.
-uint radix_select(uint base, uint rank, inout uint parity) {
-  const uint tid = gl_LocalInvocationID.x;
-  uvec2 m = uvec2(0xffffffffu, 0u);
-  for (uint i = tid; i < pc.cols; i += kGroup) {
-    const uint key = key_of(word_at(base + i));
-    m = uvec2(min(m.x, key), max(m.y, key));
-  }
-  m = workgroup_min_max(m, parity);
-  uint lo = m.x;
-  const uint hi = m.y;
-  // Open range: the answer is a key in [lo, lo + range], rank counted from lo. Every value below
-  // is the same in all invocations, so the loop and its barriers are uniform.
-  uint range = hi - lo;
-  bool cached = false;  // candidates are cand[0, n) instead of the row
-  uint n = 0u;
-  const uint cap = kGroup * kCap;
-  while (range != 0u) {
-    const uint shift = uint(max(findMSB(range) - 7, 0));  // (range >> shift) < 256
-    for (uint b = tid; b < 256u; b += kGroup) hist[b] = 0u;
-    barrier();
-    if (cached) {
-      for (uint i = tid; i < n; i += kGroup) {
-        const uint d = cand[i] - lo;
-        if (d <= range) atomicAdd(hist[d >> shift], 1u);
-      }
-    } else {
-      for (uint i = tid; i < pc.cols; i += kGroup) {
-        const uint d = key_of(word_at(base + i)) - lo;  // keys below lo wrap above range
-        if (d <= range) atomicAdd(hist[d >> shift], 1u);
-      }
-    }
-    barrier();
-    if (tid == 0u) {  // serial scan of the 256 bucket counts: this is the rare path
-      uint cum = 0u;
-      for (uint b = 0u; b < 256u; ++b) {
-        const uint next = cum + hist[b];
-        if (cum <= rank && rank < next) {
-          s_digit = b;
-          s_rank = rank - cum;
-          s_count = next - cum;
-        }
-        cum = next;
-      }
-    }
-    barrier();
-    const uint first = s_digit << shift;  // <= range
-    const uint count = s_count;
-    rank = s_rank;
-    lo += first;
-    range = shift == 0u ? 0u : min(range - first, (1u << shift) - 1u);
-    if (!cached && range != 0u && count <= cap) {
-      if (tid == 0u) s_fill = 0u;
-      barrier();
-      for (uint i = tid; i < pc.cols; i += kGroup) {
-        const uint key = key_of(word_at(base + i));
-        if (key - lo <= range) {
-          const uint slot = atomicAdd(s_fill, 1u);  // < count <= cap; guarded all the same
-          if (slot < cap) cand[slot] = key;
-        }
-      }
-      cached = true;
-      n = count;
-    }
-    barrier();  // hist, cand and s_* are complete / read before the next pass rewrites them
-  }
-  return lo;
-}
-
 void main() {
   const uint row = gl_WorkGroupID.x;
   if (row >= pc.rows) return;  // uniform over the workgroup
@@ -342,9 +269,9 @@ void main() {
                  counts, totals, before_me);
 
   if (counts.z != 0u || rank < counts.x || rank - counts.x >= counts.y) {
-    // Uniform: the window missed or overflowed.
-    const uint key = radix_select(base, rank, parity);
-    if (tid == 0u) result[row] = value_of(key);
+    // Uniform: the window missed or overflowed. Flag the row; the host runs the exact radix
+    // select of shaders/percentile_fallback.comp over the flagged rows.
+    if (tid == 0u) result[row] = kFallback;
     return;
   }
   // 3. Select among the candidates: rank r within [lo, hi], 8 buckets a step (each step drops

@@ -197,6 +197,33 @@ TEST_F(VulkanPercentile, RowsTheSampleMisrepresents) {
   for (double p : {0.0, 10.0, 50.0, 80.0, 90.0, 100.0}) expect_same(v, rows, cols, p);
 }
 
+// One call mixing rows that take the exact fallback (the sample patterns above, on every 7th
+// row, cycling through the four) with rows that do not: the fallback is a second dispatch over
+// the flagged rows only, so it must write exactly those rows and leave the others' results as
+// the first dispatch wrote them. Chunked too (5 rows a dispatch: chunks with no, one and
+// several flagged rows, at offsets other than 0 within the chunk).
+TEST_F(VulkanPercentile, FallbackRowsMixedWithNormalRowsInOneCall) {
+  const std::int64_t cols = 6890, rows = 64;
+  std::vector<float> v = awkward_rows(rows, cols, 91, 0.05);
+  for (std::int64_t r = 3; r < rows; r += 7) {
+    const std::int64_t pattern = (r / 7) % 4;
+    for (std::int64_t j = 0; j < 1024; ++j) {
+      float& x = v[r * cols + j * cols / 1024];
+      if (pattern == 0) x = 1e30f;
+      if (pattern == 1) x = -1e30f;
+      if (pattern == 2) x = j % 2 == 0 ? -1e30f : 1e30f;
+      if (pattern == 3) x = static_cast<float>(j % 4) + 10;
+    }
+  }
+  for (double p : {0.0, 20.0, 50.0, 80.0, 100.0}) expect_same(v, rows, cols, p);
+#if ARAPD_WITH_VULKAN
+  VulkanBackendOptions options;
+  options.max_rows_per_dispatch = 5;
+  VulkanBackend chunked(options);
+  for (double p : {20.0, 80.0}) expect_same(v, rows, cols, p, &chunked);
+#endif
+}
+
 // A cluster of m keys around the rank (consecutive float bit patterns, pairs of ties, or one
 // value m times), the rest of the row far below or above it: the kernel's bucket steps then
 // reach a bucket holding exactly the cluster, so m sweeps the count at which the last
