@@ -980,10 +980,10 @@ void VulkanBackend::fit_rotations(const geometry::ShapeStackView& P,
 
   // Buffers: one upload staging buffer (point groups, then the topology at an aligned offset);
   // where its memory is device-local (lavapipe) the kernel reads it directly, else points and
-  // topology are copied to device buffers once; maps and residuals (a 16-byte placeholder when
-  // not asked for) are written into their readback buffers directly where those are
-  // device-local, else on the device and copied: at most 7, within BufferPool::kMaxFree so
-  // repeated calls reuse them all.
+  // topology are copied to device buffers once; maps and residuals (a minimal 16-byte binding,
+  // never written, for an output not asked for) are written into their readback buffers directly
+  // where those are device-local, else on the device and copied: at most 7, within
+  // BufferPool::kMaxFree so repeated calls reuse them all.
   BufferPool& pool = impl_->pool;
   const vk::DeviceSize points_size = groups.back().offset + groups.back().bytes;
   const vk::DeviceSize topo_offset = (points_size + align - 1) / align * align;

@@ -260,6 +260,22 @@ __device__ __forceinline__ void load3(const float* __restrict__ base, std::int64
   out[2] = __ldg(p + 2);
 }
 
+// The edge (i, j) of the ring in both shapes: dp = p_i - p_j, dq = q_i - q_j (what the M sums and
+// the residual pass both read).
+__device__ __forceinline__ void edge_vectors(const float* __restrict__ P,
+                                             const float* __restrict__ Q, std::int64_t j,
+                                             const float pi[3], const float qi[3], float dp[3],
+                                             float dq[3]) {
+  float pj[3], qj[3];
+  load3(P, j, pj);
+  load3(Q, j, qj);
+#pragma unroll
+  for (int a = 0; a < 3; ++a) {
+    dp[a] = pi[a] - pj[a];
+    dq[a] = qi[a] - qj[a];
+  }
+}
+
 __global__ void __launch_bounds__(kFitBlock) fit_rotations_kernel(FitRotationsArgs args) {
   const std::int64_t item = static_cast<std::int64_t>(blockIdx.x) * kFitBlock + threadIdx.x;
   const std::int64_t n = args.n;
@@ -287,12 +303,8 @@ __global__ void __launch_bounds__(kFitBlock) fit_rotations_kernel(FitRotationsAr
   for (int k = 0; k < 9; ++k) m[k] = 0.0f;
   float c00 = 0.0f, c01 = 0.0f, c02 = 0.0f, c11 = 0.0f, c12 = 0.0f, c22 = 0.0f;
   for (std::int32_t e = j0; e < j1; ++e) {
-    const std::int32_t j = __ldg(args.neighbors + e);
-    float pj[3], qj[3];
-    load3(P, j, pj);
-    load3(Q, j, qj);
-    const float dp[3] = {pi[0] - pj[0], pi[1] - pj[1], pi[2] - pj[2]};
-    const float dq[3] = {qi[0] - qj[0], qi[1] - qj[1], qi[2] - qj[2]};
+    float dp[3], dq[3];
+    edge_vectors(P, Q, __ldg(args.neighbors + e), pi, qi, dp, dq);
 #pragma unroll
     for (int r = 0; r < 3; ++r) {
       m[3 * r] += dp[r] * dq[0];
@@ -356,12 +368,8 @@ __global__ void __launch_bounds__(kFitBlock) fit_rotations_kernel(FitRotationsAr
   if (args.residuals != nullptr) {
     float r2 = 0.0f;
     for (std::int32_t e = j0; e < j1; ++e) {
-      const std::int32_t j = __ldg(args.neighbors + e);
-      float pj[3], qj[3];
-      load3(P, j, pj);
-      load3(Q, j, qj);
-      const float dp[3] = {pi[0] - pj[0], pi[1] - pj[1], pi[2] - pj[2]};
-      const float dq[3] = {qi[0] - qj[0], qi[1] - qj[1], qi[2] - qj[2]};
+      float dp[3], dq[3];
+      edge_vectors(P, Q, __ldg(args.neighbors + e), pi, qi, dp, dq);
       const float e0 = A[0] * dp[0] + A[1] * dp[1] + A[2] * dp[2] - dq[0];
       const float e1 = A[3] * dp[0] + A[4] * dp[1] + A[5] * dp[2] - dq[1];
       const float e2 = A[6] * dp[0] + A[7] * dp[1] + A[8] * dp[2] - dq[2];

@@ -4,8 +4,8 @@
 A logic check of gpu/cuda/*.cu for machines without an NVIDIA GPU (issue 7): the kernel sources
 are compiled by the host compiler with emu.h standing in for the CUDA built-ins (threadIdx,
 __syncthreads, atomics, __ldg, ...; kernels with barriers run one fiber per CUDA thread, the
-others thread after thread), cub::DeviceScan is a sequential scan, and runtime.cpp is a fake CUDA
-runtime over host memory. The host side (gpu/cuda_backend.cpp) and the test are compiled as they
+others thread after thread), cub::DeviceScan is a sequential scan, and runtime.cpp is a stand-in CUDA
+runtime with host memory as device memory. The host side (gpu/cuda_backend.cpp) and the test are compiled as they
 are. What it cannot find: races and missing barriers (threads of a block never overlap between
 barriers), warp-level effects, and the device's float rounding (FMA contraction); only a GPU run
 (scripts/gpu-check.sh) settles those.

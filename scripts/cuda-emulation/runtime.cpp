@@ -1,4 +1,5 @@
-// A fake CUDA runtime over host memory for scripts/cuda-emulation/run.py (one "device").
+// A stand-in CUDA runtime for scripts/cuda-emulation/run.py: host memory serves as the memory of
+// its one "device".
 #include <cuda_runtime_api.h>
 #include <atomic>
 #include <cstdlib>
