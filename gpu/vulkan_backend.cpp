@@ -223,10 +223,12 @@ struct MarchingCubesPush {
   std::uint32_t active_lists;     // work word of the active-item lists (grid g's at item_start)
   float iso;
   std::uint32_t mask_base;      // work word of the first sign mask
-  std::uint32_t tri_scan_base;  // work word of the first triangle count
+  std::uint32_t item_records;   // work record (4 words) of the batch's first item
+  std::uint32_t row_records;    // work record of the batch's first row
   std::uint32_t active_counts;  // work word of the active-item counters (one per grid)
+  std::uint32_t pad[3];
 };
-static_assert(sizeof(MarchingCubesPush) == 32,
+static_assert(sizeof(MarchingCubesPush) == 48,
               "must match the push_constant block of marching_cubes.comp");
 
 // Host mirror of a grid-table entry of shaders/marching_cubes.comp (8 words).
@@ -235,56 +237,80 @@ struct McGrid {
   std::uint32_t segs;          // 32-sample segments per row, ceil(nz / 32)
   std::uint32_t value_offset;  // values word of sample (0, 0, 0)
   std::uint32_t item_start;    // the grid's first item in the batch
-  std::uint32_t vcount;        // work word of the grid's first vertex count
-  std::uint32_t tcount;        // work word of the grid's first triangle count
+  std::uint32_t row_start;     // the grid's first row in the batch
+  std::uint32_t pad;
 };
 static_assert(sizeof(McGrid) == 32, "must match the grid table of marching_cubes.comp");
 
 // Host mirror of the push-constant block of shaders/scan.comp.
 struct ScanPush {
   std::uint32_t mode;         // 0 reduce, 1 scan
-  std::uint32_t n;            // words to scan
-  std::uint32_t offset;       // work word of the first one
-  std::uint32_t sums_offset;  // work word of the per-workgroup sums
-  std::uint32_t chunk;        // words per workgroup, a multiple of kScanTile
+  std::uint32_t n;            // records to scan
+  std::uint32_t offset;       // work record of the first one
+  std::uint32_t sums_offset;  // work record of the per-workgroup sums
+  std::uint32_t chunk;        // records per workgroup, a multiple of kScanTile
   std::uint32_t pad[3];
 };
 static_assert(sizeof(ScanPush) == 32, "must match the push_constant block of scan.comp");
 
 constexpr std::int64_t kMarchingCubesGroup = 256;  // local_size_x of marching_cubes.comp
 constexpr std::int64_t kMcSegment = 32;            // samples per item (one mask word)
-constexpr std::int64_t kScanTile = 4096;           // words per workgroup and step of scan.comp
+constexpr std::int64_t kScanTile = 1024;           // records per workgroup and step of scan.comp
 // Workgroups of a scan dispatch at most: each one of the second pass sums up to this many
 // per-workgroup sums itself.
 constexpr std::int64_t kScanMaxGroups = 4096;
 // Case table words: per case, its triangles' edges (4 bits each) and its triangle count.
 constexpr std::size_t kMcTableWords = 512;
 
-// Where marching_cubes.comp and scan.comp keep a batch in the work buffer (words): the case
-// table, the grid table, one sign mask per item, the counts (vertex counts of every grid, then
-// triangle counts, then one 0 so the scan's last word is the batch total), the active-item
-// counters (one per grid; zeroed with that 0), the scan's per-workgroup sums, and the
-// active-item lists (one word per item).
+// Where marching_cubes.comp and scan.comp keep a batch in the work buffer: the case table, the
+// grid table, one sign mask per item, then in records of 4 words (uvec4, rgba32ui texels) one
+// per item, one per row of every grid and a final zero one (scanned: the batch's totals), then
+// the active-item counters (one word per grid; zeroed with the final record), the scan's
+// per-workgroup sums (records) and the active-item lists (one word per item). Offsets of
+// records count records, of words words.
 struct McLayout {
-  std::int64_t mask_base = 0;
-  std::int64_t counts_base = 0;
-  std::int64_t num_counts = 0;
-  std::int64_t active_counts = 0;
-  std::int64_t sums_offset = 0;
-  std::int64_t active_lists = 0;
-  std::int64_t words = 0;
+  std::int64_t mask_base = 0;      // word
+  std::int64_t item_records = 0;   // record
+  std::int64_t row_records = 0;    // record
+  std::int64_t num_rows = 0;       // row records, the final zero one included
+  std::int64_t active_counts = 0;  // word
+  std::int64_t sums_offset = 0;    // record
+  std::int64_t active_lists = 0;   // word
+  std::int64_t words = 0;          // the whole buffer, a multiple of 4
 };
 
-McLayout mc_layout(std::int64_t num_grids, std::int64_t items) {
+McLayout mc_layout(std::int64_t num_grids, std::int64_t items, std::int64_t rows) {
   McLayout l;
   l.mask_base = static_cast<std::int64_t>(kMcTableWords) + 8 * num_grids;
-  l.counts_base = l.mask_base + items;
-  l.num_counts = 4 * items + 1;
-  l.active_counts = l.counts_base + l.num_counts;
-  l.sums_offset = l.active_counts + num_grids;
-  l.active_lists = l.sums_offset + kScanMaxGroups;
-  l.words = l.active_lists + items;
+  l.item_records = (l.mask_base + items + 3) / 4;
+  l.row_records = l.item_records + items;
+  l.num_rows = rows + 1;
+  l.active_counts = 4 * (l.row_records + l.num_rows);
+  l.sums_offset = (l.active_counts + num_grids + 3) / 4;
+  l.active_lists = 4 * (l.sums_offset + kScanMaxGroups);
+  l.words = (l.active_lists + items + 3) / 4 * 4;
   return l;
+}
+
+// Samples of a grid as the Vulkan kernels keep it: rows (i, j) padded with zeros to whole
+// 32-sample segments (nx * ny rows of 32 * ceil(nz / 32)), so every segment starts at a
+// multiple of 32 floats and marching_cubes_signs.comp reads it as 8 aligned rgba32f texels.
+std::int64_t mc_padded_values(const geometry::ScalarGridView& g) {
+  return g.nx * g.ny * kMcSegment * ((g.nz + kMcSegment - 1) / kMcSegment);
+}
+
+// Copies n floats from in to out; false when any is NaN or +-inf (all exponent bits set). One
+// pass that vectorizes: the staging copy checks the samples on the way (the element-wise scan
+// of check_mc_values took ~1 ns per sample, longer than the kernel's passes on lavapipe).
+bool copy_finite(const float* in, std::int64_t n, float* out) {
+  std::uint32_t non_finite = 0;
+  for (std::int64_t k = 0; k < n; ++k) {
+    std::uint32_t bits;
+    std::memcpy(&bits, in + k, sizeof bits);
+    non_finite |= static_cast<std::uint32_t>((bits & 0x7f800000u) == 0x7f800000u);
+    out[k] = in[k];
+  }
+  return non_finite == 0;
 }
 
 // The non-finite sample scan of geometry/marching_cubes.cpp (check_mc_grid, in
@@ -338,9 +364,27 @@ struct VulkanBackend::Impl {
                        {},
                        {}},
                       sizeof(FitPush)};
-  ComputePipeline mc{context, shaders::kMarchingCubesSpv, 4, sizeof(MarchingCubesPush)};
-  ComputePipeline mc_signs{context, shaders::kMarchingCubesSignsSpv, 2, sizeof(MarchingCubesPush)};
-  ComputePipeline mc_scan{context, shaders::kScanSpv, 1, sizeof(ScanPush)};
+  ComputePipeline mc{context,
+                     shaders::kMarchingCubesSpv,
+                     {{vk::DescriptorType::eUniformTexelBuffer, vk::Format::eR32G32B32A32Sfloat},
+                      {},
+                      {},
+                      {},
+                      {vk::DescriptorType::eUniformTexelBuffer, vk::Format::eR32Uint},
+                      {vk::DescriptorType::eUniformTexelBuffer, vk::Format::eR32G32Uint},
+                      {vk::DescriptorType::eUniformTexelBuffer, vk::Format::eR32G32B32A32Uint},
+                      {}},
+                     sizeof(MarchingCubesPush)};
+  ComputePipeline mc_signs{
+      context,
+      shaders::kMarchingCubesSignsSpv,
+      {{vk::DescriptorType::eUniformTexelBuffer, vk::Format::eR32G32B32A32Sfloat}, {}},
+      sizeof(MarchingCubesPush)};
+  ComputePipeline mc_scan{
+      context,
+      shaders::kScanSpv,
+      {{}, {vk::DescriptorType::eUniformTexelBuffer, vk::Format::eR32G32B32A32Uint}},
+      sizeof(ScanPush)};
 
   explicit Impl(const VulkanBackendOptions& o) : options(o) {
     if (context.limits().maxComputeWorkGroupSize[0] < kPercentileGroup ||
@@ -398,7 +442,7 @@ void VulkanBackend::Impl::record_mc_pass(const vk::raii::CommandBuffer& cmd, Mar
 
 void VulkanBackend::Impl::record_mc_scan(const vk::raii::CommandBuffer& cmd,
                                          const McLayout& layout) const {
-  const std::int64_t n = layout.num_counts;
+  const std::int64_t n = layout.num_rows;
   const std::int64_t tiles = (n + kScanTile - 1) / kScanTile;
   const std::int64_t wanted = std::min(tiles, kScanMaxGroups);
   const std::int64_t groups0 = mc_groups(wanted, 1);
@@ -407,7 +451,7 @@ void VulkanBackend::Impl::record_mc_scan(const vk::raii::CommandBuffer& cmd,
   for (std::uint32_t mode : {0u, 1u}) {
     const ScanPush push{mode,
                         static_cast<std::uint32_t>(n),
-                        static_cast<std::uint32_t>(layout.counts_base),
+                        static_cast<std::uint32_t>(layout.row_records),
                         static_cast<std::uint32_t>(layout.sums_offset),
                         static_cast<std::uint32_t>(chunk),
                         {0u, 0u, 0u}};
@@ -421,28 +465,21 @@ void VulkanBackend::Impl::marching_cubes_batch(const std::vector<geometry::Scala
                                                std::vector<geometry::TriMesh>& meshes) {
   const std::size_t G = batch.size();
   std::vector<McGrid> table(G);
-  std::int64_t num_values = 0, items = 0, max_items = 0;
+  std::int64_t num_values = 0, items = 0, rows = 0, max_items = 0, max_rows = 0;
   for (std::size_t b = 0; b < G; ++b) {
     const geometry::ScalarGridView& g = grids[batch[b]];
     const std::int64_t segs = (g.nz + kMcSegment - 1) / kMcSegment;
     max_items = std::max(max_items, g.nx * g.ny * segs);
-    table[b] = {static_cast<std::uint32_t>(g.nx),
-                static_cast<std::uint32_t>(g.ny),
-                static_cast<std::uint32_t>(g.nz),
-                static_cast<std::uint32_t>(segs),
-                static_cast<std::uint32_t>(num_values),
-                static_cast<std::uint32_t>(items),
-                0u,
-                0u};
-    num_values += g.num_values();
+    max_rows = std::max<std::int64_t>(max_rows, g.nx * g.ny);  // the count pass's unit
+    table[b] = {static_cast<std::uint32_t>(g.nx),       static_cast<std::uint32_t>(g.ny),
+                static_cast<std::uint32_t>(g.nz),       static_cast<std::uint32_t>(segs),
+                static_cast<std::uint32_t>(num_values), static_cast<std::uint32_t>(items),
+                static_cast<std::uint32_t>(rows),       0u};
+    num_values += mc_padded_values(g);
     items += g.nx * g.ny * segs;
+    rows += g.nx * g.ny;
   }
-  const McLayout layout = mc_layout(static_cast<std::int64_t>(G), items);
-  for (McGrid& t : table) {
-    t.vcount = static_cast<std::uint32_t>(layout.counts_base + 3 * std::int64_t{t.item_start});
-    t.tcount = static_cast<std::uint32_t>(layout.counts_base + 3 * items + t.item_start);
-  }
-  const std::int64_t end_word = layout.counts_base + 4 * items;  // the final 0, scanned: the total
+  const McLayout layout = mc_layout(static_cast<std::int64_t>(G), items, rows);
   const std::int64_t range = context.limits().maxStorageBufferRange;
 
   // Buffers (at most 7, within BufferPool::kMaxFree): upload staging (values, then the case and
@@ -452,29 +489,54 @@ void VulkanBackend::Impl::marching_cubes_batch(const std::vector<geometry::Scala
   bool split = false;
   {
     const vk::DeviceSize values_size = static_cast<vk::DeviceSize>(num_values) * 4;
-    // The signs pass reads whole 32-sample segments; the padding keeps the last one in bounds.
-    const vk::DeviceSize values_dev_size = values_size + kMcSegment * 4;
+    const vk::DeviceSize values_dev_size = values_size;
     const vk::DeviceSize meta_size = static_cast<vk::DeviceSize>(layout.mask_base) * 4;
     const vk::DeviceSize work_size = static_cast<vk::DeviceSize>(layout.words) * 4;
-    const vk::DeviceSize totals_size = static_cast<vk::DeviceSize>(3 * G + 1) * 4;
+    const vk::DeviceSize totals_size = static_cast<vk::DeviceSize>(G + 1) * 16 + G * 4;
     BufferPool::Lease upload = pool.acquire(values_size + meta_size, MemoryKind::kUpload);
     const bool direct = upload->device_local;
     BufferPool::Lease values_dev;
     if (!direct) values_dev = pool.acquire(values_dev_size, MemoryKind::kDevice);
-    // The staged values run on into the tables, which cover the padding.
     const VulkanBuffer& values_buf = direct ? *upload : *values_dev;
     BufferPool::Lease work_dev = pool.acquire(work_size, MemoryKind::kDevice);
     BufferPool::Lease totals_back = pool.acquire(totals_size, MemoryKind::kReadback);
 
     auto* staged = static_cast<char*>(upload->mapped);
+    // The samples, padded rows, checked on the way, on both host threads in one parallel region
+    // (the copy is memory-bound; one region per call, as a region waits for a busy core).
+    std::vector<char> finite(G, 1);
+#pragma omp parallel if (num_values >= (1 << 16))
     for (std::size_t b = 0; b < G; ++b) {
       const geometry::ScalarGridView& g = grids[batch[b]];
-      std::memcpy(staged + std::size_t{table[b].value_offset} * 4, g.values,
-                  static_cast<std::size_t>(g.num_values()) * 4);
+      float* out = reinterpret_cast<float*>(staged) + table[b].value_offset;
+      const std::int64_t pz = kMcSegment * table[b].segs;
+      bool ok = true;
+#pragma omp for schedule(static) nowait
+      for (std::int64_t r = 0; r < g.nx * g.ny; ++r) {
+        ok = copy_finite(g.values + r * g.nz, g.nz, out + r * pz) && ok;
+        std::fill(out + r * pz + g.nz, out + (r + 1) * pz, 0.0f);
+      }
+      if (!ok) {
+#pragma omp atomic write
+        finite[b] = 0;
+      }
+    }
+    for (std::size_t b = 0; b < G; ++b) {
+      if (finite[b]) continue;
+      try {
+        check_mc_values(grids[batch[b]]);
+      } catch (const geometry::InputError& e) {
+        throw geometry::InputError("grid " + std::to_string(batch[b]) + ": " + e.what());
+      }
     }
     auto* words = reinterpret_cast<std::uint32_t*>(staged + values_size);
     const geometry::MarchingCubesTable& t = geometry::marching_cubes_table();
     for (int c = 0; c < 256; ++c) {
+      // marching_cubes.comp's triangle loop relies on it.
+      if ((t.num_triangles[c] > 0) != (c != 0 && c != 255)) {
+        throw std::logic_error("marching_cubes: case " + std::to_string(c) +
+                               " of the table has no triangle");
+      }
       std::uint64_t packed = std::uint64_t{static_cast<std::uint32_t>(t.num_triangles[c])} << 60;
       for (int e = 0; e < 3 * t.num_triangles[c]; ++e) {
         packed |= std::uint64_t{static_cast<std::uint32_t>(t.triangles[c][e])} << (4 * e);
@@ -484,47 +546,52 @@ void VulkanBackend::Impl::marching_cubes_batch(const std::vector<geometry::Scala
     }
     std::memcpy(words + kMcTableWords, table.data(), G * sizeof(McGrid));
 
-    // (1) signs, counts, scan; read back the scan at the grid boundaries: word b the first
-    // vertex of grid b, word G + b its first triangle (+ #V), word 2G the batch's #V + #F; and
-    // words 2G + 1 + b the active items of grid b.
+    // (1) signs, counts, scan; read back the scanned row records at the grid boundaries (record
+    // b: the first vertex and first triangle of grid b in the batch, record G: the batch's #V and
+    // #F) and the active-item counts (words 4 (G + 1) + b).
     std::vector<vk::BufferCopy> boundaries;
-    for (std::size_t b = 0; b < G; ++b) {
-      boundaries.emplace_back(vk::DeviceSize{table[b].vcount} * 4, b * 4, 4);
+    for (std::size_t b = 0; b <= G; ++b) {
+      const std::int64_t row = layout.row_records + (b < G ? table[b].row_start : rows);
+      boundaries.emplace_back(static_cast<vk::DeviceSize>(row) * 16, b * 16, 16);
     }
-    for (std::size_t b = 0; b < G; ++b) {
-      boundaries.emplace_back(vk::DeviceSize{table[b].tcount} * 4, (G + b) * 4, 4);
-    }
-    boundaries.emplace_back(static_cast<vk::DeviceSize>(end_word) * 4, 2 * G * 4, 4);
-    boundaries.emplace_back(static_cast<vk::DeviceSize>(layout.active_counts) * 4, (2 * G + 1) * 4,
+    boundaries.emplace_back(static_cast<vk::DeviceSize>(layout.active_counts) * 4, (G + 1) * 16,
                             G * 4);
+    const std::int64_t zero_from = 4 * (layout.row_records + rows);  // the final record, counters
+    const vk::DeviceSize zero_bytes =
+        static_cast<vk::DeviceSize>(layout.active_counts + G - zero_from) * 4;
     mc.bind({{&values_buf, values_dev_size},
              {&*work_dev, work_size},
              {&*work_dev, work_size},  // passes 0 and 1 write no vertices or triangles
+             {&*work_dev, work_size},
+             {&*work_dev, work_size},
+             {&*work_dev, work_size},
+             {&*work_dev, work_size},
              {&*work_dev, work_size}});
     mc_signs.bind({{&values_buf, values_dev_size}, {&*work_dev, work_size}});
-    mc_scan.bind({{&*work_dev, work_size}});
+    mc_scan.bind({{&*work_dev, work_size}, {&*work_dev, work_size}});
     MarchingCubesPush push{0u,
                            static_cast<std::uint32_t>(G),
                            0u,
                            static_cast<std::uint32_t>(layout.active_lists),
                            iso,
                            static_cast<std::uint32_t>(layout.mask_base),
-                           static_cast<std::uint32_t>(layout.counts_base + 3 * items),
-                           static_cast<std::uint32_t>(layout.active_counts)};
+                           static_cast<std::uint32_t>(layout.item_records),
+                           static_cast<std::uint32_t>(layout.row_records),
+                           static_cast<std::uint32_t>(layout.active_counts),
+                           {0u, 0u, 0u}};
     context.submit_and_wait([&](const vk::raii::CommandBuffer& cmd) {
       if (!direct) {
         cmd.copyBuffer(*upload->buffer, *values_dev->buffer, vk::BufferCopy(0, 0, values_size));
       }
       cmd.copyBuffer(*upload->buffer, *work_dev->buffer, vk::BufferCopy(values_size, 0, meta_size));
-      cmd.fillBuffer(*work_dev->buffer, static_cast<vk::DeviceSize>(end_word) * 4, (1 + G) * 4,
-                     0u);  // the final count and the active-item counters
+      cmd.fillBuffer(*work_dev->buffer, static_cast<vk::DeviceSize>(zero_from) * 4, zero_bytes, 0u);
       memory_barrier(cmd, vk::PipelineStageFlagBits::eTransfer, vk::AccessFlagBits::eTransferWrite,
                      vk::PipelineStageFlagBits::eComputeShader,
                      vk::AccessFlagBits::eShaderRead | vk::AccessFlagBits::eShaderWrite);
       push.mode = 0u;
       record_mc_pass(cmd, push, max_items);
       push.mode = 1u;
-      record_mc_pass(cmd, push, max_items);
+      record_mc_pass(cmd, push, max_rows);
       record_mc_scan(cmd, layout);
       memory_barrier(cmd, vk::PipelineStageFlagBits::eComputeShader,
                      vk::AccessFlagBits::eShaderWrite, vk::PipelineStageFlagBits::eTransfer,
@@ -533,15 +600,19 @@ void VulkanBackend::Impl::marching_cubes_batch(const std::vector<geometry::Scala
       memory_barrier(cmd, vk::PipelineStageFlagBits::eTransfer, vk::AccessFlagBits::eTransferWrite,
                      vk::PipelineStageFlagBits::eHost, vk::AccessFlagBits::eHostRead);
     });
-    const std::vector<std::uint32_t> w(
-        static_cast<const std::uint32_t*>(totals_back->mapped),
-        static_cast<const std::uint32_t*>(totals_back->mapped) + 3 * G + 1);
-    const std::int64_t total_v = w[G], total_t = std::int64_t{w[2 * G]} - w[G];
-    const std::int64_t max_active = *std::max_element(w.begin() + 2 * G + 1, w.end());
+    // first_v[b], first_t[b]: grid b's first vertex and triangle in the batch (b = G: totals).
+    std::vector<std::int64_t> first_v(G + 1), first_t(G + 1);
+    const auto* back = static_cast<const std::uint32_t*>(totals_back->mapped);
+    for (std::size_t b = 0; b <= G; ++b) {
+      first_v[b] = back[4 * b];
+      first_t[b] = back[4 * b + 1];
+    }
+    const std::int64_t total_v = first_v[G], total_t = first_t[G];
+    const std::int64_t max_active = *std::max_element(back + 4 * (G + 1), back + 4 * (G + 1) + G);
     constexpr std::int64_t kMaxIndex = std::numeric_limits<geometry::Index>::max();
     for (std::size_t b = 0; b < G; ++b) {
-      const std::int64_t nv = std::int64_t{w[b + 1]} - w[b];
-      const std::int64_t nt = std::int64_t{w[G + b + 1]} - w[G + b];
+      const std::int64_t nv = first_v[b + 1] - first_v[b];
+      const std::int64_t nt = first_t[b + 1] - first_t[b];
       if (nv > kMaxIndex || nt > kMaxIndex) {
         const geometry::ScalarGridView& g = grids[batch[b]];
         throw geometry::InputError(
@@ -553,7 +624,7 @@ void VulkanBackend::Impl::marching_cubes_batch(const std::vector<geometry::Scala
     }
     if (total_v == 0 && total_t == 0) return;
     const vk::DeviceSize v_size = std::max<vk::DeviceSize>(16, 16 * total_v);
-    const vk::DeviceSize f_size = std::max<vk::DeviceSize>(16, 12 * total_t);
+    const vk::DeviceSize f_size = std::max<vk::DeviceSize>(16, 16 * total_t);  // uvec4 each
     if (static_cast<std::int64_t>(v_size) > range || static_cast<std::int64_t>(f_size) > range) {
       if (G == 1) {
         throw geometry::InputError("grid " + std::to_string(batch[0]) +
@@ -570,7 +641,11 @@ void VulkanBackend::Impl::marching_cubes_batch(const std::vector<geometry::Scala
       mc.bind({{&values_buf, values_dev_size},
                {&*work_dev, work_size},
                {&*v_dev, v_size},
-               {&*f_dev, f_size}});
+               {&*f_dev, f_size},
+               {&*work_dev, work_size},
+               {&*work_dev, work_size},
+               {&*work_dev, work_size},
+               {&*work_dev, work_size}});
       context.submit_and_wait([&](const vk::raii::CommandBuffer& cmd) {
         push.mode = 2u;
         record_mc_pass(cmd, push, max_active);  // only the active items
@@ -585,17 +660,16 @@ void VulkanBackend::Impl::marching_cubes_batch(const std::vector<geometry::Scala
       });
       const auto* vw = static_cast<const std::uint32_t*>(out_back->mapped);
       const char* fw = static_cast<const char*>(out_back->mapped) + v_size;
-      static_assert(sizeof(geometry::Index) == 4 && geometry::MatrixX3i::IsRowMajor,
-                    "triangles are copied as rows of three int32");
+      static_assert(geometry::MatrixX3i::IsRowMajor, "triangles are filled row by row");
       for (std::size_t b = 0; b < G; ++b) {
         geometry::TriMesh& mesh = meshes[batch[b]];
-        const std::int64_t nv = std::int64_t{w[b + 1]} - w[b];
-        const std::int64_t nt = std::int64_t{w[G + b + 1]} - w[G + b];
+        const std::int64_t nv = first_v[b + 1] - first_v[b];
+        const std::int64_t nt = first_t[b + 1] - first_t[b];
         mesh.V.resize(nv, 3);
         mesh.F.resize(nt, 3);
         const Eigen::RowVector3d& o = grids[batch[b]].box.origin;
         const Eigen::RowVector3d& h = grids[batch[b]].box.spacing;
-        const std::uint32_t* src = vw + 4 * std::size_t{w[b]};
+        const std::uint32_t* src = vw + 4 * first_v[b];
         for (std::int64_t v = 0; v < nv; ++v, src += 4) {
           float t;
           std::memcpy(&t, &src[3], sizeof t);
@@ -604,9 +678,9 @@ void VulkanBackend::Impl::marching_cubes_batch(const std::vector<geometry::Scala
           p[src[0] >> 30] += static_cast<double>(t);
           for (int c = 0; c < 3; ++c) mesh.V(v, c) = o[c] + h[c] * p[c];
         }
-        if (nt > 0) {
-          std::memcpy(mesh.F.data(), fw + 12 * (std::size_t{w[G + b]} - w[G]),
-                      static_cast<std::size_t>(nt) * 12);
+        const auto* tri = reinterpret_cast<const std::uint32_t*>(fw) + 4 * first_t[b];
+        for (std::int64_t f = 0; f < nt; ++f, tri += 4) {
+          for (int c = 0; c < 3; ++c) mesh.F(f, c) = static_cast<geometry::Index>(tri[c]);
         }
       }
     }
@@ -1099,8 +1173,7 @@ std::vector<geometry::TriMesh> VulkanBackend::marching_cubes(
     const std::vector<geometry::ScalarGridView>& grids, float iso) {
   for (std::size_t s = 0; s < grids.size(); ++s) {
     try {
-      check_mc_grid(grids[s], iso);
-      check_mc_values(grids[s]);
+      check_mc_grid(grids[s], iso);  // the samples are checked as they are staged
     } catch (const geometry::InputError& e) {
       throw geometry::InputError("grid " + std::to_string(s) + ": " + e.what());
     }
@@ -1110,38 +1183,50 @@ std::vector<geometry::TriMesh> VulkanBackend::marching_cubes(
     m.V.resize(0, 3);
     m.F.resize(0, 3);
   }
-  const std::int64_t range = impl_->context.limits().maxStorageBufferRange;
-  const std::int64_t value_cap = std::min(range, kMaxChunkBytes) - 4 * kMcSegment;  // + padding
-  const std::int64_t max_groups = impl_->context.limits().maxComputeWorkGroupCount[0];
+  // A batch's padded samples (one storage binding and one rgba32f view) and its work words (one
+  // storage binding, an r32ui and an rgba32ui view) must fit the device's limits.
+  const vk::PhysicalDeviceLimits& limits = impl_->context.limits();
+  const std::int64_t range = limits.maxStorageBufferRange;
+  std::int64_t max_texels = std::min<std::int64_t>(limits.maxTexelBufferElements, 0x7fffffff);
+  if (impl_->options.max_marching_cubes_texels > 0) {
+    max_texels = std::min(max_texels, impl_->options.max_marching_cubes_texels);
+  }
+  const std::int64_t value_cap = std::min({range, kMaxChunkBytes, 16 * max_texels});  // bytes
+  const std::int64_t work_cap = std::min(range, 4 * max_texels);                      // bytes
+  const std::int64_t max_groups = limits.maxComputeWorkGroupCount[0];
   std::vector<std::size_t> batch;
-  std::int64_t num_values = 0, items = 0;
+  std::int64_t num_values = 0, items = 0, rows = 0;
   for (std::size_t s = 0; s < grids.size(); ++s) {
     const geometry::ScalarGridView& g = grids[s];
     if (g.nx < 2 || g.ny < 2 || g.nz < 2) continue;  // no cubes: an empty mesh
-    const std::int64_t n = g.num_values();
+    const std::int64_t n = mc_padded_values(g);
     const std::int64_t m = g.nx * g.ny * ((g.nz + kMcSegment - 1) / kMcSegment);
-    const std::int64_t work_bytes = 4 * mc_layout(1, m).words;
-    if (4 * n > value_cap || work_bytes > range) {
+    const std::int64_t work_bytes = 4 * mc_layout(1, m, g.nx * g.ny).words;
+    if (4 * n > value_cap || work_bytes > work_cap) {
       throw geometry::InputError(
           "grid " + std::to_string(s) + ": marching_cubes: the " + std::to_string(g.nx) + "x" +
           std::to_string(g.ny) + "x" + std::to_string(g.nz) + " grid needs " +
-          std::to_string(4 * n) + " bytes of values and " + std::to_string(work_bytes) +
-          " bytes of masks and counts; the Vulkan backend needs them within " +
-          std::to_string(value_cap) + " and the device's maxStorageBufferRange of " +
-          std::to_string(range) + " bytes");
+          std::to_string(4 * n) + " bytes of values (rows padded to 32 samples) and " +
+          std::to_string(work_bytes) + " bytes of masks and counts; the Vulkan backend needs " +
+          "them within " + std::to_string(value_cap) + " and " + std::to_string(work_cap) +
+          " bytes (the device's maxStorageBufferRange of " + std::to_string(range) +
+          " bytes, maxTexelBufferElements of " + std::to_string(max_texels) + ")");
     }
     // One workgroup per grid at least, so a batch has at most maxComputeWorkGroupCount[0] grids.
     if (!batch.empty() &&
         (4 * (num_values + n) > value_cap ||
-         4 * mc_layout(static_cast<std::int64_t>(batch.size()) + 1, items + m).words > range ||
+         4 * mc_layout(static_cast<std::int64_t>(batch.size()) + 1, items + m, rows + g.nx * g.ny)
+                     .words >
+             work_cap ||
          static_cast<std::int64_t>(batch.size()) >= max_groups)) {
       impl_->marching_cubes_batch(grids, batch, iso, meshes);
       batch.clear();
-      num_values = items = 0;
+      num_values = items = rows = 0;
     }
     batch.push_back(s);
     num_values += n;
     items += m;
+    rows += g.nx * g.ny;
   }
   if (!batch.empty()) impl_->marching_cubes_batch(grids, batch, iso, meshes);
   return meshes;

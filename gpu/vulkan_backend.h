@@ -56,6 +56,9 @@ struct VulkanBackendOptions {
   // invocations stride over the rest); 0 = as the device limits and the per-device default
   // allow. Tests set it small to exercise the striding.
   std::int64_t max_marching_cubes_groups_per_dispatch = 0;
+  // Upper bound on the texels of a marching_cubes texel view (a batch's samples as rgba32f, its
+  // work words as r32ui); 0 = maxTexelBufferElements. Tests set it small to split batches.
+  std::int64_t max_marching_cubes_texels = 0;
 };
 
 class VulkanBackend final : public Backend {

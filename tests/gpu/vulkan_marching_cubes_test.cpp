@@ -173,8 +173,8 @@ TEST_F(VulkanMarchingCubes, BatchOfDifferentSizesAndEmptyGrids) {
   }
 }
 
-// 520 x 520 x 2 has 270400 items (one segment per row), so 4 * 270400 + 1 counts: 1057 scan
-// tiles of 1024 words, several per workgroup (lavapipe runs few, large workgroups) or one each.
+// 520 x 520 x 2 has 270400 rows, so 270401 row records to scan: 265 scan tiles of 1024
+// records, several per workgroup (lavapipe runs few, large workgroups) or one each.
 TEST_F(VulkanMarchingCubes, CountsSpanManyScanTiles) {
   expect_same(noise(520, 520, 2, 0.0f, 0.05, 41), 0.0f, "noise 520x520x2");
 }
@@ -197,6 +197,51 @@ TEST_F(VulkanMarchingCubes, SmallDispatches) {
     for (std::size_t s = 0; s < grids.size(); ++s) {
       expect_same_mesh(got[s], want[s], grids[s].box, "small dispatches grid " + std::to_string(s));
     }
+  }
+}
+
+// A texel-view limit small enough that a batch of grids goes in several batches of one to three
+// grids (samples as rgba32f texels, work words as r32ui texels, the scan's 16384 words of
+// per-workgroup sums included); a grid that fits no view is an InputError naming the limit; a
+// non-finite sample in a later batch is reported as the cpu backend reports it.
+TEST_F(VulkanMarchingCubes, TexelLimitSplitsBatches) {
+  VulkanBackendOptions options;
+  options.max_marching_cubes_texels = 24000;
+  VulkanBackend small(options);
+  std::vector<ScalarGrid> owned;
+  for (int s = 0; s < 7; ++s) owned.push_back(noise(9 + s, 13, 33 + 9 * s, 0.0f, 0.1, 50 + s));
+  owned.push_back(sphere(21, 0.6));
+  std::vector<ScalarGridView> grids;
+  for (const ScalarGrid& g : owned) grids.push_back(g.view());
+  const auto got = small.marching_cubes(grids, 0.0f);
+  const auto want = cpu_.marching_cubes(grids, 0.0f);
+  ASSERT_EQ(got.size(), grids.size());
+  for (std::size_t s = 0; s < grids.size(); ++s) {
+    expect_same_mesh(got[s], want[s], grids[s].box,
+                     "texel-limited batch grid " + std::to_string(s));
+  }
+
+  owned.back().at(3, 4, 5) = std::nanf("");
+  grids.back() = owned.back().view();
+  try {
+    small.marching_cubes(grids, 0.0f);
+    ADD_FAILURE() << "no throw";
+  } catch (const geometry::InputError& e) {
+    try {
+      cpu_.marching_cubes(grids, 0.0f);
+      ADD_FAILURE() << "cpu: no throw";
+    } catch (const geometry::InputError& c) {
+      EXPECT_STREQ(e.what(), c.what());
+    }
+  }
+
+  const ScalarGrid big = sphere(48, 0.6);  // 48 * 48 * 64 samples: 36864 rgba32f texels
+  try {
+    small.marching_cubes({big.view()}, 0.0f);
+    ADD_FAILURE() << "no throw";
+  } catch (const geometry::InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("maxTexelBufferElements of 24000"), std::string::npos)
+        << e.what();
   }
 }
 
