@@ -23,6 +23,9 @@ void size_grid(const float lo[3], const float hi[3], std::int64_t n, PointGrid& 
   }
   double volume = 1.0;
   for (double e : extent) volume *= std::max(e, largest / 64.0);
+  // (Measured on lavapipe, 2026-12-16, Chamfer cost matrix of deformed spheres: 0.7x to 2x this
+  // volume per cell is as fast, 0.5x and 4x-8x slower; fewer rows per query are paid for by
+  // more points per row.)
   double h = std::cbrt(volume / static_cast<double>(std::max<std::int64_t>(n, 1)));
   h = std::max(h, largest / kMaxCellsPerAxis);
   // Stored in float32 and rounded up, so that dims * h (in float) covers every extent.
@@ -152,11 +155,14 @@ float grid_nearest_sq(const PointGrids& grids, std::size_t gi, const float q[3])
           }
           if (x0 <= x1) scan_run(x0, x1, y, z);
         } else {
+          // The two end cells, both tested against best before either is scanned (the shader
+          // reads them in one loop).
           const int xa = c[0] - r, xb = c[0] + r;
-          if (xa >= 0 && gap(0, xa, q[0]) * gap(0, xa, q[0]) + yz < best) scan_run(xa, xa, y, z);
-          if (r > 0 && xb <= dims[0] - 1 && gap(0, xb, q[0]) * gap(0, xb, q[0]) + yz < best) {
-            scan_run(xb, xb, y, z);
-          }
+          const float ga = gap(0, xa, q[0]), gb = gap(0, xb, q[0]);
+          const bool take_a = xa >= 0 && ga * ga + yz < best;
+          const bool take_b = r > 0 && xb <= dims[0] - 1 && gb * gb + yz < best;
+          if (take_a) scan_run(xa, xa, y, z);
+          if (take_b) scan_run(xb, xb, y, z);
         }
       }
     }

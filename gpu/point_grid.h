@@ -22,7 +22,9 @@
 // search stops once best <= (that distance - kShellSlack h)^2 (the slack covers float32
 // rounding of cell assignments at a boundary), or when no face has cells beyond it.
 // Within a shell, rows (y, z) and cells whose slab lies farther from q than sqrt(best) are
-// skipped, and face runs are trimmed to the cells within sqrt(best - row distance) in x.
+// skipped, and face runs are trimmed to the cells within sqrt(best - row distance) in x; the
+// two end cells of any other row are both tested against best before either is scanned (the
+// shader reads them in one loop).
 // The result is the float32 minimum squared distance of brute force, up to float32 rounding of
 // the pruning bounds: a point is skipped only when its cell lies farther than best, so at most a
 // point within a relative ~1e-7 of best can be missed, changing the minimum by that much.

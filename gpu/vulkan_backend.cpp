@@ -73,6 +73,20 @@ static_assert(sizeof(ChamferJob) == 32, "must match struct Job of chamfer_hausdo
 constexpr std::uint32_t kChamferGroup = 128;     // local_size_x of chamfer_hausdorff.comp
 constexpr std::uint32_t kChamferGridGroup = 64;  // local_size_x of chamfer_grid.comp
 
+// Host mirror of a job of shaders/chamfer_grid.comp: three rgba32ui texels.
+struct GridJob {
+  std::uint32_t query_first;  // texel of the first query in the points view
+  std::uint32_t query_count;
+  std::uint32_t out_offset;    // in floats of the result buffer
+  std::uint32_t point_offset;  // texel of the target grid's first point
+  float origin[3];             // the target grid (gpu/point_grid.h)
+  float h;
+  std::uint32_t dims[3];
+  std::uint32_t cell_offset;  // texel of the target grid's first cell in the cells view
+};
+static_assert(sizeof(GridJob) == 48, "must match the jobs of chamfer_grid.comp");
+constexpr std::int64_t kGridJobTexels = sizeof(GridJob) / 16;
+
 // Host mirror of the push-constant block of shaders/fit_rotations.comp.
 struct FitPush {
   std::uint32_t n;           // points per shape
@@ -356,7 +370,14 @@ struct VulkanBackend::Impl {
   ComputePipeline percentile_fallback{context, shaders::kPercentileFallbackSpv, 3,
                                       sizeof(PercentilePush)};
   ComputePipeline chamfer{context, shaders::kChamferHausdorffSpv, 3, sizeof(ChamferPush)};
-  ComputePipeline chamfer_grid{context, shaders::kChamferGridSpv, 6, sizeof(ChamferPush)};
+  ComputePipeline chamfer_grid{
+      context,
+      shaders::kChamferGridSpv,
+      {{vk::DescriptorType::eUniformTexelBuffer, vk::Format::eR32G32B32A32Sfloat},
+       {vk::DescriptorType::eUniformTexelBuffer, vk::Format::eR32G32Uint},
+       {vk::DescriptorType::eUniformTexelBuffer, vk::Format::eR32G32B32A32Uint},
+       {}},
+      sizeof(ChamferPush)};
   ComputePipeline fit{context,
                       shaders::kFitRotationsSpv,
                       {{vk::DescriptorType::eUniformTexelBuffer, vk::Format::eR32G32B32A32Sfloat},
@@ -693,15 +714,20 @@ void VulkanBackend::Impl::marching_cubes_batch(const std::vector<geometry::Scala
   }
 }
 
-// Directed job 2k is pairs[k].a of A -> pairs[k].b of B, job 2k + 1 the reverse. Both stacks
-// are uploaded once per call into one device buffer (A then B) and stay resident; the jobs go in
+// Directed job 2k is pairs[k].a of A -> pairs[k].b of B, job 2k + 1 the reverse. The jobs go in
 // chunks bounded by maxComputeWorkGroupCount[0], maxStorageBufferRange (result buffer) and
 // kMaxChunkBytes, one submission each. The shader writes each query's float32 min squared
-// distance; the host reduces them in double (mean of sqrt, mean of squares, max). Host reduction
-// is the simple first version: it reads back one float per query point.
-// The grid method (VulkanBackendOptions::chamfer_method) also uploads, once per call, a grid per
-// shape of both stacks (gpu/point_grid.h: the points sorted by cell, A's grids then B's), and a
-// job names its target by grid instead of by point range.
+// distance; the host reduces them in double (mean of sqrt, mean of squares, max), reading back
+// one float per query point.
+// Brute force: both stacks are uploaded once per call into one device buffer (A then B) and
+// stay resident. The grid method (VulkanBackendOptions::chamfer_method) instead uploads, once
+// per call, a grid per shape of both stacks (gpu/point_grid.h: A's grids then B's), read through
+// texel buffers (chamfer_grid.comp): the points sorted by cell padded to xyzw, the cells as
+// (start, end) pairs, and three texels per job naming the query range and the target grid
+// whole; these are bound directly where upload memory is device-local (lavapipe), else copied.
+// Both methods write the results into the readback buffer where it is device-local.
+// maxTexelBufferElements bounds each view (the points and the cells of all grids of a call; an
+// InputError names the sizes beyond it).
 std::vector<geometry::ChamferHausdorff> VulkanBackend::Impl::chamfer_pairs(
     const geometry::ShapeStackView& A, const geometry::ShapeStackView& B,
     const std::vector<geometry::ShapePair>& pairs) {
@@ -710,16 +736,16 @@ std::vector<geometry::ChamferHausdorff> VulkanBackend::Impl::chamfer_pairs(
   const std::int64_t range = limits.maxStorageBufferRange;
   const std::int64_t na = A.num_points, nb = B.num_points;
   const std::int64_t a_points = A.num_shapes * na, b_points = B.num_shapes * nb;
+  const bool grid =
+      options.chamfer_method == ChamferMethod::kGrid ||
+      (options.chamfer_method == ChamferMethod::kAuto && context.info().type == "cpu");
   const std::int64_t point_bytes = 3 * (a_points + b_points) * std::int64_t{sizeof(float)};
-  if (point_bytes > range) {
+  if (!grid && point_bytes > range) {
     throw geometry::InputError("chamfer_hausdorff: the two shape stacks take " +
                                std::to_string(point_bytes) +
                                " bytes, more than the device's maxStorageBufferRange of " +
                                std::to_string(range) + " bytes on the Vulkan backend");
   }
-  const bool grid =
-      options.chamfer_method == ChamferMethod::kGrid ||
-      (options.chamfer_method == ChamferMethod::kAuto && context.info().type == "cpu");
   const std::int64_t group = grid ? kChamferGridGroup : kChamferGroup;
   const std::int64_t n_max = std::max(na, nb);
   const std::int64_t groups_per_job = (n_max + group - 1) / group;
@@ -729,16 +755,20 @@ std::vector<geometry::ChamferHausdorff> VulkanBackend::Impl::chamfer_pairs(
                                " points exceed the device's dispatch limits on the Vulkan "
                                "backend");
   }
+  // Texel indices are int in the shader.
+  const std::int64_t max_texels = std::min<std::int64_t>(limits.maxTexelBufferElements, 0x7fffffff);
   const std::int64_t total_jobs = 2 * static_cast<std::int64_t>(pairs.size());
   const std::int64_t out_cap = std::min(range, kMaxChunkBytes) / std::int64_t{sizeof(float)};
   std::int64_t chunk = std::min<std::int64_t>(
       {total_jobs, max_groups / groups_per_job, std::max<std::int64_t>(1, out_cap / n_max)});
+  if (grid) chunk = std::min(chunk, max_texels / kGridJobTexels);
   if (options.max_chamfer_jobs_per_dispatch > 0) {
     chunk = std::min(chunk, options.max_chamfer_jobs_per_dispatch);
   }
 
   // The grid method's tables: A's grids (index a), then B's (index A.num_shapes + b).
   PointGrids grids;
+  vk::DeviceSize cells_at = 0, inputs_size = 0;  // grid inputs: points xyzw, then the cells
   if (grid) {
     grids = build_point_grids(A.data, A.num_shapes, na);
     PointGrids b = build_point_grids(B.data, B.num_shapes, nb, static_cast<std::uint32_t>(a_points),
@@ -746,89 +776,123 @@ std::vector<geometry::ChamferHausdorff> VulkanBackend::Impl::chamfer_pairs(
     grids.grids.insert(grids.grids.end(), b.grids.begin(), b.grids.end());
     grids.cell_start.insert(grids.cell_start.end(), b.cell_start.begin(), b.cell_start.end());
     grids.points.insert(grids.points.end(), b.points.begin(), b.points.end());
-    const std::int64_t cell_bytes =
-        static_cast<std::int64_t>(grids.cell_start.size() * sizeof(std::uint32_t));
-    if (cell_bytes > range) {
-      throw geometry::InputError("chamfer_hausdorff: the grids of the two shape stacks take " +
-                                 std::to_string(cell_bytes) +
-                                 " bytes, more than the device's maxStorageBufferRange of " +
-                                 std::to_string(range) + " bytes on the Vulkan backend");
+    std::int64_t max_grid_texels = max_texels;
+    if (options.max_chamfer_texels > 0) {
+      max_grid_texels = std::min(max_grid_texels, options.max_chamfer_texels);
     }
+    const std::int64_t point_texels = a_points + b_points;
+    const std::int64_t cell_texels = static_cast<std::int64_t>(grids.cell_start.size());
+    if (point_texels > max_grid_texels || cell_texels > max_grid_texels) {
+      throw geometry::InputError(
+          "chamfer_hausdorff: the grid method reads the two shape stacks as " +
+          std::to_string(point_texels) + " point texels and their grids as " +
+          std::to_string(cell_texels) + " cell texels; the Vulkan backend needs each within " +
+          "the device's maxTexelBufferElements of " + std::to_string(max_grid_texels) +
+          " (ChamferMethod::kBruteForce reads storage buffers instead)");
+    }
+    const vk::DeviceSize align = std::max<vk::DeviceSize>(16, limits.minTexelBufferOffsetAlignment);
+    const vk::DeviceSize xyzw_size = static_cast<vk::DeviceSize>(16 * point_texels);
+    cells_at = (xyzw_size + align - 1) / align * align;
+    inputs_size = cells_at + static_cast<vk::DeviceSize>(8 * cell_texels);
   }
 
   const vk::DeviceSize points_size = static_cast<vk::DeviceSize>(point_bytes);
-  const vk::DeviceSize jobs_size = static_cast<vk::DeviceSize>(chunk) * sizeof(ChamferJob);
+  const vk::DeviceSize job_bytes = grid ? sizeof(GridJob) : sizeof(ChamferJob);
+  const vk::DeviceSize jobs_size = static_cast<vk::DeviceSize>(chunk) * job_bytes;
   const vk::DeviceSize out_size = static_cast<vk::DeviceSize>(chunk * n_max) * sizeof(float);
-  // Grid tables (bytes; a binding of at least 4 bytes where the direct method has none).
-  const vk::DeviceSize cells_size =
-      std::max<vk::DeviceSize>(4, grids.cell_start.size() * sizeof(std::uint32_t));
-  const vk::DeviceSize grids_size =
-      std::max<vk::DeviceSize>(4, grids.grids.size() * sizeof(PointGrid));
-  BufferPool::Lease points_upload = pool.acquire(points_size, MemoryKind::kUpload);
-  BufferPool::Lease points_device = pool.acquire(points_size, MemoryKind::kDevice);
+  // Leases: the brute force's points upload and device copy; the grid's inputs upload (and a
+  // device copy where it is not device-local); jobs upload and device; results on the device
+  // (where readback memory is not device-local) and readback: at most 6 (BufferPool::kMaxFree).
+  BufferPool::Lease points_upload, points_device, inputs_device, out_device;
+  BufferPool::Lease inputs_upload;
+  bool direct = false;
+  if (grid) {
+    inputs_upload = pool.acquire(inputs_size, MemoryKind::kUpload);
+    direct = inputs_upload->device_local;
+    if (!direct) inputs_device = pool.acquire(inputs_size, MemoryKind::kDevice);
+    auto* staged = static_cast<char*>(inputs_upload->mapped);
+    auto* xyzw = reinterpret_cast<float*>(staged);
+    for (std::size_t i = 0; 3 * i < grids.points.size(); ++i) {
+      std::copy_n(grids.points.data() + 3 * i, 3, xyzw + 4 * i);
+      xyzw[4 * i + 3] = 0.0f;
+    }
+    auto* cell_runs = reinterpret_cast<std::uint32_t*>(staged + cells_at);
+    for (std::size_t c = 0; c < grids.cell_start.size(); ++c) {
+      cell_runs[2 * c] = grids.cell_start[c];
+      // Past a grid's last entry (never fetched: the shader's cells are within the grid).
+      cell_runs[2 * c + 1] = c + 1 < grids.cell_start.size() ? grids.cell_start[c + 1] : 0u;
+    }
+  } else {
+    points_upload = pool.acquire(points_size, MemoryKind::kUpload);
+    points_device = pool.acquire(points_size, MemoryKind::kDevice);
+    auto* staged = static_cast<float*>(points_upload->mapped);
+    if (a_points > 0) std::memcpy(staged, A.data, 3 * a_points * sizeof(float));
+    if (b_points > 0) std::memcpy(staged + 3 * a_points, B.data, 3 * b_points * sizeof(float));
+  }
   BufferPool::Lease jobs_upload = pool.acquire(jobs_size, MemoryKind::kUpload);
   BufferPool::Lease jobs_device = pool.acquire(jobs_size, MemoryKind::kDevice);
-  BufferPool::Lease out_device = pool.acquire(out_size, MemoryKind::kDevice);
   BufferPool::Lease readback = pool.acquire(out_size, MemoryKind::kReadback);
-  auto* staged = static_cast<float*>(points_upload->mapped);
-  if (a_points > 0) std::memcpy(staged, A.data, 3 * a_points * sizeof(float));
-  if (b_points > 0) std::memcpy(staged + 3 * a_points, B.data, 3 * b_points * sizeof(float));
-  std::optional<BufferPool::Lease> sorted_upload, sorted_device, cells_upload, cells_device,
-      grids_upload, grids_device;
+  const bool direct_out = readback->device_local;
+  if (!direct_out) out_device = pool.acquire(out_size, MemoryKind::kDevice);
+  const VulkanBuffer& out_buf = direct_out ? *readback : *out_device;
   if (grid) {
-    sorted_upload = pool.acquire(points_size, MemoryKind::kUpload);
-    sorted_device = pool.acquire(points_size, MemoryKind::kDevice);
-    cells_upload = pool.acquire(cells_size, MemoryKind::kUpload);
-    cells_device = pool.acquire(cells_size, MemoryKind::kDevice);
-    grids_upload = pool.acquire(grids_size, MemoryKind::kUpload);
-    grids_device = pool.acquire(grids_size, MemoryKind::kDevice);
-    std::memcpy((*sorted_upload)->mapped, grids.points.data(), points_size);
-    std::memcpy((*cells_upload)->mapped, grids.cell_start.data(),
-                grids.cell_start.size() * sizeof(std::uint32_t));
-    std::memcpy((*grids_upload)->mapped, grids.grids.data(),
-                grids.grids.size() * sizeof(PointGrid));
+    const VulkanBuffer& inputs = direct ? *inputs_upload : *inputs_device;
     // Queries from the sorted copy too: neighbouring invocations then search neighbouring
     // cells, so their loops run alike (lavapipe executes 8 lanes in lock step) and hit the same
     // cache lines. The per-point minima are only summed, so their order does not matter.
-    chamfer_grid.bind({{&**sorted_device, points_size},
-                       {&**sorted_device, points_size},
-                       {&**cells_device, cells_size},
-                       {&**grids_device, grids_size},
+    chamfer_grid.bind({{&inputs, cells_at, 0},
+                       {&inputs, inputs_size - cells_at, cells_at},
                        {&*jobs_device, jobs_size},
-                       {&*out_device, out_size}});
+                       {&out_buf, out_size}});
   } else {
     chamfer.bind(
-        {{&*points_device, points_size}, {&*jobs_device, jobs_size}, {&*out_device, out_size}});
+        {{&*points_device, points_size}, {&*jobs_device, jobs_size}, {&out_buf, out_size}});
   }
 
   // Per directed job: sum of distances, sum of squared distances, max distance (double).
   std::vector<geometry::DirectedDistanceSums> sums(static_cast<std::size_t>(total_jobs));
-  bool points_copied = false;
+  std::vector<std::uint32_t> out_offsets(static_cast<std::size_t>(chunk) + 1);
+  bool inputs_copied = !grid || direct;
+  bool points_copied = grid;
   for (std::int64_t first = 0; first < total_jobs; first += chunk) {
     const std::int64_t n = std::min(chunk, total_jobs - first);
-    auto* jobs = static_cast<ChamferJob*>(jobs_upload->mapped);
     std::uint32_t out_offset = 0;
     for (std::int64_t k = 0; k < n; ++k) {
       const std::int64_t g = first + k;
       const geometry::ShapePair& p = pairs[static_cast<std::size_t>(g / 2)];
-      const std::int64_t a_first = p.a * na, b_first = a_points + p.b * nb;
-      ChamferJob& job = jobs[k];
-      job = {};
-      if (g % 2 == 0) {
-        job.query_offset = static_cast<std::uint32_t>(a_first);
-        job.query_count = static_cast<std::uint32_t>(na);
-        job.target_offset = static_cast<std::uint32_t>(grid ? A.num_shapes + p.b : b_first);
-        job.target_count = static_cast<std::uint32_t>(nb);
+      // Query and target: shape indices (grids) and their points in the A-then-B order.
+      const bool forward = g % 2 == 0;
+      const std::int64_t q_shape = forward ? p.a : A.num_shapes + p.b;
+      const std::int64_t t_shape = forward ? A.num_shapes + p.b : p.a;
+      const std::int64_t q_first = forward ? p.a * na : a_points + p.b * nb;
+      const std::int64_t t_first = forward ? a_points + p.b * nb : p.a * na;
+      const std::uint32_t q_count = static_cast<std::uint32_t>(forward ? na : nb);
+      const std::uint32_t t_count = static_cast<std::uint32_t>(forward ? nb : na);
+      out_offsets[static_cast<std::size_t>(k)] = out_offset;
+      if (grid) {
+        const PointGrid& t = grids.grids[static_cast<std::size_t>(t_shape)];
+        GridJob& job = static_cast<GridJob*>(jobs_upload->mapped)[k];
+        job.query_first = grids.grids[static_cast<std::size_t>(q_shape)].point_offset;
+        job.query_count = q_count;
+        job.out_offset = out_offset;
+        job.point_offset = t.point_offset;
+        std::copy_n(t.origin, 3, job.origin);
+        job.h = t.h;
+        std::copy_n(t.dims, 3, job.dims);
+        job.cell_offset = t.cell_offset;
       } else {
-        job.query_offset = static_cast<std::uint32_t>(b_first);
-        job.query_count = static_cast<std::uint32_t>(nb);
-        job.target_offset = static_cast<std::uint32_t>(grid ? p.a : a_first);
-        job.target_count = static_cast<std::uint32_t>(na);
+        ChamferJob& job = static_cast<ChamferJob*>(jobs_upload->mapped)[k];
+        job = {};
+        job.query_offset = static_cast<std::uint32_t>(q_first);
+        job.query_count = q_count;
+        job.target_offset = static_cast<std::uint32_t>(t_first);
+        job.target_count = t_count;
+        job.out_offset = out_offset;
       }
-      job.out_offset = out_offset;
-      out_offset += job.query_count;
+      out_offset += q_count;
     }
-    const vk::DeviceSize n_jobs = static_cast<vk::DeviceSize>(n) * sizeof(ChamferJob);
+    out_offsets[static_cast<std::size_t>(n)] = out_offset;
+    const vk::DeviceSize n_jobs = static_cast<vk::DeviceSize>(n) * job_bytes;
     const vk::DeviceSize n_out = static_cast<vk::DeviceSize>(out_offset) * sizeof(float);
     const ChamferPush push{static_cast<std::uint32_t>(groups_per_job),
                            static_cast<std::uint32_t>(n), 0u, 0u};
@@ -836,20 +900,22 @@ std::vector<geometry::ChamferHausdorff> VulkanBackend::Impl::chamfer_pairs(
       if (!points_copied) {
         cmd.copyBuffer(*points_upload->buffer, *points_device->buffer,
                        vk::BufferCopy(0, 0, points_size));
-        if (grid) {
-          cmd.copyBuffer(*(*sorted_upload)->buffer, *(*sorted_device)->buffer,
-                         vk::BufferCopy(0, 0, points_size));
-          cmd.copyBuffer(*(*cells_upload)->buffer, *(*cells_device)->buffer,
-                         vk::BufferCopy(0, 0, cells_size));
-          cmd.copyBuffer(*(*grids_upload)->buffer, *(*grids_device)->buffer,
-                         vk::BufferCopy(0, 0, grids_size));
-        }
+      }
+      if (!inputs_copied) {
+        cmd.copyBuffer(*inputs_upload->buffer, *inputs_device->buffer,
+                       vk::BufferCopy(0, 0, inputs_size));
       }
       cmd.copyBuffer(*jobs_upload->buffer, *jobs_device->buffer, vk::BufferCopy(0, 0, n_jobs));
       memory_barrier(cmd, vk::PipelineStageFlagBits::eTransfer, vk::AccessFlagBits::eTransferWrite,
                      vk::PipelineStageFlagBits::eComputeShader, vk::AccessFlagBits::eShaderRead);
       (grid ? chamfer_grid : chamfer)
           .record(cmd, push, static_cast<std::uint32_t>(n * groups_per_job));
+      if (direct_out) {
+        memory_barrier(cmd, vk::PipelineStageFlagBits::eComputeShader,
+                       vk::AccessFlagBits::eShaderWrite, vk::PipelineStageFlagBits::eHost,
+                       vk::AccessFlagBits::eHostRead);
+        return;
+      }
       memory_barrier(cmd, vk::PipelineStageFlagBits::eComputeShader,
                      vk::AccessFlagBits::eShaderWrite, vk::PipelineStageFlagBits::eTransfer,
                      vk::AccessFlagBits::eTransferRead);
@@ -857,19 +923,20 @@ std::vector<geometry::ChamferHausdorff> VulkanBackend::Impl::chamfer_pairs(
       memory_barrier(cmd, vk::PipelineStageFlagBits::eTransfer, vk::AccessFlagBits::eTransferWrite,
                      vk::PipelineStageFlagBits::eHost, vk::AccessFlagBits::eHostRead);
     });
-    points_copied = true;
+    points_copied = inputs_copied = true;
     const auto* result = static_cast<const float*>(readback->mapped);
     for (std::int64_t k = 0; k < n; ++k) {
-      const ChamferJob& job = jobs[k];
       geometry::DirectedDistanceSums& s = sums[static_cast<std::size_t>(first + k)];
-      for (std::uint32_t q = 0; q < job.query_count; ++q) {
-        const double d2 = result[job.out_offset + q];
+      const std::uint32_t begin = out_offsets[static_cast<std::size_t>(k)];
+      const std::uint32_t end = out_offsets[static_cast<std::size_t>(k) + 1];
+      for (std::uint32_t q = begin; q < end; ++q) {
+        const double d2 = result[q];
         const double d = std::sqrt(d2);
         s.sum += d;
         s.sum_sq += d2;
         s.max = std::max(s.max, d);
       }
-      s.count += job.query_count;
+      s.count += end - begin;
     }
   }
 

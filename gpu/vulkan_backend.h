@@ -46,6 +46,10 @@ struct VulkanBackendOptions {
   // the grid is 10x+ faster at 2048 points and up (docs/benchmarks.md). Both give the float32
   // minimum of the same squared distances.
   ChamferMethod chamfer_method = ChamferMethod::kAuto;
+  // Upper bound on texels of the grid method's points and cells views (all grids of a call;
+  // beyond it chamfer_hausdorff throws InputError naming the sizes); 0 = maxTexelBufferElements.
+  // Tests set it small.
+  std::int64_t max_chamfer_texels = 0;
   // Upper bound on (pair, vertex) items per fit_rotations dispatch; 0 = as many as
   // maxComputeWorkGroupCount[0] and maxStorageBufferRange allow. Tests set it small.
   std::int64_t max_fit_items_per_dispatch = 0;

@@ -7,53 +7,28 @@
 //
 // One invocation per query point; workgroups are flattened over (job, block of 64 queries) as
 // in chamfer_hausdorff.comp. No shared memory, barriers or subgroup operations.
+//
+// Written for llvmpipe (lavapipe), where this method runs: every storage-buffer load there is a
+// scalar loop over the 8 SIMD lanes with a bounds check, a texel fetch a cheaper gather (~2.5x
+// per read, docs/benchmarks.md), so every input is a texel buffer and each fetch brings what it
+// can: a whole point (xyzw), both ends of a cell's run, a third of a job. llvmpipe also runs both
+// sides of every branch under a mask and every loop at least once, so a row of the shell search
+// is one loop over at most two runs of points (a face run, or the shell's two end cells) rather
+// than an if/else around separate loops.
 
 layout(local_size_x = 64) in;
 
-struct Grid {
-  float ox;
-  float oy;
-  float oz;
-  float h;
-  uint dx;
-  uint dy;
-  uint dz;
-  uint cell_offset;   // first entry in cell_start
-  uint point_offset;  // first sorted point (in points)
-  uint count;
-  uint pad0;
-  uint pad1;
-};
-
-// The layout of chamfer_hausdorff.comp's Job (one host struct serves both), the target set
-// named by its grid.
-struct Job {
-  uint query_offset;  // first query point in `queries` (in points)
-  uint query_count;   // >= 1
-  uint grid;          // target grid
-  uint unused;
-  uint out_offset;  // first result slot of this job
-  uint pad0;
-  uint pad1;
-  uint pad2;
-};
-
-layout(std430, set = 0, binding = 0) readonly buffer Queries {
-  float queries[];
-};
-layout(std430, set = 0, binding = 1) readonly buffer Sorted {
-  float sorted[];
-};
-layout(std430, set = 0, binding = 2) readonly buffer CellStart {
-  uint cell_start[];
-};
-layout(std430, set = 0, binding = 3) readonly buffer Grids {
-  Grid grids[];
-};
-layout(std430, set = 0, binding = 4) readonly buffer Jobs {
-  Job jobs[];
-};
-layout(std430, set = 0, binding = 5) writeonly buffer Result {
+// The sorted points of every grid (A's shapes then B's), xyz (w unused); queries are read from
+// here too (the host dispatches them in sorted order).
+layout(set = 0, binding = 0) uniform samplerBuffer points;
+// Texel c = (cell_start[c], cell_start[c + 1]) of the host's cell_start (gpu/point_grid.h): one
+// fetch gives a cell's run, two a run of cells.
+layout(set = 0, binding = 1) uniform usamplerBuffer cells;
+// Three texels per job, mirrored on the host by GridJob in gpu/vulkan_backend.cpp:
+// (query_first, query_count, out_offset, point_offset), (origin.xyz, h) as float bits,
+// (dims.xyz, cell_offset). query_first and point_offset are texels of `points`.
+layout(set = 0, binding = 2) uniform usamplerBuffer jobs;
+layout(std430, set = 0, binding = 3) writeonly buffer Result {
   float result[];
 };
 
@@ -69,22 +44,6 @@ pc;
 const uint kGroup = 64u;
 const float kShellSlack = 1e-3;  // gpu/point_grid.h
 
-vec3 q;
-float best;
-uint point_base;
-
-// Points of cells [first, last] (cell_start indices): contiguous in the sorted order.
-void scan_run(uint first, uint last) {
-  const uint end = cell_start[last + 1u];
-  for (uint i = cell_start[first]; i < end; ++i) {
-    const uint k = 3u * (point_base + i);
-    const float ex = q.x - sorted[k];
-    const float ey = q.y - sorted[k + 1u];
-    const float ez = q.z - sorted[k + 2u];
-    best = min(best, ex * ex + ey * ey + ez * ez);
-  }
-}
-
 // Distance from coordinate v to the slab of cell i (origin o, side h) along one axis.
 float gap(float o, float h, int i, float v) {
   const float lo = o + float(i) * h;
@@ -96,71 +55,93 @@ void main() {
   const uint j = gl_WorkGroupID.x / pc.groups_per_job;
   if (j >= pc.num_jobs) return;
   const uint block = gl_WorkGroupID.x % pc.groups_per_job;
-  const Job job = jobs[j];
+  const int jt = 3 * int(j);
+  const uvec4 job = texelFetch(jobs, jt);
   const uint qi = block * kGroup + gl_LocalInvocationID.x;
-  if (qi >= job.query_count) return;
-  const uint at = 3u * (job.query_offset + qi);
-  q = vec3(queries[at], queries[at + 1u], queries[at + 2u]);
-  const Grid g = grids[job.grid];
-  best = uintBitsToFloat(0x7f800000u);  // +inf
-  point_base = g.point_offset;
-  if (g.count > 0u) {
-    const ivec3 dims = ivec3(g.dx, g.dy, g.dz);
-    const vec3 f = floor((q - vec3(g.ox, g.oy, g.oz)) / g.h);
-    const ivec3 c = ivec3(clamp(f, vec3(-1048576.0), vec3(1048576.0)));
-    const ivec3 below = -c, above = c - (dims - 1);
-    const int r0 =
-        max(0, max(max(max(below.x, above.x), max(below.y, above.y)), max(below.z, above.z)));
-    const vec3 origin = vec3(g.ox, g.oy, g.oz);
-    const float inf = uintBitsToFloat(0x7f800000u);
-    for (int r = r0;; ++r) {
-      const int z_end = min(c.z + r, dims.z - 1), y_end = min(c.y + r, dims.y - 1);
-      const int x0 = max(c.x - r, 0), x1 = min(c.x + r, dims.x - 1);
-      if (x0 <= x1) {
-        for (int z = max(c.z - r, 0); z <= z_end; ++z) {
-          const bool z_face = z == c.z - r || z == c.z + r;
-          const float gz = gap(origin.z, g.h, z, q.z);
-          for (int y = max(c.y - r, 0); y <= y_end; ++y) {
-            // Rows and cells that cannot hold a point nearer than best are skipped.
-            const float gy = gap(origin.y, g.h, y, q.y);
-            const float yz = gy * gy + gz * gz;
-            if (yz >= best) continue;
-            const uint row = g.cell_offset + uint(dims.x * (y + dims.y * z));
-            if (z_face || y == c.y - r || y == c.y + r) {
-              int xa = x0, xb = x1;
-              if (best < inf) {
-                const float s = sqrt(best - yz);
-                xa = max(xa, int(max(floor((q.x - s - origin.x) / g.h), -1048576.0)));
-                xb = min(xb, int(min(floor((q.x + s - origin.x) / g.h), 1048576.0)));
-              }
-              if (xa <= xb) scan_run(row + uint(xa), row + uint(xb));
-            } else {
-              const int xa = c.x - r, xb = c.x + r;
-              if (xa >= 0) {
-                const float gx = gap(origin.x, g.h, xa, q.x);
-                if (gx * gx + yz < best) scan_run(row + uint(xa), row + uint(xa));
-              }
-              if (r > 0 && xb <= dims.x - 1) {
-                const float gx = gap(origin.x, g.h, xb, q.x);
-                if (gx * gx + yz < best) scan_run(row + uint(xb), row + uint(xb));
-              }
+  if (qi >= job.y) return;
+  const vec3 q = texelFetch(points, int(job.x + qi)).xyz;
+  const vec4 box = uintBitsToFloat(texelFetch(jobs, jt + 1));
+  const uvec4 shape = texelFetch(jobs, jt + 2);
+  const vec3 origin = box.xyz;
+  const float h = box.w;
+  const int point_base = int(job.w);
+  const int cell_base = int(shape.w);
+  const ivec3 dims = ivec3(shape.xyz);
+  const float inf = uintBitsToFloat(0x7f800000u);
+  float best = inf;
+  // (An empty shape's grid is one cell with no points: the search below finds none and stops.)
+  const vec3 f = floor((q - origin) / h);
+  const ivec3 c = ivec3(clamp(f, vec3(-1048576.0), vec3(1048576.0)));
+  const ivec3 below = -c, above = c - (dims - 1);
+  const int r0 =
+      max(0, max(max(max(below.x, above.x), max(below.y, above.y)), max(below.z, above.z)));
+  for (int r = r0;; ++r) {
+    const int z_end = min(c.z + r, dims.z - 1), y_end = min(c.y + r, dims.y - 1);
+    const int x0 = max(c.x - r, 0), x1 = min(c.x + r, dims.x - 1);
+    if (x0 <= x1) {
+      for (int z = max(c.z - r, 0); z <= z_end; ++z) {
+        const bool z_face = z == c.z - r || z == c.z + r;
+        const float gz = gap(origin.z, h, z, q.z);
+        for (int y = max(c.y - r, 0); y <= y_end; ++y) {
+          // Rows and cells that cannot hold a point nearer than best are skipped.
+          const float gy = gap(origin.y, h, y, q.y);
+          const float yz = gy * gy + gz * gz;
+          if (yz >= best) continue;
+          // The row's cells xa and xb: a face of the shell takes the run xa .. xb, trimmed to
+          // the cells within sqrt(best - yz) in x; any other row its two end cells, each alone.
+          int xa, xb;
+          bool take_a, take_b;
+          const bool face = z_face || y == c.y - r || y == c.y + r;
+          if (face) {
+            xa = x0;
+            xb = x1;
+            if (best < inf) {
+              const float s = sqrt(best - yz);
+              xa = max(xa, int(max(floor((q.x - s - origin.x) / h), -1048576.0)));
+              xb = min(xb, int(min(floor((q.x + s - origin.x) / h), 1048576.0)));
             }
+            take_a = xa <= xb;
+            take_b = false;
+          } else {
+            xa = c.x - r;
+            xb = c.x + r;
+            const float ga = gap(origin.x, h, xa, q.x), gb = gap(origin.x, h, xb, q.x);
+            take_a = xa >= 0 && ga * ga + yz < best;
+            take_b = r > 0 && xb <= dims.x - 1 && gb * gb + yz < best;
+          }
+          const int row = cell_base + dims.x * (y + dims.y * z);
+          const uvec2 run_a = texelFetch(cells, row + clamp(xa, 0, dims.x - 1)).xy;
+          const uvec2 run_b = texelFetch(cells, row + clamp(xb, 0, dims.x - 1)).xy;
+          // Points [first_a, end_a) then [first_b, end_b) (both within the shape).
+          const uint first_a = run_a.x;
+          const uint end_a = take_a ? (face ? run_b.y : run_a.y) : first_a;
+          const uint first_b = run_b.x;
+          const uint end_b = take_b ? run_b.y : first_b;
+          const uint len_a = end_a - first_a;
+          const uint len = len_a + (end_b - first_b);
+          for (uint i = 0u; i < len; ++i) {
+            const uint k = i < len_a ? first_a + i : first_b + (i - len_a);
+            const vec3 p = texelFetch(points, point_base + int(k)).xyz;
+            const float ex = q.x - p.x;
+            const float ey = q.y - p.y;
+            const float ez = q.z - p.z;
+            best = min(best, ex * ex + ey * ey + ez * ez);
           }
         }
       }
-      // Distance to the nearest face of the visited block that has cells beyond it.
-      float bound = inf;
-      // (Per axis by hand: llvmpipe spills dynamically indexed vectors to memory.)
-      if (c.x - r > 0) bound = min(bound, q.x - (origin.x + float(c.x - r) * g.h));
-      if (c.x + r < dims.x - 1) bound = min(bound, origin.x + float(c.x + r + 1) * g.h - q.x);
-      if (c.y - r > 0) bound = min(bound, q.y - (origin.y + float(c.y - r) * g.h));
-      if (c.y + r < dims.y - 1) bound = min(bound, origin.y + float(c.y + r + 1) * g.h - q.y);
-      if (c.z - r > 0) bound = min(bound, q.z - (origin.z + float(c.z - r) * g.h));
-      if (c.z + r < dims.z - 1) bound = min(bound, origin.z + float(c.z + r + 1) * g.h - q.z);
-      if (bound == inf) break;  // the block covers the grid
-      bound -= kShellSlack * g.h;
-      if (bound > 0.0 && best <= bound * bound) break;
     }
+    // Distance to the nearest face of the visited block that has cells beyond it.
+    float bound = inf;
+    // (Per axis by hand: llvmpipe spills dynamically indexed vectors to memory.)
+    if (c.x - r > 0) bound = min(bound, q.x - (origin.x + float(c.x - r) * h));
+    if (c.x + r < dims.x - 1) bound = min(bound, origin.x + float(c.x + r + 1) * h - q.x);
+    if (c.y - r > 0) bound = min(bound, q.y - (origin.y + float(c.y - r) * h));
+    if (c.y + r < dims.y - 1) bound = min(bound, origin.y + float(c.y + r + 1) * h - q.y);
+    if (c.z - r > 0) bound = min(bound, q.z - (origin.z + float(c.z - r) * h));
+    if (c.z + r < dims.z - 1) bound = min(bound, origin.z + float(c.z + r + 1) * h - q.z);
+    if (bound == inf) break;  // the block covers the grid
+    bound -= kShellSlack * h;
+    if (bound > 0.0 && best <= bound * bound) break;
   }
-  result[job.out_offset + qi] = best;
+  result[job.z + qi] = best;
 }

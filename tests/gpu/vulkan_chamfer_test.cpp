@@ -25,6 +25,7 @@
 #include "geometry/error.h"
 #include "gpu/cpu_backend.h"
 #if ARAPD_WITH_VULKAN
+#include "gpu/point_grid.h"
 #include "gpu/vulkan_backend.h"
 #include "vulkan_test.h"
 #endif
@@ -213,6 +214,52 @@ TEST_F(VulkanChamfer, BothMethodsMatchCpu) {
       const geometry::RowMatrixXd m =
           backend.chamfer_hausdorff(A.view(), A.view(), ChamferMeasure::kHausdorff);
       for (std::int64_t i = 0; i < A.shapes; ++i) EXPECT_EQ(m(i, i), 0.0);
+    }
+  }
+}
+
+// The grid method reads all points and all cells of a call through one texel view each: at
+// exactly maxTexelBufferElements (forced low here) it runs and agrees with the unlimited
+// backend; one texel less is an InputError naming both sizes and the limit.
+TEST_F(VulkanChamfer, GridTexelLimitIsAnInputErrorNamingTheSizes) {
+  const Stack A = random_stack(3, 100, 51);
+  const Stack B = random_stack(2, 50, 52);
+  const std::int64_t point_texels = A.shapes * A.points + B.shapes * B.points;
+  const std::int64_t cell_texels = static_cast<std::int64_t>(
+      build_point_grids(A.data.data(), A.shapes, A.points).cell_start.size() +
+      build_point_grids(B.data.data(), B.shapes, B.points).cell_start.size());
+  const std::int64_t needed = std::max(point_texels, cell_texels);
+  const auto pairs = random_pairs(5, A.shapes, B.shapes, 53);
+  VulkanBackendOptions options;
+  options.chamfer_method = ChamferMethod::kGrid;
+  VulkanBackend unlimited(options);
+  const auto want = unlimited.chamfer_hausdorff(A.view(), B.view(), pairs);
+  options.max_chamfer_texels = needed;
+  VulkanBackend at_limit(options);
+  const auto got = at_limit.chamfer_hausdorff(A.view(), B.view(), pairs);
+  ASSERT_EQ(got.size(), want.size());
+  for (std::size_t k = 0; k < got.size(); ++k) {
+    EXPECT_EQ(got[k].chamfer, want[k].chamfer);
+    EXPECT_EQ(got[k].hausdorff, want[k].hausdorff);
+  }
+  options.max_chamfer_texels = needed - 1;
+  VulkanBackend over(options);
+  for (int form = 0; form < 2; ++form) {
+    try {
+      if (form == 0) {
+        over.chamfer_hausdorff(A.view(), B.view(), pairs);
+      } else {
+        over.chamfer_hausdorff(A.view(), B.view(), ChamferMeasure::kChamfer);
+      }
+      ADD_FAILURE() << "no InputError at " << needed - 1 << " texels";
+    } catch (const geometry::InputError& e) {
+      const std::string what = e.what();
+      EXPECT_NE(what.find(std::to_string(point_texels) + " point texels"), std::string::npos)
+          << what;
+      EXPECT_NE(what.find(std::to_string(cell_texels) + " cell texels"), std::string::npos) << what;
+      EXPECT_NE(what.find("maxTexelBufferElements of " + std::to_string(needed - 1)),
+                std::string::npos)
+          << what;
     }
   }
 }
