@@ -88,12 +88,17 @@ void check_chamfer_all(const geometry::ShapeStackView& A, const geometry::ShapeS
   for (std::int64_t k = 0; k < A.num_shapes; ++k) check_shape(A, k, "query collection");
 }
 
+bool same_collection(const geometry::ShapeStackView& A, const geometry::ShapeStackView& B) {
+  return A.data == B.data && A.num_shapes == B.num_shapes && A.num_points == B.num_points;
+}
+
 std::vector<geometry::ShapePair> all_pairs(const geometry::ShapeStackView& A,
                                            const geometry::ShapeStackView& B) {
+  const bool same = same_collection(A, B);
   std::vector<geometry::ShapePair> pairs;
   pairs.reserve(static_cast<std::size_t>(A.num_shapes * B.num_shapes));
   for (std::int64_t a = 0; a < A.num_shapes; ++a) {
-    for (std::int64_t b = 0; b < B.num_shapes; ++b) {
+    for (std::int64_t b = same ? a + 1 : 0; b < B.num_shapes; ++b) {
       pairs.push_back({static_cast<geometry::Index>(a), static_cast<geometry::Index>(b)});
     }
   }

@@ -35,7 +35,12 @@ void check_chamfer_pairs(const geometry::ShapeStackView& A, const geometry::Shap
                          const std::vector<geometry::ShapePair>& pairs);
 // The same for the all-pairs matrix: every shape of B, then every shape of A.
 void check_chamfer_all(const geometry::ShapeStackView& A, const geometry::ShapeStackView& B);
-// Every pair (a, b) of A x B, row-major: the pairs of the all-pairs matrix.
+// Whether A and B are the very same collection (same memory, shapes and points): the all-pairs
+// matrix is then symmetric with a zero diagonal, as geometry::ChamferHausdorffSolver's
+// solve(measure) computes it.
+bool same_collection(const geometry::ShapeStackView& A, const geometry::ShapeStackView& B);
+// The pairs the all-pairs matrix needs: every (a, b) of A x B, row-major; for the same
+// collection only the pairs a < b (half the work; the rest follows by symmetry).
 std::vector<geometry::ShapePair> all_pairs(const geometry::ShapeStackView& A,
                                            const geometry::ShapeStackView& B);
 

@@ -58,6 +58,19 @@ int fit_mode(geometry::FitMode mode) {
   throw std::invalid_argument("fit_rotations: invalid FitMode");
 }
 
+// The measure argument of cuda::launch_chamfer_measure (gpu/cuda/kernels.h).
+int measure_code(geometry::ChamferMeasure measure) {
+  switch (measure) {
+    case geometry::ChamferMeasure::kChamfer:
+      return 0;
+    case geometry::ChamferMeasure::kChamferSquared:
+      return 1;
+    case geometry::ChamferMeasure::kHausdorff:
+      return 2;
+  }
+  throw std::invalid_argument("chamfer_hausdorff: invalid ChamferMeasure");
+}
+
 // The message of geometry/marching_cubes.cpp for the first non-finite sample (linear index s).
 [[noreturn]] void throw_mc_value(const geometry::ScalarGridView& g, std::int64_t s) {
   const std::int64_t k = s % g.nz, r = s / g.nz;
@@ -301,6 +314,8 @@ struct CudaBackend::Impl {
   }
 
   geometry::TriMesh marching_cubes_one(const geometry::ScalarGridView& g, float iso);
+  geometry::RowMatrixXd chamfer_matrix_of_one(const geometry::ShapeStackView& A,
+                                              geometry::ChamferMeasure measure);
   std::vector<geometry::ChamferHausdorff> chamfer_pairs(
       const geometry::ShapeStackView& A, const geometry::ShapeStackView& B,
       const std::vector<geometry::ShapePair>& pairs);
@@ -371,6 +386,40 @@ geometry::TriMesh CudaBackend::Impl::marching_cubes_one(const geometry::ScalarGr
   download(mesh.F.data(), a.F, 3 * nt * sizeof(std::int32_t));
   sync("marching_cubes generate");
   return mesh;
+}
+
+// The all-pairs matrix of one collection against itself: only the pairs a < b on the device (half
+// the work; the collection uploaded once and read as both sides), their measures downloaded
+// and mirrored; the diagonal is 0, as geometry::ChamferHausdorffSolver::solve(measure) has it.
+geometry::RowMatrixXd CudaBackend::Impl::chamfer_matrix_of_one(const geometry::ShapeStackView& A,
+                                                               geometry::ChamferMeasure measure) {
+  geometry::RowMatrixXd m = geometry::RowMatrixXd::Zero(A.num_shapes, A.num_shapes);
+  const std::vector<geometry::ShapePair> pairs = all_pairs(A, A);
+  if (pairs.empty()) return m;
+  cuda::ChamferArgs a;
+  a.A = static_cast<const float*>(
+      upload(kIn, A.data, static_cast<std::size_t>(3 * A.num_shapes * A.num_points) * 4));
+  a.B = a.A;
+  std::vector<std::int32_t> flat(2 * pairs.size());
+  for (std::size_t k = 0; k < pairs.size(); ++k) {
+    flat[2 * k] = pairs[k].a;
+    flat[2 * k + 1] = pairs[k].b;
+  }
+  a.pairs = static_cast<const std::int32_t*>(
+      upload(kPairs, flat.data(), flat.size() * sizeof(std::int32_t)));
+  a.num_a = a.num_b = A.num_shapes;
+  a.na = a.nb = A.num_points;
+  a.num_pairs = static_cast<std::int64_t>(pairs.size());
+  const double* sums = chamfer_sums(a, stream);
+  double* d_out = buffer_as<double>(kOut2, pairs.size());
+  cuda::launch_chamfer_measure(a, sums, measure_code(measure), d_out, stream);
+  std::vector<double> v(pairs.size());
+  download(v.data(), d_out, v.size() * sizeof(double));
+  sync("chamfer_hausdorff (all pairs of one collection)");
+  for (std::size_t k = 0; k < pairs.size(); ++k) {
+    m(pairs[k].a, pairs[k].b) = m(pairs[k].b, pairs[k].a) = v[k];
+  }
+  return m;
 }
 
 // Both stacks uploaded once, every pair's two directed jobs on the device (sums in double),
@@ -528,6 +577,7 @@ geometry::RowMatrixXd CudaBackend::chamfer_hausdorff(const geometry::ShapeStackV
   geometry::RowMatrixXd m(A.num_shapes, B.num_shapes);
   if (m.size() == 0) return m;
   DeviceGuard guard(impl_->device);
+  if (same_collection(A, B)) return impl_->chamfer_matrix_of_one(A, measure);
   const auto* d_A = static_cast<const float*>(impl_->upload(
       Impl::kIn, A.data, static_cast<std::size_t>(3 * A.num_shapes * A.num_points) * 4));
   const auto* d_B = static_cast<const float*>(impl_->upload(
@@ -600,18 +650,7 @@ void CudaBackend::chamfer_cost_matrix_device(const float* A, std::int64_t num_a,
   if (A == nullptr || B == nullptr || out == nullptr) {
     throw geometry::InputError("chamfer_cost_matrix_device: null device pointer");
   }
-  int m = 0;
-  switch (measure) {
-    case geometry::ChamferMeasure::kChamfer:
-      m = 0;
-      break;
-    case geometry::ChamferMeasure::kChamferSquared:
-      m = 1;
-      break;
-    case geometry::ChamferMeasure::kHausdorff:
-      m = 2;
-      break;
-  }
+  const int m = measure_code(measure);
   DeviceGuard guard(impl_->device);
   const cudaStream_t s = impl_->stream_of(stream);
   cuda::ChamferArgs a;

@@ -1312,9 +1312,11 @@ geometry::RowMatrixXd VulkanBackend::chamfer_hausdorff(const geometry::ShapeStac
   check_chamfer_all(A, B);
   const std::vector<geometry::ShapePair> pairs = all_pairs(A, B);
   const std::vector<geometry::ChamferHausdorff> r = impl_->chamfer_pairs(A, B, pairs);
-  geometry::RowMatrixXd m(A.num_shapes, B.num_shapes);
+  const bool same = same_collection(A, B);  // then only a < b was computed; the diagonal is 0
+  geometry::RowMatrixXd m = geometry::RowMatrixXd::Zero(A.num_shapes, B.num_shapes);
   for (std::size_t k = 0; k < r.size(); ++k) {
     m(pairs[k].a, pairs[k].b) = geometry::chamfer_measure(r[k], measure);
+    if (same) m(pairs[k].b, pairs[k].a) = m(pairs[k].a, pairs[k].b);
   }
   return m;
 }

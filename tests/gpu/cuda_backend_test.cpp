@@ -431,6 +431,29 @@ TEST_F(CudaChamfer, AllPairsMatrixMatchesCpu) {
   }
 }
 
+// One collection against itself (same memory): only a < b on the device, mirrored, zero
+// diagonal; equal to the full computation against a copy and close to the cpu backend.
+TEST_F(CudaChamfer, AllPairsOfOneCollectionAreSymmetricWithZeroDiagonal) {
+  std::mt19937_64 rng(24);
+  const std::vector<float> A = random_stack(6, 211, rng), copy = A;
+  const ShapeStackView a{A.data(), 6, 211}, c{copy.data(), 6, 211};
+  for (geometry::ChamferMeasure m :
+       {geometry::ChamferMeasure::kChamfer, geometry::ChamferMeasure::kChamferSquared,
+        geometry::ChamferMeasure::kHausdorff}) {
+    const geometry::RowMatrixXd want = cpu_.chamfer_hausdorff(a, a, m);
+    const geometry::RowMatrixXd got = cuda_->chamfer_hausdorff(a, a, m);
+    const geometry::RowMatrixXd full = cuda_->chamfer_hausdorff(a, c, m);
+    for (Eigen::Index r = 0; r < 6; ++r) {
+      EXPECT_EQ(got(r, r), 0.0);
+      for (Eigen::Index k = 0; k < 6; ++k) {
+        EXPECT_EQ(got(r, k), got(k, r));
+        expect_near_rel(got(r, k), full(r, k), "against the full matrix");
+        expect_near_rel(got(r, k), want(r, k), "matrix entry");
+      }
+    }
+  }
+}
+
 TEST_F(CudaChamfer, BadInputsThrowTheCpuErrorKind) {
   std::mt19937_64 rng(23);
   std::vector<float> A = random_stack(2, 10, rng);

@@ -160,6 +160,32 @@ TEST_F(VulkanChamfer, AllPairsMatchPerPairAndCpu) {
   }
 }
 
+// A collection against itself (same memory, the d_W matrix of one set): only a < b is computed;
+// the matrix equals the full computation against a copy (other memory: every pair), is
+// symmetric with a zero diagonal, and matches the cpu backend.
+TEST_F(VulkanChamfer, AllPairsOfOneCollectionAreSymmetricWithZeroDiagonal) {
+  const Stack A = random_stack(6, 517, 120);
+  const Stack copy = A;
+  for (ChamferMeasure measure :
+       {ChamferMeasure::kChamfer, ChamferMeasure::kChamferSquared, ChamferMeasure::kHausdorff}) {
+    const bool squared = measure == ChamferMeasure::kChamferSquared;
+    const geometry::RowMatrixXd got = vulkan_->chamfer_hausdorff(A.view(), A.view(), measure);
+    const geometry::RowMatrixXd full = vulkan_->chamfer_hausdorff(A.view(), copy.view(), measure);
+    const geometry::RowMatrixXd want = cpu_.chamfer_hausdorff(A.view(), A.view(), measure);
+    ASSERT_EQ(got.rows(), 6);
+    ASSERT_EQ(got.cols(), 6);
+    for (Eigen::Index a = 0; a < 6; ++a) {
+      EXPECT_EQ(got(a, a), 0.0);
+      EXPECT_EQ(full(a, a), 0.0);  // every point is its own nearest neighbour
+      for (Eigen::Index b = 0; b < 6; ++b) {
+        EXPECT_EQ(got(a, b), got(b, a));
+        EXPECT_EQ(got(a, b), full(std::min(a, b), std::max(a, b))) << a << ", " << b;
+        EXPECT_NEAR(got(a, b), want(a, b), tolerance(want(a, b), squared)) << a << ", " << b;
+      }
+    }
+  }
+}
+
 #if ARAPD_WITH_VULKAN
 TEST_F(VulkanChamfer, ChunkedDispatchesMatch) {
   VulkanBackendOptions options;
