@@ -33,15 +33,16 @@ namespace {
 // Host mirror of the push-constant block of shaders/percentile.comp (and of
 // shaders/percentile_fallback.comp, where `rows` counts the flagged rows it is given).
 struct PercentilePush {
-  std::uint32_t cols;  // values per row
-  std::uint32_t rank;  // 0-based rank to select
-  std::uint32_t rows;  // rows (workgroups) in this dispatch
-  std::uint32_t pad;
+  std::uint32_t cols;   // values per row
+  std::uint32_t rank;   // 0-based rank to select
+  std::uint32_t rows;   // rows (workgroups) in this dispatch
+  std::uint32_t first;  // words before the first row in the input binding (its start is aligned)
 };
 static_assert(sizeof(PercentilePush) == 16,
               "must match the push_constant block of percentile.comp");
 
-constexpr std::uint32_t kPercentileGroup = 64;  // local_size_x of percentile.comp
+// The larger local_size_x of percentile.comp (32) and percentile_fallback.comp (64).
+constexpr std::uint32_t kPercentileGroup = 64;
 // What percentile.comp writes for a row whose sample window missed the rank (kFallback there): a
 // NaN payload that no result has, so the host can pick those rows out of the results.
 constexpr std::uint32_t kPercentileFallback = 0xffffffffu;
@@ -366,7 +367,11 @@ struct VulkanBackend::Impl {
   VulkanBackendOptions options;
   VulkanContext context;
   BufferPool pool{context};
-  ComputePipeline percentile{context, shaders::kPercentileSpv, 2, sizeof(PercentilePush)};
+  ComputePipeline percentile{
+      context,
+      shaders::kPercentileSpv,
+      {{vk::DescriptorType::eUniformTexelBuffer, vk::Format::eR32G32B32A32Uint}, {}},
+      sizeof(PercentilePush)};
   ComputePipeline percentile_fallback{context, shaders::kPercentileFallbackSpv, 3,
                                       sizeof(PercentilePush)};
   ComputePipeline chamfer{context, shaders::kChamferHausdorffSpv, 3, sizeof(ChamferPush)};
@@ -980,65 +985,112 @@ void VulkanBackend::percentile(const float* values, std::int64_t rows, std::int6
   std::int64_t k = static_cast<std::int64_t>(std::ceil(exact - 1e-9 * std::max(1.0, exact)));
   k = std::clamp<std::int64_t>(k, 1, cols);
 
-  // The shader reads the rows as uvec4, so the input binding is padded to a multiple of 16 bytes
-  // (the padding words are never used), within maxStorageBufferRange rounded down likewise.
-  constexpr std::int64_t kQuadBytes = 16;
+  // percentile.comp reads the rows through a rgba32ui texel view (four words a texel), the
+  // fallback through a storage binding of the same bytes: a binding starts at an `align`-byte
+  // offset, so a chunk's first row starts up to align - 4 bytes into it (PercentilePush::first),
+  // and it covers whole texels, within maxTexelBufferElements and maxStorageBufferRange.
+  constexpr std::int64_t kTexelBytes = 16;
   const vk::PhysicalDeviceLimits& limits = impl_->context.limits();
+  const std::int64_t align = static_cast<std::int64_t>(std::max<vk::DeviceSize>(
+      {kTexelBytes, limits.minTexelBufferOffsetAlignment, limits.minStorageBufferOffsetAlignment}));
+  std::int64_t max_texels = std::min<std::int64_t>(limits.maxTexelBufferElements, 0x7fffffff);
+  if (impl_->options.max_percentile_texels > 0) {
+    max_texels = std::min(max_texels, impl_->options.max_percentile_texels);
+  }
+  const std::int64_t range =
+      std::min<std::int64_t>(limits.maxStorageBufferRange, max_texels * kTexelBytes) / kTexelBytes *
+      kTexelBytes;
   const std::int64_t row_bytes = cols * static_cast<std::int64_t>(sizeof(float));
-  const std::int64_t range = limits.maxStorageBufferRange / kQuadBytes * kQuadBytes;
-  if (row_bytes > range) {
-    throw geometry::InputError("percentile: a row of " + std::to_string(cols) +
-                               " values exceeds the device's maxStorageBufferRange of " +
-                               std::to_string(range) + " bytes on the Vulkan backend");
+  const std::int64_t slack = align - static_cast<std::int64_t>(sizeof(float));
+  if (row_bytes + slack > range) {
+    throw geometry::InputError(
+        "percentile: a row of " + std::to_string(cols) + " values exceeds the " +
+        std::to_string(range - slack) + " bytes a binding takes on this device (" +
+        "maxStorageBufferRange, maxTexelBufferElements of 16 bytes) on the Vulkan backend");
   }
   std::int64_t chunk =
-      std::min<std::int64_t>({rows, limits.maxComputeWorkGroupCount[0], range / row_bytes,
+      std::min<std::int64_t>({rows, limits.maxComputeWorkGroupCount[0], (range - slack) / row_bytes,
                               std::max<std::int64_t>(1, kMaxChunkBytes / row_bytes)});
   if (impl_->options.max_rows_per_dispatch > 0) {
     chunk = std::min(chunk, impl_->options.max_rows_per_dispatch);
   }
 
-  const vk::DeviceSize in_bytes =
-      static_cast<vk::DeviceSize>((chunk * row_bytes + kQuadBytes - 1) / kQuadBytes * kQuadBytes);
-  const vk::DeviceSize out_bytes = static_cast<vk::DeviceSize>(chunk) * sizeof(float);
+  // The input: where the device can import the caller's array as device-local memory
+  // (lavapipe), the kernel reads it in place, with no copy at all (the 55 MB staging memcpy
+  // was ~10 ms of the call at the benchmark size, on one thread); else chunk by chunk through
+  // a staging buffer, bound directly where its memory is device-local, else copied to the
+  // device. The results go to the readback buffer directly where that is device-local.
+  const std::int64_t chunk_bytes =
+      (chunk * row_bytes + kTexelBytes - 1) / kTexelBytes * kTexelBytes;
   BufferPool& pool = impl_->pool;
-  BufferPool::Lease upload = pool.acquire(in_bytes, MemoryKind::kUpload);
-  // Where the staging memory is device-local too (lavapipe, unified memory), the kernel reads it
-  // directly: no device copy of the input (55 MB at the benchmark size). Host writes made before
-  // a submission are visible to it without a barrier.
-  const bool direct = upload->device_local;
-  BufferPool::Lease device_in;
-  if (!direct) device_in = pool.acquire(in_bytes, MemoryKind::kDevice);
-  const VulkanBuffer& input = direct ? *upload : *device_in;
-  BufferPool::Lease device_out = pool.acquire(out_bytes, MemoryKind::kDevice);
+  std::optional<HostImport> imported;
+  if (impl_->options.import_host_memory) {
+    imported =
+        import_host_memory(impl_->context, values, static_cast<vk::DeviceSize>(rows * row_bytes));
+    if (imported && imported->buffer.size % kTexelBytes != 0) imported.reset();
+  }
+  BufferPool::Lease upload, device_in;
+  if (!imported) {
+    upload = pool.acquire(static_cast<vk::DeviceSize>(chunk_bytes), MemoryKind::kUpload);
+    if (!upload->device_local) {
+      device_in = pool.acquire(static_cast<vk::DeviceSize>(chunk_bytes), MemoryKind::kDevice);
+    }
+  }
+  const bool copy_in = !imported && !upload->device_local;
+  const VulkanBuffer& input = imported ? imported->buffer : copy_in ? *device_in : *upload;
+  const vk::DeviceSize out_bytes = static_cast<vk::DeviceSize>(chunk) * sizeof(float);
   BufferPool::Lease readback = pool.acquire(out_bytes, MemoryKind::kReadback);
-  impl_->percentile.bind({{&input, in_bytes}, {&*device_out, out_bytes}});
+  BufferPool::Lease device_out;
+  if (!readback->device_local) device_out = pool.acquire(out_bytes, MemoryKind::kDevice);
+  const VulkanBuffer& output = readback->device_local ? *readback : *device_out;
+  // Makes the results of the dispatches recorded before visible to the host.
+  const auto finish = [&](const vk::raii::CommandBuffer& cmd, vk::DeviceSize n_out) {
+    if (readback->device_local) {
+      memory_barrier(cmd, vk::PipelineStageFlagBits::eComputeShader,
+                     vk::AccessFlagBits::eShaderWrite, vk::PipelineStageFlagBits::eHost,
+                     vk::AccessFlagBits::eHostRead);
+      return;
+    }
+    memory_barrier(cmd, vk::PipelineStageFlagBits::eComputeShader, vk::AccessFlagBits::eShaderWrite,
+                   vk::PipelineStageFlagBits::eTransfer, vk::AccessFlagBits::eTransferRead);
+    cmd.copyBuffer(*device_out->buffer, *readback->buffer, vk::BufferCopy(0, 0, n_out));
+    memory_barrier(cmd, vk::PipelineStageFlagBits::eTransfer, vk::AccessFlagBits::eTransferWrite,
+                   vk::PipelineStageFlagBits::eHost, vk::AccessFlagBits::eHostRead);
+  };
 
   for (std::int64_t first = 0; first < rows; first += chunk) {
     const std::int64_t n = std::min(chunk, rows - first);
-    const vk::DeviceSize n_in = static_cast<vk::DeviceSize>(n * row_bytes);
     const vk::DeviceSize n_out = static_cast<vk::DeviceSize>(n) * sizeof(float);
-    std::memcpy(upload->mapped, values + first * cols, n_in);
+    std::int64_t at = 0;  // the chunk's first byte in `input`
+    if (imported) {
+      at = static_cast<std::int64_t>(imported->offset) + first * row_bytes;
+    } else {
+      std::memcpy(upload->mapped, values + first * cols, static_cast<std::size_t>(n * row_bytes));
+    }
+    const std::int64_t offset = at / align * align;
+    const std::int64_t bytes =
+        (at - offset + n * row_bytes + kTexelBytes - 1) / kTexelBytes * kTexelBytes;
+    const ComputePipeline::Binding in_binding{&input, static_cast<vk::DeviceSize>(bytes),
+                                              static_cast<vk::DeviceSize>(offset)};
+    const ComputePipeline::Binding out_binding{&output, out_bytes};
+    impl_->percentile.bind({in_binding, out_binding});
     const PercentilePush push{static_cast<std::uint32_t>(cols), static_cast<std::uint32_t>(k - 1),
-                              static_cast<std::uint32_t>(n), 0u};
+                              static_cast<std::uint32_t>(n),
+                              static_cast<std::uint32_t>((at - offset) / 4)};
     impl_->context.submit_and_wait([&](const vk::raii::CommandBuffer& cmd) {
-      if (!direct) {
-        cmd.copyBuffer(*upload->buffer, *device_in->buffer, vk::BufferCopy(0, 0, n_in));
+      if (copy_in) {
+        cmd.copyBuffer(*upload->buffer, *device_in->buffer,
+                       vk::BufferCopy(0, 0, static_cast<vk::DeviceSize>(bytes)));
         memory_barrier(cmd, vk::PipelineStageFlagBits::eTransfer,
                        vk::AccessFlagBits::eTransferWrite,
                        vk::PipelineStageFlagBits::eComputeShader, vk::AccessFlagBits::eShaderRead);
       }
       impl_->percentile.record(cmd, push, static_cast<std::uint32_t>(n));
-      memory_barrier(cmd, vk::PipelineStageFlagBits::eComputeShader,
-                     vk::AccessFlagBits::eShaderWrite, vk::PipelineStageFlagBits::eTransfer,
-                     vk::AccessFlagBits::eTransferRead);
-      cmd.copyBuffer(*device_out->buffer, *readback->buffer, vk::BufferCopy(0, 0, n_out));
-      memory_barrier(cmd, vk::PipelineStageFlagBits::eTransfer, vk::AccessFlagBits::eTransferWrite,
-                     vk::PipelineStageFlagBits::eHost, vk::AccessFlagBits::eHostRead);
+      finish(cmd, n_out);
     });
     // Rows whose sample window missed the rank come back flagged; the exact radix select runs
     // over those rows only, in a second submission (none on typical data). The chunk's input is
-    // still in place (upload, and device_in where it was copied).
+    // still in place (the caller's array, or upload, and device_in where it was copied).
     std::vector<std::uint32_t> flagged;
     const auto* words = static_cast<const std::uint32_t*>(readback->mapped);
     for (std::int64_t i = 0; i < n; ++i) {
@@ -1048,20 +1100,13 @@ void VulkanBackend::percentile(const float* values, std::int64_t rows, std::int6
       const vk::DeviceSize list_bytes = flagged.size() * sizeof(std::uint32_t);
       BufferPool::Lease list = pool.acquire(list_bytes, MemoryKind::kUpload);
       std::memcpy(list->mapped, flagged.data(), list_bytes);
-      impl_->percentile_fallback.bind(
-          {{&input, in_bytes}, {&*device_out, out_bytes}, {&*list, list_bytes}});
+      impl_->percentile_fallback.bind({in_binding, out_binding, {&*list, list_bytes}});
       const PercentilePush fallback_push{push.cols, push.rank,
-                                         static_cast<std::uint32_t>(flagged.size()), 0u};
+                                         static_cast<std::uint32_t>(flagged.size()), push.first};
       impl_->context.submit_and_wait([&](const vk::raii::CommandBuffer& cmd) {
         impl_->percentile_fallback.record(cmd, fallback_push,
                                           static_cast<std::uint32_t>(flagged.size()));
-        memory_barrier(cmd, vk::PipelineStageFlagBits::eComputeShader,
-                       vk::AccessFlagBits::eShaderWrite, vk::PipelineStageFlagBits::eTransfer,
-                       vk::AccessFlagBits::eTransferRead);
-        cmd.copyBuffer(*device_out->buffer, *readback->buffer, vk::BufferCopy(0, 0, n_out));
-        memory_barrier(cmd, vk::PipelineStageFlagBits::eTransfer,
-                       vk::AccessFlagBits::eTransferWrite, vk::PipelineStageFlagBits::eHost,
-                       vk::AccessFlagBits::eHostRead);
+        finish(cmd, n_out);
       });
     }
     std::memcpy(out + first, readback->mapped, n_out);

@@ -39,6 +39,13 @@ struct VulkanBackendOptions {
   // Upper bound on rows per percentile dispatch; 0 = as many as maxComputeWorkGroupCount[0] and
   // maxStorageBufferRange allow. Tests set it small to exercise the chunking.
   std::int64_t max_rows_per_dispatch = 0;
+  // Upper bound on texels (16 bytes) of the percentile input view, which bounds rows per
+  // dispatch too; 0 = maxTexelBufferElements. Tests set it small.
+  std::int64_t max_percentile_texels = 0;
+  // Let percentile read the caller's array in place where the device can import host memory
+  // as device-local memory (VK_EXT_external_memory_host: lavapipe), instead of copying it into
+  // a staging buffer. Tests turn it off to cover the staging path on such devices.
+  bool import_host_memory = true;
   // Upper bound on directed chamfer_hausdorff jobs (one set against another; two per pair) per
   // dispatch; 0 = as many as maxComputeWorkGroupCount[0] and maxStorageBufferRange allow.
   std::int64_t max_chamfer_jobs_per_dispatch = 0;

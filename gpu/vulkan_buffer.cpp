@@ -1,6 +1,7 @@
 #include "gpu/vulkan_buffer.h"
 
 #include <algorithm>
+#include <cstdint>
 
 namespace arapd::gpu {
 
@@ -38,6 +39,52 @@ VulkanBuffer make_buffer(const VulkanContext& context, vk::DeviceSize bytes, Mem
   out.memory = vk::raii::DeviceMemory(context.device(), vk::MemoryAllocateInfo(req.size, type));
   out.buffer.bindMemory(*out.memory, 0);
   if (kind != MemoryKind::kDevice) out.mapped = out.memory.mapMemory(0, bytes);
+  return out;
+}
+
+std::optional<HostImport> import_host_memory(const VulkanContext& context, const void* data,
+                                             vk::DeviceSize bytes) {
+  const vk::DeviceSize align = context.host_import_alignment();
+  if (align == 0 || data == nullptr || bytes == 0) return std::nullopt;
+  constexpr auto kHandle = vk::ExternalMemoryHandleTypeFlagBits::eHostAllocationEXT;
+  const auto address = reinterpret_cast<std::uintptr_t>(data);
+  const std::uintptr_t start = address / align * align;
+  HostImport out;
+  out.offset = address - start;
+  const vk::DeviceSize size = (out.offset + bytes + align - 1) / align * align;
+  // The import takes a non-const pointer; the buffer is only ever read (a kernel input).
+  void* host = reinterpret_cast<void*>(start);
+  try {
+    const std::uint32_t host_types =
+        context.device().getMemoryHostPointerPropertiesEXT(kHandle, host).memoryTypeBits;
+    const vk::StructureChain<vk::BufferCreateInfo, vk::ExternalMemoryBufferCreateInfo> info(
+        vk::BufferCreateInfo(
+            {}, size,
+            vk::BufferUsageFlagBits::eStorageBuffer | vk::BufferUsageFlagBits::eUniformTexelBuffer,
+            vk::SharingMode::eExclusive),
+        vk::ExternalMemoryBufferCreateInfo(kHandle));
+    out.buffer.buffer = vk::raii::Buffer(context.device(), info.get<vk::BufferCreateInfo>());
+    out.buffer.size = size;
+    const vk::MemoryRequirements req = out.buffer.buffer.getMemoryRequirements();
+    if (req.size > size || size % req.alignment != 0) return std::nullopt;
+    const std::uint32_t types = req.memoryTypeBits & host_types;
+    std::optional<std::uint32_t> type;
+    for (std::uint32_t t = 0; t < 32 && !type; ++t) {
+      if ((types & (1u << t)) &&
+          (context.memory_type_flags(t) & vk::MemoryPropertyFlagBits::eDeviceLocal)) {
+        type = t;
+      }
+    }
+    if (!type) return std::nullopt;  // a discrete GPU: staging and a device copy read faster
+    const vk::StructureChain<vk::MemoryAllocateInfo, vk::ImportMemoryHostPointerInfoEXT> alloc(
+        vk::MemoryAllocateInfo(size, *type), vk::ImportMemoryHostPointerInfoEXT(kHandle, host));
+    out.buffer.memory =
+        vk::raii::DeviceMemory(context.device(), alloc.get<vk::MemoryAllocateInfo>());
+    out.buffer.buffer.bindMemory(*out.buffer.memory, 0);
+    out.buffer.device_local = true;
+  } catch (const vk::SystemError&) {
+    return std::nullopt;  // memory the driver cannot import: stage it instead
+  }
   return out;
 }
 

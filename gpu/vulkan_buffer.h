@@ -11,6 +11,7 @@
 
 #include <cstdint>
 #include <memory>
+#include <optional>
 #include <vector>
 
 #include <vulkan/vulkan_raii.hpp>
@@ -36,6 +37,19 @@ struct VulkanBuffer {
 
 // Allocates a buffer of `bytes` (> 0) of `kind`.
 VulkanBuffer make_buffer(const VulkanContext& context, vk::DeviceSize bytes, MemoryKind kind);
+
+// A kernel input read from the caller's memory in place (VK_EXT_external_memory_host): a buffer
+// over the whole import-aligned pages that hold [data, data + bytes), which start `offset` bytes
+// before data. Made only where the context offers the extension and the imported memory is
+// device-local (lavapipe: the kernel then reads the caller's array with no copy at all), else
+// nullopt, and the caller stages the data as usual. Usable as a storage or uniform texel buffer,
+// read only; the memory must stay valid and unchanged while submitted work reads it.
+struct HostImport {
+  VulkanBuffer buffer;  // mapped = null (the caller has the address)
+  vk::DeviceSize offset = 0;
+};
+std::optional<HostImport> import_host_memory(const VulkanContext& context, const void* data,
+                                             vk::DeviceSize bytes);
 
 // Hands out buffers of a kind and at least a size; a released buffer is kept for the next
 // request it fits (at most kMaxFree idle buffers are kept; beyond that the oldest idle one is

@@ -5,6 +5,7 @@
 #include <cstdlib>
 #include <optional>
 #include <stdexcept>
+#include <string>
 
 namespace arapd::gpu {
 namespace {
@@ -159,9 +160,25 @@ VulkanContext::VulkanContext() {
   selection_reason_ = reason;
   queue_family_ = *compute_family(physical_device_);
 
+  // VK_EXT_external_memory_host, where offered, lets a kernel read the caller's array in place
+  // (VulkanContext::host_import_alignment).
+  std::vector<const char*> extensions;
+  for (const vk::ExtensionProperties& e : physical_device_.enumerateDeviceExtensionProperties()) {
+    if (std::string(e.extensionName.data()) == VK_EXT_EXTERNAL_MEMORY_HOST_EXTENSION_NAME) {
+      extensions.push_back(VK_EXT_EXTERNAL_MEMORY_HOST_EXTENSION_NAME);
+      host_import_alignment_ =
+          physical_device_
+              .getProperties2<vk::PhysicalDeviceProperties2,
+                              vk::PhysicalDeviceExternalMemoryHostPropertiesEXT>()
+              .get<vk::PhysicalDeviceExternalMemoryHostPropertiesEXT>()
+              .minImportedHostPointerAlignment;
+    }
+  }
+
   const float priority = 1.0f;
   const vk::DeviceQueueCreateInfo queue_info({}, queue_family_, 1, &priority);
-  device_ = vk::raii::Device(physical_device_, vk::DeviceCreateInfo({}, queue_info));
+  device_ =
+      vk::raii::Device(physical_device_, vk::DeviceCreateInfo({}, queue_info, {}, extensions));
   queue_ = vk::raii::Queue(device_, queue_family_, 0);
   command_pool_ = vk::raii::CommandPool(
       device_,

@@ -44,6 +44,10 @@ class VulkanContext {
     return memory_properties_.memoryTypes[type].propertyFlags;
   }
 
+  // minImportedHostPointerAlignment where the device offers VK_EXT_external_memory_host (it is
+  // then enabled), else 0: see import_host_memory in gpu/vulkan_buffer.h.
+  vk::DeviceSize host_import_alignment() const { return host_import_alignment_; }
+
   // Records commands with `record` into the context's command buffer, submits them to the
   // compute queue and waits for completion (one-shot: the buffer is reset for the next call).
   void submit_and_wait(const std::function<void(const vk::raii::CommandBuffer&)>& record);
@@ -57,6 +61,7 @@ class VulkanContext {
   VulkanDeviceInfo info_;
   std::string selection_reason_;
   std::uint32_t queue_family_ = 0;
+  vk::DeviceSize host_import_alignment_ = 0;
   vk::raii::Device device_{nullptr};
   vk::raii::Queue queue_{nullptr};
   vk::raii::CommandPool command_pool_{nullptr};

@@ -14,21 +14,22 @@
 //  1. A strided sample of kSample keys (kPerLane per invocation, in registers). A few 8-bucket
 //     steps over the sample's key range narrow [lo, hi] until it brackets the sample ranks
 //     rank * kSample / cols -/+ 3 binomial standard deviations (+ 3), widened to whole buckets.
-//  2. ONE pass over the row (read as uvec4): count the keys below lo, append the keys in
+//  2. ONE pass over the row (four words a texel fetch): count the keys below lo, append the keys in
 //     [lo, hi] to the invocation's own list in shared memory (kCap each: no atomics, no
 //     cross-lane traffic), and count them in 8 buckets of [lo, hi] (the first step of 3.).
 //  3. If the rank falls inside the window and no list overflowed, 8-bucket steps on the
 //     candidates narrow it (each step drops the candidates outside the bucket kept by the step
 //     before) until the bucket holding the rank is one key or holds at most kFinal candidates;
 //     those are gathered into one shared array and ranked against each other in ONE step (each
-//     invocation counts the candidates below and equal to its own: uniform loops, no
-//     reductions), which replaces the ~5 further steps and reductions that narrowing the key
-//     range down to a single key took. Otherwise (an unrepresentative sample, heavy ties at
-//     the rank) the row is flagged (kFallback) and the host runs the exact radix select of
-//     shaders/percentile_fallback.comp over the flagged rows only, in a second dispatch:
+//     of the first kRankers invocations counts the candidates below and equal to each of its
+//     own: uniform loops, no reductions), which replaces the ~5 further steps and reductions that
+//     narrowing the key range down to a single key took. Otherwise (an unrepresentative sample,
+//     heavy ties at the rank) the row is flagged (kFallback) and the host runs the exact radix
+//     select of shaders/percentile_fallback.comp over the flagged rows only, in a second dispatch:
 //     correct for every input, just slower. It is a separate shader because lavapipe runs
 //     both sides of every branch: inlined here, the never-taken path cost 8-10 ms per call.
-// Rows of at most kDirect values skip the sample: the whole row is the window.
+// Rows of at most kDirect values skip the sample: the whole row is the window. The host may
+// bind the caller's array itself (imported host memory), so a row starts at any word: `first`.
 //
 // Shaped by Mesa's lavapipe (llvmpipe), which runs a workgroup as 8-lane SIMD subgroups on one
 // CPU thread and executes every shared-memory access and atomic lane by lane: shared atomics
@@ -42,31 +43,38 @@
 // operations (basic, arithmetic) serve
 // only for reductions; nothing depends on the subgroup size.
 
-layout(local_size_x = 64) in;
+// 32 invocations a row, not 64: lavapipe pays per subgroup for every reduction, barrier and
+// per-row step (bracketing, bucket picks), so fewer subgroups with more elements each cost
+// ~19 % less CPU time per call (2000 x 6890, one thread: 64 -> 95 ms, 32 -> 77 ms, 16 -> 76 ms).
+layout(local_size_x = 32) in;
 
-// Floats as raw bits, four per element: reading them as uint keeps NaN payloads and -0
-// exactly. The host pads the buffer to a multiple of 16 bytes; words outside the row are
-// masked out.
-layout(std430, set = 0, binding = 0) readonly buffer Values { uvec4 quads[]; };
-layout(std430, set = 0, binding = 0) readonly buffer Words { uint words[]; };  // same buffer
-layout(std430, set = 0, binding = 1) writeonly buffer Result { uint result[]; };
+// Floats as raw bits, four per texel (a rgba32ui view): reading them as uint keeps NaN payloads
+// and -0 exactly. A texel fetch, not a storage-buffer load: llvmpipe turns every storage load
+// into a bounds-checked scalar loop over the lanes, a texel fetch costs ~2.5x less. The host
+// pads the view to whole texels; words outside the row are masked out.
+layout(set = 0, binding = 0) uniform usamplerBuffer quads;
+layout(std430, set = 0, binding = 1) writeonly buffer Result {
+  uint result[];
+};
 
 // Mirrored on the host by PercentilePush in gpu/vulkan_backend.cpp.
 layout(push_constant) uniform Push {
-  uint cols;  // values per row (>= 1)
-  uint rank;  // 0-based rank to select, < cols
-  uint rows;  // rows in this dispatch (one workgroup each)
-  uint pad;
-} pc;
+  uint cols;   // values per row (>= 1)
+  uint rank;   // 0-based rank to select, < cols
+  uint rows;   // rows in this dispatch (one workgroup each)
+  uint first;  // words before the first row in binding 0 (the host aligns the binding)
+}
+pc;
 
-const uint kGroup = 64u;                  // = local_size_x
-const uint kCap = 48u;                    // window candidates per invocation
-const uint kPerLane = 16u;                // sample keys per invocation
+const uint kGroup = 32u;                  // = local_size_x
+const uint kCap = 96u;                    // window candidates per invocation
+const uint kPerLane = 32u;                // sample keys per invocation
 const uint kSample = kGroup * kPerLane;   // 1024
 const uint kDirect = kGroup * kCap / 2u;  // rows this short are their own window
 const uint kNanKey = 0xffffffffu;         // every NaN, after +inf (0xff800000)
 const uint kFinal = 32u;                  // candidates few enough to rank in one step
-const uint kFinalPerLane = (kFinal + kGroup - 1u) / kGroup;
+const uint kRankers = 8u;  // invocations that rank them (one 8-lane subgroup on lavapipe)
+const uint kFinalPerLane = (kFinal + kRankers - 1u) / kRankers;
 // Result of a row that needs the exact path: a NaN with a payload value_of never returns (it
 // returns only the canonical quiet NaN), so it cannot be mistaken for a result.
 const uint kFallback = 0xffffffffu;
@@ -86,7 +94,9 @@ uint value_of(uint key) {
   return (key & 0x80000000u) != 0u ? (key ^ 0x80000000u) : ~key;
 }
 
-uint word_at(uint i) { return words[i]; }
+uint word_at(uint i) {
+  return texelFetch(quads, int(i >> 2u))[i & 3u];
+}
 
 // Workgroup-wide reductions: one shared slot per subgroup, one barrier. `parity` alternates the
 // slot array, so the next reduction may write while a slower subgroup still reads this one.
@@ -152,10 +162,9 @@ void count_bucket(inout uvec2 acc, uint digit) {
 // The 8 bucket counts widened to 16-bit fields of a uvec4 (bucket 2j in the low half of
 // component j, 2j + 1 in the high half), the layout of the workgroup totals (below 65536).
 uvec4 widen_buckets(uvec2 acc) {
-  const uvec4 lo8 = uvec4(acc.x & 0xffu, (acc.x >> 16u) & 0xffu, acc.y & 0xffu,
-                          (acc.y >> 16u) & 0xffu);
-  const uvec4 hi8 = uvec4((acc.x >> 8u) & 0xffu, acc.x >> 24u, (acc.y >> 8u) & 0xffu,
-                          acc.y >> 24u);
+  const uvec4 lo8 =
+      uvec4(acc.x & 0xffu, (acc.x >> 16u) & 0xffu, acc.y & 0xffu, (acc.y >> 16u) & 0xffu);
+  const uvec4 hi8 = uvec4((acc.x >> 8u) & 0xffu, acc.x >> 24u, (acc.y >> 8u) & 0xffu, acc.y >> 24u);
   return lo8 | (hi8 << 16u);
 }
 
@@ -164,7 +173,9 @@ uvec4 bucket_totals(uvec2 acc, inout uint parity) {
   return workgroup_add(widen_buckets(acc), parity);
 }
 
-uint bucket(uvec4 totals, uint j) { return (totals[j >> 1u] >> ((j & 1u) * 16u)) & 0xffffu; }
+uint bucket(uvec4 totals, uint j) {
+  return (totals[j >> 1u] >> ((j & 1u) * 16u)) & 0xffffu;
+}
 
 // The last bucket t with (keys in buckets < t) <= r; `before` returns that count.
 uint bucket_of_rank(uvec4 totals, uint r, out uint before) {
@@ -187,7 +198,7 @@ void main() {
   const uint tid = gl_LocalInvocationID.x;
   const uint n = pc.cols;
   const uint rank = pc.rank;
-  const uint base = row * n;
+  const uint base = pc.first + row * n;  // the row's first word
   uint parity = 0u;
 
   // 1. The window [lo, hi] from the sample (or the whole key range for short rows).
@@ -247,7 +258,7 @@ void main() {
   uvec2 acc = uvec2(0u);  // bucket counts (valid unless this list overflows)
   const uint end = base + n;
   for (uint qi = base / 4u + tid; qi * 4u < end; qi += kGroup) {
-    const uvec4 u = quads[qi];
+    const uvec4 u = texelFetch(quads, int(qi));
     const uint i = qi * 4u;
     for (uint c = 0u; c < 4u; ++c) {
       if (i + c >= base && i + c < end) {
@@ -265,8 +276,8 @@ void main() {
   uvec4 counts;     // keys below the window, in it, lists overflowed
   uvec4 totals;     // keys in each of the 8 buckets of the window
   uvec4 before_me;  // the same, over the invocations before this one
-  workgroup_scan(uvec4(below, fill, fill > kCap ? 1u : 0u, 0u), widen_buckets(acc), parity,
-                 counts, totals, before_me);
+  workgroup_scan(uvec4(below, fill, fill > kCap ? 1u : 0u, 0u), widen_buckets(acc), parity, counts,
+                 totals, before_me);
 
   if (counts.z != 0u || rank < counts.x || rank - counts.x >= counts.y) {
     // Uniform: the window missed or overflowed. Flag the row; the host runs the exact radix
@@ -332,15 +343,19 @@ void main() {
     }
   }
   barrier();
+  // Only the first kRankers invocations rank, kFinalPerLane candidates each: the others' loop
+  // has no trips, which lavapipe turns into one masked trip, so the c shared-memory loads (each
+  // executed lane by lane even at a uniform address) are paid by one subgroup instead of four.
   uint mine[kFinalPerLane];
   uint less[kFinalPerLane];
   uint equal[kFinalPerLane];
   for (uint i = 0u; i < kFinalPerLane; ++i) {
-    mine[i] = fin[min(tid + i * kGroup, c - 1u)];
+    mine[i] = fin[min(tid + i * kRankers, c - 1u)];
     less[i] = 0u;
     equal[i] = 0u;
   }
-  for (uint j = 0u; j < c; ++j) {
+  const uint trips = tid < kRankers ? c : 0u;
+  for (uint j = 0u; j < trips; ++j) {
     const uint v = fin[j];
     for (uint i = 0u; i < kFinalPerLane; ++i) {
       less[i] += v < mine[i] ? 1u : 0u;
@@ -348,9 +363,8 @@ void main() {
     }
   }
   for (uint i = 0u; i < kFinalPerLane; ++i) {
-    if (tid + i * kGroup < c && less[i] <= r && r < less[i] + equal[i]) {
+    if (tid < kRankers && tid + i * kRankers < c && less[i] <= r && r < less[i] + equal[i]) {
       result[row] = value_of(mine[i]);
     }
   }
 }
-

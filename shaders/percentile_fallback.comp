@@ -11,21 +11,28 @@
 
 layout(local_size_x = 64) in;
 
-layout(std430, set = 0, binding = 0) readonly buffer Words { uint words[]; };
-layout(std430, set = 0, binding = 1) writeonly buffer Result { uint result[]; };
-layout(std430, set = 0, binding = 2) readonly buffer Rows { uint fallback_rows[]; };
+layout(std430, set = 0, binding = 0) readonly buffer Words {
+  uint words[];
+};
+layout(std430, set = 0, binding = 1) writeonly buffer Result {
+  uint result[];
+};
+layout(std430, set = 0, binding = 2) readonly buffer Rows {
+  uint fallback_rows[];
+};
 
 // Mirrored on the host by PercentilePush in gpu/vulkan_backend.cpp (as for percentile.comp,
 // except that `rows` counts the entries of fallback_rows).
 layout(push_constant) uniform Push {
-  uint cols;  // values per row (>= 1)
-  uint rank;  // 0-based rank to select, < cols
-  uint rows;  // flagged rows in this dispatch (one workgroup each)
-  uint pad;
-} pc;
+  uint cols;   // values per row (>= 1)
+  uint rank;   // 0-based rank to select, < cols
+  uint rows;   // flagged rows in this dispatch (one workgroup each)
+  uint first;  // words before the first row in binding 0 (the host aligns the binding)
+}
+pc;
 
-const uint kGroup = 64u;    // = local_size_x
-const uint kCap = 48u;      // as percentile.comp: candidates cached per invocation
+const uint kGroup = 64u;  // = local_size_x
+const uint kCap = 48u;    // as percentile.comp: candidates cached per invocation
 const uint kNanKey = 0xffffffffu;
 
 shared uint cand[kGroup * kCap];
@@ -46,7 +53,9 @@ uint value_of(uint key) {
   return (key & 0x80000000u) != 0u ? (key ^ 0x80000000u) : ~key;
 }
 
-uint word_at(uint i) { return words[i]; }
+uint word_at(uint i) {
+  return words[i];
+}
 
 uvec2 workgroup_min_max(uvec2 v, inout uint parity) {
   const uvec2 s = uvec2(subgroupMin(v.x), subgroupMax(v.y));
@@ -138,6 +147,6 @@ void main() {
   if (gl_WorkGroupID.x >= pc.rows) return;  // uniform over the workgroup
   const uint row = fallback_rows[gl_WorkGroupID.x];
   uint parity = 0u;
-  const uint key = radix_select(row * pc.cols, pc.rank, parity);
+  const uint key = radix_select(pc.first + row * pc.cols, pc.rank, parity);
   if (gl_LocalInvocationID.x == 0u) result[row] = value_of(key);
 }

@@ -147,9 +147,10 @@ TEST_F(VulkanPercentile, RepeatedCallsReuseBuffers) {
   std::vector<float> out(100);
   vulkan_->percentile(v.data(), 100, 1001, 50.0, out.data());
   const std::int64_t after_first = vulkan_->device_allocations();
-  // upload, device in (absent where the upload memory is device-local: lavapipe), device out,
-  // readback
-  EXPECT_GE(after_first, 3);
+  // readback, device out (absent where the readback memory is device-local: lavapipe), and
+  // unless the input is read in place (imported host memory, not pooled: lavapipe) upload and
+  // device in (absent where the upload memory is device-local)
+  EXPECT_GE(after_first, 1);
   EXPECT_LE(after_first, 4);
   for (int i = 0; i < 5; ++i) vulkan_->percentile(v.data(), 100, 1001, 80.0, out.data());
   vulkan_->percentile(v.data(), 50, 1001, 80.0, out.data());  // smaller: fits the same buffers
@@ -277,6 +278,85 @@ TEST_F(VulkanPercentile, ChunkedDispatchesMatch) {
   VulkanBackend chunked(options);
   const auto v = awkward_rows(17, 1001, 11);
   for (double p : {0.0, 50.0, 100.0}) expect_same(v, 17, 1001, p, &chunked);
+}
+
+// Where the device imports host memory (lavapipe), the kernel reads the caller's array in place:
+// rows then start at any 4-byte address, so each chunk's binding starts at an aligned address
+// before its first row (0-3 words before it with 16-byte alignment). Arrays at every word offset
+// from a 64-byte boundary, chunked so that the chunks start at varying offsets, with fallback
+// rows among them; the same through the staging path (import off), which must agree.
+TEST_F(VulkanPercentile, InputAtAnyOffsetInPlaceAndStaged) {
+  const std::int64_t rows = 23, cols = 4099;  // 16396-byte rows: chunk starts cycle mod 16
+  std::vector<float> v = awkward_rows(rows, cols, 123, 0.05);
+  for (std::int64_t j = 0; j < 1024; ++j) {  // two fallback rows (RowsTheSampleMisrepresents)
+    v[5 * cols + j * cols / 1024] = 1e30f;
+    v[13 * cols + j * cols / 1024] = -1e30f;
+  }
+  std::vector<float> storage(v.size() + 64);
+  for (bool in_place : {true, false}) {
+    VulkanBackendOptions options;
+    options.import_host_memory = in_place;
+    options.max_rows_per_dispatch = 3;
+    VulkanBackend chunked(options);
+    options.max_rows_per_dispatch = 0;
+    VulkanBackend whole(options);
+    const auto base = reinterpret_cast<std::uintptr_t>(storage.data());
+    const std::size_t first = (64 - base % 64) % 64 / sizeof(float);  // at a 64-byte boundary
+    for (std::size_t shift = 0; shift < 8; ++shift) {
+      float* at = storage.data() + first + shift;
+      std::copy(v.begin(), v.end(), at);
+      const std::vector<float> view(at, at + v.size());
+      for (double p : {0.0, 50.0, 80.0, 100.0}) {
+        std::vector<float> want(rows), got(rows), got_whole(rows);
+        cpu_.percentile(view.data(), rows, cols, p, want.data());
+        chunked.percentile(at, rows, cols, p, got.data());
+        whole.percentile(at, rows, cols, p, got_whole.data());
+        for (std::int64_t r = 0; r < rows; ++r) {
+          ASSERT_EQ(bits(want[r]), bits(got[r]))
+              << "in place " << in_place << ", shift " << shift << ", p " << p << ", row " << r;
+          ASSERT_EQ(bits(want[r]), bits(got_whole[r]))
+              << "in place " << in_place << ", shift " << shift << ", p " << p << ", row " << r;
+        }
+      }
+    }
+  }
+}
+
+// maxTexelBufferElements bounds the input view, so rows per dispatch too: forced low, the rows go
+// in chunks of a few rows (in place and staged); a row longer than the view takes throws.
+TEST_F(VulkanPercentile, TexelLimitChunksTheRows) {
+  const std::int64_t rows = 40, cols = 6890;  // 1723 texels a row (+1 where it straddles)
+  std::vector<float> v = awkward_rows(rows, cols, 321, 0.05);
+  for (std::int64_t j = 0; j < 1024; ++j) v[9 * cols + j * cols / 1024] = -1e30f;  // fallback
+  for (bool in_place : {true, false}) {
+    VulkanBackendOptions options;
+    options.import_host_memory = in_place;
+    for (std::int64_t texels : {1724, 3500, 9000}) {  // 1, 2 and 5 rows a dispatch
+      options.max_percentile_texels = texels;
+      VulkanBackend limited(options);
+      for (double p : {0.0, 50.0, 80.0, 100.0}) expect_same(v, rows, cols, p, &limited);
+    }
+    options.max_percentile_texels = 1000;
+    VulkanBackend too_small(options);
+    std::vector<float> out(rows);
+    EXPECT_THROW(too_small.percentile(v.data(), rows, cols, 50.0, out.data()),
+                 geometry::InputError);
+  }
+}
+
+TEST_F(VulkanPercentile, StagedInputReusesBuffers) {
+  VulkanBackendOptions options;
+  options.import_host_memory = false;
+  VulkanBackend staged(options);
+  const auto v = awkward_rows(100, 1001, 3);
+  std::vector<float> out(100);
+  staged.percentile(v.data(), 100, 1001, 50.0, out.data());
+  const std::int64_t after_first = staged.device_allocations();
+  EXPECT_GE(after_first, 2);  // upload and readback at least
+  EXPECT_LE(after_first, 4);
+  for (double p : {0.0, 50.0, 80.0, 100.0}) expect_same(v, 100, 1001, p, &staged);
+  expect_same(v, 50, 1001, 80.0, &staged);
+  EXPECT_EQ(staged.device_allocations(), after_first);
 }
 #endif
 
