@@ -7,7 +7,7 @@ add_library(arapd_gpu STATIC argument_checks.cpp backend.cpp cpu_backend.cpp poi
 add_library(arapd::gpu ALIAS arapd_gpu)
 arapd_target_defaults(arapd_gpu)
 target_include_directories(arapd_gpu PUBLIC "${PROJECT_SOURCE_DIR}")
-target_link_libraries(arapd_gpu PUBLIC arapd::geometry PRIVATE OpenMP::OpenMP_CXX)
+target_link_libraries(arapd_gpu PUBLIC arapd::geometry)
 
 if(ARAPD_WITH_VULKAN)
   target_sources(arapd_gpu PRIVATE vulkan_context.cpp vulkan_buffer.cpp vulkan_pipeline.cpp

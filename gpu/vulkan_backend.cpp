@@ -240,8 +240,9 @@ struct MarchingCubesPush {
   std::uint32_t mask_base;      // work word of the first sign mask
   std::uint32_t item_records;   // work record (4 words) of the batch's first item
   std::uint32_t row_records;    // work record of the batch's first row
-  std::uint32_t active_counts;  // work word of the active-item counters (one per grid)
-  std::uint32_t pad[3];
+  std::uint32_t active_counts;  // work word of the active-item counters, then the flags
+  std::uint32_t last_texel;     // the last texel of the values view
+  std::uint32_t pad[2];
 };
 static_assert(sizeof(MarchingCubesPush) == 48,
               "must match the push_constant block of marching_cubes.comp");
@@ -271,6 +272,7 @@ static_assert(sizeof(ScanPush) == 32, "must match the push_constant block of sca
 constexpr std::int64_t kMarchingCubesGroup = 256;  // local_size_x of marching_cubes.comp
 constexpr std::int64_t kMcSegment = 32;            // samples per item (one mask word)
 constexpr std::int64_t kScanTile = 1024;           // records per workgroup and step of scan.comp
+constexpr std::int64_t kScanOneGroupTiles = 8;     // see record_mc_scan
 // Workgroups of a scan dispatch at most: each one of the second pass sums up to this many
 // per-workgroup sums itself.
 constexpr std::int64_t kScanMaxGroups = 4096;
@@ -280,9 +282,9 @@ constexpr std::size_t kMcTableWords = 512;
 // Where marching_cubes.comp and scan.comp keep a batch in the work buffer: the case table, the
 // grid table, one sign mask per item, then in records of 4 words (uvec4, rgba32ui texels) one
 // per item, one per row of every grid and a final zero one (scanned: the batch's totals), then
-// the active-item counters (one word per grid; zeroed with the final record), the scan's
-// per-workgroup sums (records) and the active-item lists (one word per item). Offsets of
-// records count records, of words words.
+// the active-item counters and the non-finite flags (one word each per grid; zeroed with the
+// final record), the scan's per-workgroup sums (records) and the active-item lists (one word per
+// item). Offsets of records count records, of words words.
 struct McLayout {
   std::int64_t mask_base = 0;      // word
   std::int64_t item_records = 0;   // record
@@ -301,31 +303,20 @@ McLayout mc_layout(std::int64_t num_grids, std::int64_t items, std::int64_t rows
   l.row_records = l.item_records + items;
   l.num_rows = rows + 1;
   l.active_counts = 4 * (l.row_records + l.num_rows);
-  l.sums_offset = (l.active_counts + num_grids + 3) / 4;
+  l.sums_offset = (l.active_counts + 2 * num_grids + 3) / 4;
   l.active_lists = 4 * (l.sums_offset + kScanMaxGroups);
   l.words = (l.active_lists + items + 3) / 4 * 4;
   return l;
 }
 
-// Samples of a grid as the Vulkan kernels keep it: rows (i, j) padded with zeros to whole
-// 32-sample segments (nx * ny rows of 32 * ceil(nz / 32)), so every segment starts at a
-// multiple of 32 floats and marching_cubes_signs.comp reads it as 8 aligned rgba32f texels.
-std::int64_t mc_padded_values(const geometry::ScalarGridView& g) {
-  return g.nx * g.ny * kMcSegment * ((g.nz + kMcSegment - 1) / kMcSegment);
+// Samples of a grid as the Vulkan kernels read them: rows (i, j) of mc_row_stride samples, nz
+// rounded up to 4 (padded with zeros where nz % 4 != 0), so that every 32-sample segment starts
+// on a 16-byte rgba32f texel; where nz % 4 == 0 that is the caller's own layout.
+std::int64_t mc_row_stride(const geometry::ScalarGridView& g) {
+  return (g.nz + 3) / 4 * 4;
 }
-
-// Copies n floats from in to out; false when any is NaN or +-inf (all exponent bits set). One
-// pass that vectorizes: the staging copy checks the samples on the way (the element-wise scan
-// of check_mc_values took ~1 ns per sample, longer than the kernel's passes on lavapipe).
-bool copy_finite(const float* in, std::int64_t n, float* out) {
-  std::uint32_t non_finite = 0;
-  for (std::int64_t k = 0; k < n; ++k) {
-    std::uint32_t bits;
-    std::memcpy(&bits, in + k, sizeof bits);
-    non_finite |= static_cast<std::uint32_t>((bits & 0x7f800000u) == 0x7f800000u);
-    out[k] = in[k];
-  }
-  return non_finite == 0;
+std::int64_t mc_padded_values(const geometry::ScalarGridView& g) {
+  return g.nx * g.ny * mc_row_stride(g);
 }
 
 // The non-finite sample scan of geometry/marching_cubes.cpp (check_mc_grid, in
@@ -441,6 +432,12 @@ struct VulkanBackend::Impl {
   // thread-pool overhead per workgroup) about four per hardware thread; per copy at most the
   // test option; at least 1.
   std::int64_t mc_groups(std::int64_t wanted, std::int64_t copies) const;
+  // Texels a marching_cubes texel view may hold (maxTexelBufferElements, or the option).
+  std::int64_t mc_max_texels() const {
+    std::int64_t t = std::min<std::int64_t>(context.limits().maxTexelBufferElements, 0x7fffffff);
+    if (options.max_marching_cubes_texels > 0) t = std::min(t, options.max_marching_cubes_texels);
+    return t;
+  }
 };
 
 std::int64_t VulkanBackend::Impl::mc_groups(std::int64_t wanted, std::int64_t copies) const {
@@ -470,11 +467,16 @@ void VulkanBackend::Impl::record_mc_scan(const vk::raii::CommandBuffer& cmd,
                                          const McLayout& layout) const {
   const std::int64_t n = layout.num_rows;
   const std::int64_t tiles = (n + kScanTile - 1) / kScanTile;
-  const std::int64_t wanted = std::min(tiles, kScanMaxGroups);
+  // On a CPU-type device a scan of up to kScanOneGroupTiles tiles is one workgroup's (lavapipe:
+  // one thread's) work, cheaper than the second dispatch it saves: with one workgroup there are
+  // no per-workgroup sums to reduce.
+  const std::int64_t wanted = std::min(
+      context.info().type == "cpu" && tiles <= kScanOneGroupTiles ? 1 : tiles, kScanMaxGroups);
   const std::int64_t groups0 = mc_groups(wanted, 1);
   const std::int64_t chunk = (tiles + groups0 - 1) / groups0 * kScanTile;
   const std::int64_t groups = (n + chunk - 1) / chunk;
   for (std::uint32_t mode : {0u, 1u}) {
+    if (mode == 0u && groups == 1) continue;
     const ScanPush push{mode,
                         static_cast<std::uint32_t>(n),
                         static_cast<std::uint32_t>(layout.row_records),
@@ -508,54 +510,62 @@ void VulkanBackend::Impl::marching_cubes_batch(const std::vector<geometry::Scala
   const McLayout layout = mc_layout(static_cast<std::int64_t>(G), items, rows);
   const std::int64_t range = context.limits().maxStorageBufferRange;
 
-  // Buffers (at most 7, within BufferPool::kMaxFree): upload staging (values, then the case and
-  // grid tables), device values (none where the staging memory is device-local: lavapipe; the
-  // shaders then read the staged values), device work (tables, masks, counts, scan sums, active
-  // lists), the totals' readback; for (2) device vertices and triangles and their readback.
+  // Buffers (at most 7, within BufferPool::kMaxFree): the values (a single grid whose rows need
+  // no padding is read in place where the device imports host memory as device-local memory:
+  // lavapipe; else staged, then copied to the device unless the staging memory is device-local),
+  // upload staging for the case and grid tables, device work (tables, masks, records, scan
+  // sums, counters, active lists), the totals' readback; for (2) device vertices and triangles
+  // and their readback. No host thread pool: OpenMP's workers spin after a parallel region and
+  // took the cores from lavapipe's (the 128^3 call ran ~1.4x slower).
   bool split = false;
   {
     const vk::DeviceSize values_size = static_cast<vk::DeviceSize>(num_values) * 4;
-    const vk::DeviceSize values_dev_size = values_size;
     const vk::DeviceSize meta_size = static_cast<vk::DeviceSize>(layout.mask_base) * 4;
     const vk::DeviceSize work_size = static_cast<vk::DeviceSize>(layout.words) * 4;
-    const vk::DeviceSize totals_size = static_cast<vk::DeviceSize>(G + 1) * 16 + G * 4;
-    BufferPool::Lease upload = pool.acquire(values_size + meta_size, MemoryKind::kUpload);
-    const bool direct = upload->device_local;
+    const vk::DeviceSize totals_size = static_cast<vk::DeviceSize>(G + 1) * 16 + 2 * G * 4;
+    std::optional<HostImport> imported;
+    {
+      const geometry::ScalarGridView& g = grids[batch[0]];
+      if (options.import_host_memory && G == 1 && mc_row_stride(g) == g.nz &&
+          reinterpret_cast<std::uintptr_t>(g.values) % 16 == 0) {
+        imported = import_host_memory(context, g.values, values_size);
+        if (imported && (imported->buffer.size % 16 != 0 ||
+                         static_cast<std::int64_t>(imported->buffer.size / 16) > mc_max_texels())) {
+          imported.reset();
+        }
+      }
+    }
+    const vk::DeviceSize staged_values = imported ? 0 : values_size;
+    BufferPool::Lease upload = pool.acquire(staged_values + meta_size, MemoryKind::kUpload);
+    const bool copy_values = !imported && !upload->device_local;
     BufferPool::Lease values_dev;
-    if (!direct) values_dev = pool.acquire(values_dev_size, MemoryKind::kDevice);
-    const VulkanBuffer& values_buf = direct ? *upload : *values_dev;
+    if (copy_values) values_dev = pool.acquire(values_size, MemoryKind::kDevice);
+    const VulkanBuffer& values_buf = imported      ? imported->buffer
+                                     : copy_values ? *values_dev
+                                                   : *upload;
+    const vk::DeviceSize values_view = imported ? imported->buffer.size : values_size;
     BufferPool::Lease work_dev = pool.acquire(work_size, MemoryKind::kDevice);
     BufferPool::Lease totals_back = pool.acquire(totals_size, MemoryKind::kReadback);
 
     auto* staged = static_cast<char*>(upload->mapped);
-    // The samples, padded rows, checked on the way, on both host threads in one parallel region
-    // (the copy is memory-bound; one region per call, as a region waits for a busy core).
-    std::vector<char> finite(G, 1);
-#pragma omp parallel if (num_values >= (1 << 16))
-    for (std::size_t b = 0; b < G; ++b) {
-      const geometry::ScalarGridView& g = grids[batch[b]];
-      float* out = reinterpret_cast<float*>(staged) + table[b].value_offset;
-      const std::int64_t pz = kMcSegment * table[b].segs;
-      bool ok = true;
-#pragma omp for schedule(static) nowait
-      for (std::int64_t r = 0; r < g.nx * g.ny; ++r) {
-        ok = copy_finite(g.values + r * g.nz, g.nz, out + r * pz) && ok;
-        std::fill(out + r * pz + g.nz, out + (r + 1) * pz, 0.0f);
-      }
-      if (!ok) {
-#pragma omp atomic write
-        finite[b] = 0;
+    if (imported) {
+      table[0].value_offset = static_cast<std::uint32_t>(imported->offset / 4);
+    } else {
+      for (std::size_t b = 0; b < G; ++b) {
+        const geometry::ScalarGridView& g = grids[batch[b]];
+        float* out = reinterpret_cast<float*>(staged) + table[b].value_offset;
+        const std::int64_t pz = mc_row_stride(g);
+        if (pz == g.nz) {
+          std::memcpy(out, g.values, static_cast<std::size_t>(g.num_values()) * 4);
+          continue;
+        }
+        for (std::int64_t r = 0; r < g.nx * g.ny; ++r, out += pz) {
+          std::memcpy(out, g.values + r * g.nz, static_cast<std::size_t>(g.nz) * 4);
+          std::fill(out + g.nz, out + pz, 0.0f);
+        }
       }
     }
-    for (std::size_t b = 0; b < G; ++b) {
-      if (finite[b]) continue;
-      try {
-        check_mc_values(grids[batch[b]]);
-      } catch (const geometry::InputError& e) {
-        throw geometry::InputError("grid " + std::to_string(batch[b]) + ": " + e.what());
-      }
-    }
-    auto* words = reinterpret_cast<std::uint32_t*>(staged + values_size);
+    auto* words = reinterpret_cast<std::uint32_t*>(staged + staged_values);
     const geometry::MarchingCubesTable& t = geometry::marching_cubes_table();
     for (int c = 0; c < 256; ++c) {
       // marching_cubes.comp's triangle loop relies on it.
@@ -574,18 +584,19 @@ void VulkanBackend::Impl::marching_cubes_batch(const std::vector<geometry::Scala
 
     // (1) signs, counts, scan; read back the scanned row records at the grid boundaries (record
     // b: the first vertex and first triangle of grid b in the batch, record G: the batch's #V and
-    // #F) and the active-item counts (words 4 (G + 1) + b).
+    // #F), the active-item counts (words 4 (G + 1) + b) and the non-finite flags (after them).
     std::vector<vk::BufferCopy> boundaries;
     for (std::size_t b = 0; b <= G; ++b) {
       const std::int64_t row = layout.row_records + (b < G ? table[b].row_start : rows);
       boundaries.emplace_back(static_cast<vk::DeviceSize>(row) * 16, b * 16, 16);
     }
     boundaries.emplace_back(static_cast<vk::DeviceSize>(layout.active_counts) * 4, (G + 1) * 16,
-                            G * 4);
-    const std::int64_t zero_from = 4 * (layout.row_records + rows);  // the final record, counters
+                            2 * G * 4);
+    // The final record, the counters and the flags.
+    const std::int64_t zero_from = 4 * (layout.row_records + rows);
     const vk::DeviceSize zero_bytes =
-        static_cast<vk::DeviceSize>(layout.active_counts + G - zero_from) * 4;
-    mc.bind({{&values_buf, values_dev_size},
+        static_cast<vk::DeviceSize>(layout.active_counts + 2 * G - zero_from) * 4;
+    mc.bind({{&values_buf, values_view},
              {&*work_dev, work_size},
              {&*work_dev, work_size},  // passes 0 and 1 write no vertices or triangles
              {&*work_dev, work_size},
@@ -593,7 +604,7 @@ void VulkanBackend::Impl::marching_cubes_batch(const std::vector<geometry::Scala
              {&*work_dev, work_size},
              {&*work_dev, work_size},
              {&*work_dev, work_size}});
-    mc_signs.bind({{&values_buf, values_dev_size}, {&*work_dev, work_size}});
+    mc_signs.bind({{&values_buf, values_view}, {&*work_dev, work_size}});
     mc_scan.bind({{&*work_dev, work_size}, {&*work_dev, work_size}});
     MarchingCubesPush push{0u,
                            static_cast<std::uint32_t>(G),
@@ -604,12 +615,14 @@ void VulkanBackend::Impl::marching_cubes_batch(const std::vector<geometry::Scala
                            static_cast<std::uint32_t>(layout.item_records),
                            static_cast<std::uint32_t>(layout.row_records),
                            static_cast<std::uint32_t>(layout.active_counts),
-                           {0u, 0u, 0u}};
+                           static_cast<std::uint32_t>(values_view / 16 - 1),
+                           {0u, 0u}};
     context.submit_and_wait([&](const vk::raii::CommandBuffer& cmd) {
-      if (!direct) {
+      if (copy_values) {
         cmd.copyBuffer(*upload->buffer, *values_dev->buffer, vk::BufferCopy(0, 0, values_size));
       }
-      cmd.copyBuffer(*upload->buffer, *work_dev->buffer, vk::BufferCopy(values_size, 0, meta_size));
+      cmd.copyBuffer(*upload->buffer, *work_dev->buffer,
+                     vk::BufferCopy(staged_values, 0, meta_size));
       cmd.fillBuffer(*work_dev->buffer, static_cast<vk::DeviceSize>(zero_from) * 4, zero_bytes, 0u);
       memory_barrier(cmd, vk::PipelineStageFlagBits::eTransfer, vk::AccessFlagBits::eTransferWrite,
                      vk::PipelineStageFlagBits::eComputeShader,
@@ -635,6 +648,16 @@ void VulkanBackend::Impl::marching_cubes_batch(const std::vector<geometry::Scala
     }
     const std::int64_t total_v = first_v[G], total_t = first_t[G];
     const std::int64_t max_active = *std::max_element(back + 4 * (G + 1), back + 4 * (G + 1) + G);
+    for (std::size_t b = 0; b < G; ++b) {
+      if (back[4 * (G + 1) + G + b] == 0) continue;
+      try {  // the first non-finite sample, with the message of geometry/marching_cubes.cpp
+        check_mc_values(grids[batch[b]]);
+      } catch (const geometry::InputError& e) {
+        throw geometry::InputError("grid " + std::to_string(batch[b]) + ": " + e.what());
+      }
+      throw std::logic_error("marching_cubes: the device flagged a non-finite sample in grid " +
+                             std::to_string(batch[b]) + " that the host does not find");
+    }
     constexpr std::int64_t kMaxIndex = std::numeric_limits<geometry::Index>::max();
     for (std::size_t b = 0; b < G; ++b) {
       const std::int64_t nv = first_v[b + 1] - first_v[b];
@@ -660,14 +683,24 @@ void VulkanBackend::Impl::marching_cubes_batch(const std::vector<geometry::Scala
       }
       split = true;
     } else {
-      // (2) generate into buffers of exactly the mesh's size, read back.
-      BufferPool::Lease v_dev = pool.acquire(v_size, MemoryKind::kDevice);
-      BufferPool::Lease f_dev = pool.acquire(f_size, MemoryKind::kDevice);
-      BufferPool::Lease out_back = pool.acquire(v_size + f_size, MemoryKind::kReadback);
-      mc.bind({{&values_buf, values_dev_size},
+      // (2) generate into buffers of exactly the mesh's size, read back: the readback buffer
+      // itself where it is device-local (lavapipe), else device buffers copied into it.
+      const vk::DeviceSize align =
+          std::max<vk::DeviceSize>(16, context.limits().minStorageBufferOffsetAlignment);
+      const vk::DeviceSize f_at = (v_size + align - 1) / align * align;
+      BufferPool::Lease out_back = pool.acquire(f_at + f_size, MemoryKind::kReadback);
+      const bool in_place = out_back->device_local;
+      BufferPool::Lease v_dev, f_dev;
+      if (!in_place) {
+        v_dev = pool.acquire(v_size, MemoryKind::kDevice);
+        f_dev = pool.acquire(f_size, MemoryKind::kDevice);
+      }
+      mc.bind({{&values_buf, values_view},
                {&*work_dev, work_size},
-               {&*v_dev, v_size},
-               {&*f_dev, f_size},
+               in_place ? ComputePipeline::Binding{&*out_back, v_size, 0}
+                        : ComputePipeline::Binding{&*v_dev, v_size},
+               in_place ? ComputePipeline::Binding{&*out_back, f_size, f_at}
+                        : ComputePipeline::Binding{&*f_dev, f_size},
                {&*work_dev, work_size},
                {&*work_dev, work_size},
                {&*work_dev, work_size},
@@ -675,17 +708,23 @@ void VulkanBackend::Impl::marching_cubes_batch(const std::vector<geometry::Scala
       context.submit_and_wait([&](const vk::raii::CommandBuffer& cmd) {
         push.mode = 2u;
         record_mc_pass(cmd, push, max_active);  // only the active items
+        if (in_place) {
+          memory_barrier(cmd, vk::PipelineStageFlagBits::eComputeShader,
+                         vk::AccessFlagBits::eShaderWrite, vk::PipelineStageFlagBits::eHost,
+                         vk::AccessFlagBits::eHostRead);
+          return;
+        }
         memory_barrier(cmd, vk::PipelineStageFlagBits::eComputeShader,
                        vk::AccessFlagBits::eShaderWrite, vk::PipelineStageFlagBits::eTransfer,
                        vk::AccessFlagBits::eTransferRead);
         cmd.copyBuffer(*v_dev->buffer, *out_back->buffer, vk::BufferCopy(0, 0, v_size));
-        cmd.copyBuffer(*f_dev->buffer, *out_back->buffer, vk::BufferCopy(0, v_size, f_size));
+        cmd.copyBuffer(*f_dev->buffer, *out_back->buffer, vk::BufferCopy(0, f_at, f_size));
         memory_barrier(cmd, vk::PipelineStageFlagBits::eTransfer,
                        vk::AccessFlagBits::eTransferWrite, vk::PipelineStageFlagBits::eHost,
                        vk::AccessFlagBits::eHostRead);
       });
       const auto* vw = static_cast<const std::uint32_t*>(out_back->mapped);
-      const char* fw = static_cast<const char*>(out_back->mapped) + v_size;
+      const char* fw = static_cast<const char*>(out_back->mapped) + f_at;
       static_assert(geometry::MatrixX3i::IsRowMajor, "triangles are filled row by row");
       for (std::size_t b = 0; b < G; ++b) {
         geometry::TriMesh& mesh = meshes[batch[b]];
@@ -1285,7 +1324,7 @@ std::vector<geometry::TriMesh> VulkanBackend::marching_cubes(
     const std::vector<geometry::ScalarGridView>& grids, float iso) {
   for (std::size_t s = 0; s < grids.size(); ++s) {
     try {
-      check_mc_grid(grids[s], iso);  // the samples are checked as they are staged
+      check_mc_grid(grids[s], iso);  // samples: flagged by marching_cubes_signs.comp
     } catch (const geometry::InputError& e) {
       throw geometry::InputError("grid " + std::to_string(s) + ": " + e.what());
     }
@@ -1299,10 +1338,7 @@ std::vector<geometry::TriMesh> VulkanBackend::marching_cubes(
   // storage binding, an r32ui and an rgba32ui view) must fit the device's limits.
   const vk::PhysicalDeviceLimits& limits = impl_->context.limits();
   const std::int64_t range = limits.maxStorageBufferRange;
-  std::int64_t max_texels = std::min<std::int64_t>(limits.maxTexelBufferElements, 0x7fffffff);
-  if (impl_->options.max_marching_cubes_texels > 0) {
-    max_texels = std::min(max_texels, impl_->options.max_marching_cubes_texels);
-  }
+  const std::int64_t max_texels = impl_->mc_max_texels();
   const std::int64_t value_cap = std::min({range, kMaxChunkBytes, 16 * max_texels});  // bytes
   const std::int64_t work_cap = std::min(range, 4 * max_texels);                      // bytes
   const std::int64_t max_groups = limits.maxComputeWorkGroupCount[0];

@@ -9,7 +9,8 @@
 // thread-pool overhead). Three passes, separated by barriers on the host:
 //   signs (shaders/marching_cubes_signs.comp): mask[item] bit b = sample (i, j, 32 s + b) is
 //     inside (value < iso); bits past nz are 0 in every row, so XORs of neighbouring rows never
-//     see them. The host pads every row of samples to whole segments (32 segs floats).
+//     see them. Rows of samples are 4-aligned (stride nz rounded up to 4); where nz % 4 == 0
+//     the kernels read the caller's own array.
 //   mode 1 (count), a row (i, j) per invocation, its segments in order, from the masks of the
 //     row and its neighbours (i + 1, j), (i, j + 1), (i + 1, j + 1): per item, the crossed x-,
 //     y- and z-edges whose lower end lies in it (popcounts of XORs) and the triangles of its
@@ -84,10 +85,10 @@ layout(push_constant) uniform Push {
   uint mask_base;      // work word of mask[0]
   uint item_records;   // record (4 words) of item 0 of the batch
   uint row_records;    // record of row 0 of the batch (rows of all grids, then one zero)
-  uint active_counts;  // work word of the active-item counters (one per grid)
+  uint active_counts;  // work word of the active-item counters (one per grid), then flags
+  uint last_texel;     // the last texel of `values` (marching_cubes_signs.comp)
   uint pad0;
   uint pad1;
-  uint pad2;
 }
 pc;
 
@@ -153,7 +154,7 @@ Item classify(uint i, uint j, uint s, uint rel, uvec4 w, uvec4 v) {
   it.rel = rel;
   it.r = i * ny + j;
   it.k0 = 32u * s;
-  it.s0 = value_offset + 32u * (it.r * segs + s);  // sample (i, j, k0); rows padded
+  it.s0 = value_offset + it.r * ((nz + 3u) & ~3u) + it.k0;  // sample (i, j, k0)
   bool hx = i + 1u < nx, hy = j + 1u < ny, hs = s + 1u < segs;
   uint w00 = w.x, w10 = w.y, w01 = w.z, w11 = w.w;
   uint v00 = v.x, v10 = v.y, v01 = v.z, v11 = v.w;
@@ -236,7 +237,7 @@ void generate_item(Item it) {
     uint e = axis == 0u ? e0 : (axis == 1u ? e1 : e2);
     uint index = axis == 0u ? i0 : (axis == 1u ? i1 : i2);
     uint b = uint(findLSB(e));
-    uint pz = 32u * segs;  // a padded row
+    uint pz = (nz + 3u) & ~3u;  // the row stride
     uint step = axis == 0u ? pz * ny : (axis == 1u ? pz : 1u);
     float v0 = sample_at(it.s0 + b), v1 = sample_at(it.s0 + b + step);
     float t = (pc.iso - v0) / (v1 - v0);

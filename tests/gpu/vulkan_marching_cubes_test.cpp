@@ -200,6 +200,54 @@ TEST_F(VulkanMarchingCubes, SmallDispatches) {
   }
 }
 
+// The samples as the kernels may read them: in place (a single grid, nz % 4 == 0, 16-byte
+// aligned: imported host memory on lavapipe), staged as they are (nz % 4 == 0 but misaligned,
+// or import off), staged with rows padded to 4 (nz % 4 != 0); the same meshes every way, and a
+// non-finite sample anywhere (first, last, in the padded rows' last texel) reported as the cpu
+// backend reports it.
+TEST_F(VulkanMarchingCubes, InPlaceAndStagedSamplesAgree) {
+  VulkanBackendOptions staged_options;
+  staged_options.import_host_memory = false;
+  VulkanBackend staged(staged_options);
+  const ScalarGrid a = noise(9, 10, 64, 0.0f, 0.1, 60);
+  const ScalarGrid b = noise(7, 5, 30, 0.0f, 0.1, 61);
+  std::vector<float> shifted(a.values.size() + 1);
+  std::copy(a.values.begin(), a.values.end(), shifted.begin() + 1);
+  ScalarGridView misaligned = a.view();
+  misaligned.values = shifted.data() + 1;
+  for (const ScalarGridView& g : {a.view(), b.view(), misaligned}) {
+    const TriMesh want = cpu_.marching_cubes({g}, 0.0f)[0];
+    expect_same_mesh(vulkan_->marching_cubes({g}, 0.0f)[0], want, g.box, "in place or staged");
+    expect_same_mesh(staged.marching_cubes({g}, 0.0f)[0], want, g.box, "staged");
+  }
+  const std::vector<ScalarGridView> batch{a.view(), b.view(), misaligned};
+  const auto want = cpu_.marching_cubes(batch, 0.0f);
+  const auto got = vulkan_->marching_cubes(batch, 0.0f);
+  for (std::size_t s = 0; s < batch.size(); ++s) {
+    expect_same_mesh(got[s], want[s], batch[s].box, "batch grid " + std::to_string(s));
+  }
+
+  for (const ScalarGrid& base : {a, b}) {
+    for (int where : {0, 1}) {
+      ScalarGrid bad = base;
+      bad.values[where == 0 ? 0 : bad.values.size() - 1] = std::nanf("");
+      for (Backend* backend : {vulkan_.get(), static_cast<Backend*>(&staged)}) {
+        try {
+          backend->marching_cubes({bad.view()}, 0.0f);
+          ADD_FAILURE() << "no throw";
+        } catch (const geometry::InputError& e) {
+          try {
+            cpu_.marching_cubes({bad.view()}, 0.0f);
+            ADD_FAILURE() << "cpu: no throw";
+          } catch (const geometry::InputError& c) {
+            EXPECT_STREQ(e.what(), c.what());
+          }
+        }
+      }
+    }
+  }
+}
+
 // A texel-view limit small enough that a batch of grids goes in several batches of one to three
 // grids (samples as rgba32f texels, work words as r32ui texels, the scan's 16384 words of
 // per-workgroup sums included); a grid that fits no view is an InputError naming the limit; a
