@@ -127,6 +127,17 @@ float grid_nearest_sq(const PointGrids& grids, std::size_t gi, const float q[3])
       best = std::min(best, dx * dx + dy * dy + dz * dz);
     }
   };
+  // A first bound: the points on either side of q's (clamped) cell in the sorted order.
+  {
+    int cc[3];
+    for (int a = 0; a < 3; ++a) cc[a] = std::clamp(c[a], 0, dims[a] - 1);
+    const std::uint32_t first = cell_start[cc[0] + dims[0] * (cc[1] + dims[1] * cc[2])];
+    for (const std::uint32_t i : {std::min(first, g.count - 1), std::max(first, 1u) - 1}) {
+      const float dx = q[0] - points[3 * i], dy = q[1] - points[3 * i + 1],
+                  dz = q[2] - points[3 * i + 2];
+      best = std::min(best, dx * dx + dy * dy + dz * dz);
+    }
+  }
   // Distance from coordinate v to the slab of cell i along axis a (0 inside it).
   const auto gap = [&](int a, int i, float v) {
     const float lo = g.origin[a] + static_cast<float>(i) * g.h;

@@ -44,6 +44,14 @@ pc;
 const uint kGroup = 64u;
 const float kShellSlack = 1e-3;  // gpu/point_grid.h
 
+// Squared distance, as grid_nearest_sq (gpu/point_grid.cpp) and the brute force compute it.
+float dist_sq(vec3 q, vec3 p) {
+  const float ex = q.x - p.x;
+  const float ey = q.y - p.y;
+  const float ez = q.z - p.z;
+  return ex * ex + ey * ey + ez * ez;
+}
+
 // Distance from coordinate v to the slab of cell i (origin o, side h) along one axis.
 float gap(float o, float h, int i, float v) {
   const float lo = o + float(i) * h;
@@ -75,6 +83,19 @@ void main() {
   const ivec3 below = -c, above = c - (dims - 1);
   const int r0 =
       max(0, max(max(max(below.x, above.x), max(below.y, above.y)), max(below.z, above.z)));
+  // A first bound, before any shell: the target points on either side of q's cell in the sorted
+  // order (its first point, or the next non-empty cell's along x, and the one before), so the
+  // first shell's rows are trimmed from the start (an empty own cell, ~1 in 3, left best = inf
+  // for a whole shell). Any target point bounds the minimum, which stays exact.
+  {
+    const ivec3 cc = clamp(c, ivec3(0), dims - 1);
+    const uint first = texelFetch(cells, cell_base + cc.x + dims.x * (cc.y + dims.y * cc.z)).x;
+    const uint count = texelFetch(cells, cell_base + dims.x * dims.y * dims.z - 1).y;
+    if (count > 0u) {
+      best = min(dist_sq(q, texelFetch(points, point_base + int(min(first, count - 1u))).xyz),
+                 dist_sq(q, texelFetch(points, point_base + int(max(first, 1u) - 1u)).xyz));
+    }
+  }
   for (int r = r0;; ++r) {
     const int z_end = min(c.z + r, dims.z - 1), y_end = min(c.y + r, dims.y - 1);
     const int x0 = max(c.x - r, 0), x1 = min(c.x + r, dims.x - 1);
@@ -121,11 +142,7 @@ void main() {
           const uint len = len_a + (end_b - first_b);
           for (uint i = 0u; i < len; ++i) {
             const uint k = i < len_a ? first_a + i : first_b + (i - len_a);
-            const vec3 p = texelFetch(points, point_base + int(k)).xyz;
-            const float ex = q.x - p.x;
-            const float ey = q.y - p.y;
-            const float ez = q.z - p.z;
-            best = min(best, ex * ex + ey * ey + ez * ez);
+            best = min(best, dist_sq(q, texelFetch(points, point_base + int(k)).xyz));
           }
         }
       }
