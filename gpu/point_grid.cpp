@@ -144,7 +144,9 @@ float grid_nearest_sq(const PointGrids& grids, std::size_t gi, const float q[3])
     const float hi = g.origin[a] + static_cast<float>(i + 1) * g.h;
     return std::max(0.0f, std::max(lo - v, v - hi));
   };
-  for (int r = r0;; ++r) {
+  // The first step visits the whole block of radius max(r0, 1) (every row a face), then shells.
+  const int r_first = std::max(r0, 1);
+  for (int r = r_first;; ++r) {
     for (int z = std::max(c[2] - r, 0); z <= std::min(c[2] + r, dims[2] - 1); ++z) {
       const bool z_face = z == c[2] - r || z == c[2] + r;
       const float gz = gap(2, z, q[2]);
@@ -155,7 +157,7 @@ float grid_nearest_sq(const PointGrids& grids, std::size_t gi, const float q[3])
         const float gy = gap(1, y, q[1]);
         const float yz = gy * gy + gz * gz;
         if (yz >= best) continue;
-        if (z_face || y == c[1] - r || y == c[1] + r) {
+        if (r == r_first || z_face || y == c[1] - r || y == c[1] + r) {
           // A face of the shell: the run, trimmed to the cells within sqrt(best - yz) in x.
           if (best < std::numeric_limits<float>::infinity()) {
             const float s = std::sqrt(best - yz);

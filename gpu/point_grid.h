@@ -17,19 +17,19 @@
 // Search (grid_nearest_sq, mirrored line by line by the shader): the query's cell c_q =
 // floor((q - origin) / h) is not clamped (queries may lie outside the box). Shells of Chebyshev
 // radius r = r0, r0 + 1, ... around c_q are visited, r0 being the shell that first meets the
-// grid; best starts at the nearer of the two target points on either side of c_q (clamped to
-// the grid) in the sorted order, so the first shell is trimmed from the start (an empty own
-// cell, about 1 in 3, left it untrimmed). After shell r every unvisited point lies outside the
-// block of cells c_q +- r, so at least the distance from q to the nearest face of that block that
-// has cells beyond it; the search stops once best <= (that distance - kShellSlack h)^2 (the slack
-// covers float32 rounding of cell assignments at a boundary), or when no face has cells beyond it.
-// Within a shell, rows (y, z) and cells whose slab lies farther from q than sqrt(best) are
-// skipped, and face runs are trimmed to the cells within sqrt(best - row distance) in x; the
-// two end cells of any other row are both tested against best before either is scanned (the
-// shader reads them in one loop).
-// The result is the float32 minimum squared distance of brute force, up to float32 rounding of
-// the pruning bounds: a point is skipped only when its cell lies farther than best, so at most a
-// point within a relative ~1e-7 of best can be missed, changing the minimum by that much.
+// grid, the first step the whole block of radius max(r0, 1) (every row a face row); best starts at
+// the nearer of the two target points on either side of c_q (clamped to the grid) in the sorted
+// order, so the first shell is trimmed from the start (an empty own cell, about 1 in 3, left it
+// untrimmed). After shell r every unvisited point lies outside the block of cells c_q +- r, so at
+// least the distance from q to the nearest face of that block that has cells beyond it; the search
+// stops once best <= (that distance - kShellSlack h)^2 (the slack covers float32 rounding of cell
+// assignments at a boundary), or when no face has cells beyond it. Within a shell, rows (y, z) and
+// cells whose slab lies farther from q than sqrt(best) are skipped, and face runs are trimmed to
+// the cells within sqrt(best - row distance) in x; the two end cells of any other row are both
+// tested against best before either is scanned (the shader reads them in one loop). The result is
+// the float32 minimum squared distance of brute force, up to float32 rounding of the pruning
+// bounds: a point is skipped only when its cell lies farther than best, so at most a point within a
+// relative ~1e-7 of best can be missed, changing the minimum by that much.
 
 #include <cstdint>
 #include <vector>

@@ -96,12 +96,16 @@ void main() {
                  dist_sq(q, texelFetch(points, point_base + int(max(first, 1u) - 1u)).xyz));
     }
   }
-  for (int r = r0;; ++r) {
+  // The first step visits the whole block of radius max(r0, 1), every row a face (the own cell
+  // alone first cost a step, a row and a bound, of ~11 rows per query, for next to no query
+  // that it settled); then shells.
+  const int r_first = max(r0, 1);
+  for (int r = r_first;; ++r) {
     const int z_end = min(c.z + r, dims.z - 1), y_end = min(c.y + r, dims.y - 1);
     const int x0 = max(c.x - r, 0), x1 = min(c.x + r, dims.x - 1);
     if (x0 <= x1) {
       for (int z = max(c.z - r, 0); z <= z_end; ++z) {
-        const bool z_face = z == c.z - r || z == c.z + r;
+        const bool z_face = r == r_first || z == c.z - r || z == c.z + r;
         const float gz = gap(origin.z, h, z, q.z);
         for (int y = max(c.y - r, 0); y <= y_end; ++y) {
           // Rows and cells that cannot hold a point nearer than best are skipped.
