@@ -157,25 +157,22 @@ float grid_nearest_sq(const PointGrids& grids, std::size_t gi, const float q[3])
         const float gy = gap(1, y, q[1]);
         const float yz = gy * gy + gz * gz;
         if (yz >= best) continue;
+        // The cells of the row within s = sqrt(best - yz) of q in x, [lo, hi], one computation
+        // for every row as in the shader: a face of the shell takes the run [max(x0, lo),
+        // min(x1, hi)], any other row its end cells where they lie in [lo, hi].
+        const float s = std::sqrt(best - yz);
+        const int lo =
+            static_cast<int>(std::max(std::floor((q[0] - s - g.origin[0]) / g.h), -1048576.0f));
+        const int hi =
+            static_cast<int>(std::min(std::floor((q[0] + s - g.origin[0]) / g.h), 1048576.0f));
         if (r == r_first || z_face || y == c[1] - r || y == c[1] + r) {
-          // A face of the shell: the run, trimmed to the cells within sqrt(best - yz) in x.
-          if (best < std::numeric_limits<float>::infinity()) {
-            const float s = std::sqrt(best - yz);
-            x0 = std::max(x0, static_cast<int>(std::max(std::floor((q[0] - s - g.origin[0]) / g.h),
-                                                        -1048576.0f)));
-            x1 = std::min(x1, static_cast<int>(std::min(std::floor((q[0] + s - g.origin[0]) / g.h),
-                                                        1048576.0f)));
-          }
+          x0 = std::max(x0, lo);
+          x1 = std::min(x1, hi);
           if (x0 <= x1) scan_run(x0, x1, y, z);
         } else {
-          // The two end cells, both tested against best before either is scanned (the shader
-          // reads them in one loop).
           const int xa = c[0] - r, xb = c[0] + r;
-          const float ga = gap(0, xa, q[0]), gb = gap(0, xb, q[0]);
-          const bool take_a = xa >= 0 && ga * ga + yz < best;
-          const bool take_b = r > 0 && xb <= dims[0] - 1 && gb * gb + yz < best;
-          if (take_a) scan_run(xa, xa, y, z);
-          if (take_b) scan_run(xb, xb, y, z);
+          if (xa >= std::max(lo, 0)) scan_run(xa, xa, y, z);
+          if (xb <= std::min(hi, dims[0] - 1)) scan_run(xb, xb, y, z);
         }
       }
     }

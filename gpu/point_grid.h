@@ -24,9 +24,10 @@
 // least the distance from q to the nearest face of that block that has cells beyond it; the search
 // stops once best <= (that distance - kShellSlack h)^2 (the slack covers float32 rounding of cell
 // assignments at a boundary), or when no face has cells beyond it. Within a shell, rows (y, z) and
-// cells whose slab lies farther from q than sqrt(best) are skipped, and face runs are trimmed to
-// the cells within sqrt(best - row distance) in x; the two end cells of any other row are both
-// tested against best before either is scanned (the shader reads them in one loop). The result is
+// cells whose slab lies farther from q than sqrt(best) are skipped: per row, the cells within
+// sqrt(best - row distance) of q in x are computed once; a face run is trimmed to them, and the
+// two end cells of any other row are taken where they are among them (the shader reads a row's
+// cells in one loop). The result is
 // the float32 minimum squared distance of brute force, up to float32 rounding of the pruning
 // bounds: a point is skipped only when its cell lies farther than best, so at most a point within a
 // relative ~1e-7 of best can be missed, changing the minimum by that much.

@@ -112,28 +112,18 @@ void main() {
           const float gy = gap(origin.y, h, y, q.y);
           const float yz = gy * gy + gz * gz;
           if (yz >= best) continue;
-          // The row's cells xa and xb: a face of the shell takes the run xa .. xb, trimmed to
-          // the cells within sqrt(best - yz) in x; any other row its two end cells, each alone.
-          int xa, xb;
-          bool take_a, take_b;
+          // The cells of the row within s = sqrt(best - yz) of q in x, [lo, hi] (one computation
+          // for every row: llvmpipe would run both sides of a face / end-cell branch): a face of
+          // the shell takes the run [max(x0, lo), min(x1, hi)]; any other row its end cells
+          // c.x - r and c.x + r where they lie in [lo, hi] (c.x itself always does).
+          const float s = sqrt(best - yz);
+          const int lo = int(max(floor((q.x - s - origin.x) / h), -1048576.0));
+          const int hi = int(min(floor((q.x + s - origin.x) / h), 1048576.0));
           const bool face = z_face || y == c.y - r || y == c.y + r;
-          if (face) {
-            xa = x0;
-            xb = x1;
-            if (best < inf) {
-              const float s = sqrt(best - yz);
-              xa = max(xa, int(max(floor((q.x - s - origin.x) / h), -1048576.0)));
-              xb = min(xb, int(min(floor((q.x + s - origin.x) / h), 1048576.0)));
-            }
-            take_a = xa <= xb;
-            take_b = false;
-          } else {
-            xa = c.x - r;
-            xb = c.x + r;
-            const float ga = gap(origin.x, h, xa, q.x), gb = gap(origin.x, h, xb, q.x);
-            take_a = xa >= 0 && ga * ga + yz < best;
-            take_b = r > 0 && xb <= dims.x - 1 && gb * gb + yz < best;
-          }
+          const int xa = face ? max(x0, lo) : c.x - r;
+          const int xb = face ? min(x1, hi) : c.x + r;
+          const bool take_a = face ? xa <= xb : xa >= max(lo, 0);
+          const bool take_b = !face && xb <= min(hi, dims.x - 1);
           const int row = cell_base + dims.x * (y + dims.y * z);
           const uvec2 run_a = texelFetch(cells, row + clamp(xa, 0, dims.x - 1)).xy;
           const uvec2 run_b = texelFetch(cells, row + clamp(xb, 0, dims.x - 1)).xy;
