@@ -780,10 +780,16 @@ std::vector<geometry::ChamferHausdorff> VulkanBackend::Impl::chamfer_pairs(
   const std::int64_t range = limits.maxStorageBufferRange;
   const std::int64_t na = A.num_points, nb = B.num_points;
   const std::int64_t a_points = A.num_shapes * na, b_points = B.num_shapes * nb;
+  // One collection against itself (the all-pairs matrix of a set): B's points and grids are A's,
+  // uploaded and built once.
+  const bool same = same_collection(A, B);
+  const std::int64_t b_shape0 = same ? 0 : A.num_shapes;  // B's first shape (grid) in the stack
+  const std::int64_t b_point0 = same ? 0 : a_points;      // B's first point in the stack
+  const std::int64_t stacked_points = same ? a_points : a_points + b_points;
   const bool grid =
       options.chamfer_method == ChamferMethod::kGrid ||
       (options.chamfer_method == ChamferMethod::kAuto && context.info().type == "cpu");
-  const std::int64_t point_bytes = 3 * (a_points + b_points) * std::int64_t{sizeof(float)};
+  const std::int64_t point_bytes = 3 * stacked_points * std::int64_t{sizeof(float)};
   if (!grid && point_bytes > range) {
     throw geometry::InputError("chamfer_hausdorff: the two shape stacks take " +
                                std::to_string(point_bytes) +
@@ -810,21 +816,24 @@ std::vector<geometry::ChamferHausdorff> VulkanBackend::Impl::chamfer_pairs(
     chunk = std::min(chunk, options.max_chamfer_jobs_per_dispatch);
   }
 
-  // The grid method's tables: A's grids (index a), then B's (index A.num_shapes + b).
+  // The grid method's tables: A's grids (index a), then B's (index b_shape0 + b).
   PointGrids grids;
   vk::DeviceSize cells_at = 0, inputs_size = 0;  // grid inputs: points xyzw, then the cells
   if (grid) {
     grids = build_point_grids(A.data, A.num_shapes, na);
-    PointGrids b = build_point_grids(B.data, B.num_shapes, nb, static_cast<std::uint32_t>(a_points),
-                                     static_cast<std::uint32_t>(grids.cell_start.size()));
-    grids.grids.insert(grids.grids.end(), b.grids.begin(), b.grids.end());
-    grids.cell_start.insert(grids.cell_start.end(), b.cell_start.begin(), b.cell_start.end());
-    grids.points.insert(grids.points.end(), b.points.begin(), b.points.end());
+    if (!same) {
+      PointGrids b =
+          build_point_grids(B.data, B.num_shapes, nb, static_cast<std::uint32_t>(a_points),
+                            static_cast<std::uint32_t>(grids.cell_start.size()));
+      grids.grids.insert(grids.grids.end(), b.grids.begin(), b.grids.end());
+      grids.cell_start.insert(grids.cell_start.end(), b.cell_start.begin(), b.cell_start.end());
+      grids.points.insert(grids.points.end(), b.points.begin(), b.points.end());
+    }
     std::int64_t max_grid_texels = max_texels;
     if (options.max_chamfer_texels > 0) {
       max_grid_texels = std::min(max_grid_texels, options.max_chamfer_texels);
     }
-    const std::int64_t point_texels = a_points + b_points;
+    const std::int64_t point_texels = stacked_points;
     const std::int64_t cell_texels = static_cast<std::int64_t>(grids.cell_start.size());
     if (point_texels > max_grid_texels || cell_texels > max_grid_texels) {
       throw geometry::InputError(
@@ -871,7 +880,9 @@ std::vector<geometry::ChamferHausdorff> VulkanBackend::Impl::chamfer_pairs(
     points_device = pool.acquire(points_size, MemoryKind::kDevice);
     auto* staged = static_cast<float*>(points_upload->mapped);
     if (a_points > 0) std::memcpy(staged, A.data, 3 * a_points * sizeof(float));
-    if (b_points > 0) std::memcpy(staged + 3 * a_points, B.data, 3 * b_points * sizeof(float));
+    if (!same && b_points > 0) {
+      std::memcpy(staged + 3 * a_points, B.data, 3 * b_points * sizeof(float));
+    }
   }
   BufferPool::Lease jobs_upload = pool.acquire(jobs_size, MemoryKind::kUpload);
   BufferPool::Lease jobs_device = pool.acquire(jobs_size, MemoryKind::kDevice);
@@ -906,10 +917,10 @@ std::vector<geometry::ChamferHausdorff> VulkanBackend::Impl::chamfer_pairs(
       const geometry::ShapePair& p = pairs[static_cast<std::size_t>(g / 2)];
       // Query and target: shape indices (grids) and their points in the A-then-B order.
       const bool forward = g % 2 == 0;
-      const std::int64_t q_shape = forward ? p.a : A.num_shapes + p.b;
-      const std::int64_t t_shape = forward ? A.num_shapes + p.b : p.a;
-      const std::int64_t q_first = forward ? p.a * na : a_points + p.b * nb;
-      const std::int64_t t_first = forward ? a_points + p.b * nb : p.a * na;
+      const std::int64_t q_shape = forward ? p.a : b_shape0 + p.b;
+      const std::int64_t t_shape = forward ? b_shape0 + p.b : p.a;
+      const std::int64_t q_first = forward ? p.a * na : b_point0 + p.b * nb;
+      const std::int64_t t_first = forward ? b_point0 + p.b * nb : p.a * na;
       const std::uint32_t q_count = static_cast<std::uint32_t>(forward ? na : nb);
       const std::uint32_t t_count = static_cast<std::uint32_t>(forward ? nb : na);
       out_offsets[static_cast<std::size_t>(k)] = out_offset;

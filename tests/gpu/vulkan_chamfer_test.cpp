@@ -187,6 +187,29 @@ TEST_F(VulkanChamfer, AllPairsOfOneCollectionAreSymmetricWithZeroDiagonal) {
 }
 
 #if ARAPD_WITH_VULKAN
+// Pairs of one collection against itself read B's points (and grids) as A's, uploaded once:
+// the same results as against a copy, with both methods.
+TEST_F(VulkanChamfer, OneCollectionPairsEqualPairsAgainstACopy) {
+  const Stack A = random_stack(5, 301, 130);
+  const Stack copy = A;
+  const std::vector<ShapePair> pairs{{0, 0}, {0, 4}, {4, 0}, {2, 3}, {3, 1}, {4, 4}};
+  for (ChamferMethod method : {ChamferMethod::kBruteForce, ChamferMethod::kGrid}) {
+    VulkanBackendOptions options;
+    options.chamfer_method = method;
+    VulkanBackend backend(options);
+    const auto got = backend.chamfer_hausdorff(A.view(), A.view(), pairs);
+    const auto want = backend.chamfer_hausdorff(A.view(), copy.view(), pairs);
+    ASSERT_EQ(got.size(), pairs.size());
+    for (std::size_t k = 0; k < pairs.size(); ++k) {
+      EXPECT_EQ(got[k].chamfer_squared, want[k].chamfer_squared) << k;
+      EXPECT_EQ(got[k].hausdorff, want[k].hausdorff) << k;
+      EXPECT_EQ(got[k].mean_a_to_b, want[k].mean_a_to_b) << k;
+      EXPECT_EQ(got[k].mean_b_to_a, want[k].mean_b_to_a) << k;
+    }
+    EXPECT_EQ(got[0].chamfer, 0.0);
+  }
+}
+
 TEST_F(VulkanChamfer, ChunkedDispatchesMatch) {
   VulkanBackendOptions options;
   options.max_chamfer_jobs_per_dispatch = 3;  // odd: a pair's two directions split across chunks
