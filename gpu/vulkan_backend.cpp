@@ -352,6 +352,29 @@ void compute_barrier(const vk::raii::CommandBuffer& cmd) {
                  vk::AccessFlagBits::eShaderRead | vk::AccessFlagBits::eShaderWrite);
 }
 
+// A copy of kernel results into host-visible memory: one copyBuffer of `regions`.
+struct ResultCopy {
+  vk::Buffer src;
+  vk::Buffer dst;
+  std::vector<vk::BufferCopy> regions;
+};
+
+// Makes what the shaders recorded before wrote visible to the host: one barrier where they
+// wrote the host-visible memory themselves (no copies: device-local readback memory, as on
+// lavapipe), else the copies between a shader -> transfer and a transfer -> host barrier.
+void results_to_host(const vk::raii::CommandBuffer& cmd, const std::vector<ResultCopy>& copies) {
+  if (copies.empty()) {
+    memory_barrier(cmd, vk::PipelineStageFlagBits::eComputeShader, vk::AccessFlagBits::eShaderWrite,
+                   vk::PipelineStageFlagBits::eHost, vk::AccessFlagBits::eHostRead);
+    return;
+  }
+  memory_barrier(cmd, vk::PipelineStageFlagBits::eComputeShader, vk::AccessFlagBits::eShaderWrite,
+                 vk::PipelineStageFlagBits::eTransfer, vk::AccessFlagBits::eTransferRead);
+  for (const ResultCopy& c : copies) cmd.copyBuffer(c.src, c.dst, c.regions);
+  memory_barrier(cmd, vk::PipelineStageFlagBits::eTransfer, vk::AccessFlagBits::eTransferWrite,
+                 vk::PipelineStageFlagBits::eHost, vk::AccessFlagBits::eHostRead);
+}
+
 }  // namespace
 
 struct VulkanBackend::Impl {
@@ -632,12 +655,7 @@ void VulkanBackend::Impl::marching_cubes_batch(const std::vector<geometry::Scala
       push.mode = 1u;
       record_mc_pass(cmd, push, max_rows);
       record_mc_scan(cmd, layout);
-      memory_barrier(cmd, vk::PipelineStageFlagBits::eComputeShader,
-                     vk::AccessFlagBits::eShaderWrite, vk::PipelineStageFlagBits::eTransfer,
-                     vk::AccessFlagBits::eTransferRead);
-      cmd.copyBuffer(*work_dev->buffer, *totals_back->buffer, boundaries);
-      memory_barrier(cmd, vk::PipelineStageFlagBits::eTransfer, vk::AccessFlagBits::eTransferWrite,
-                     vk::PipelineStageFlagBits::eHost, vk::AccessFlagBits::eHostRead);
+      results_to_host(cmd, {{*work_dev->buffer, *totals_back->buffer, boundaries}});
     });
     // first_v[b], first_t[b]: grid b's first vertex and triangle in the batch (b = G: totals).
     std::vector<std::int64_t> first_v(G + 1), first_t(G + 1);
@@ -705,23 +723,15 @@ void VulkanBackend::Impl::marching_cubes_batch(const std::vector<geometry::Scala
                {&*work_dev, work_size},
                {&*work_dev, work_size},
                {&*work_dev, work_size}});
+      std::vector<ResultCopy> copies;
+      if (!in_place) {
+        copies = {{*v_dev->buffer, *out_back->buffer, {vk::BufferCopy(0, 0, v_size)}},
+                  {*f_dev->buffer, *out_back->buffer, {vk::BufferCopy(0, f_at, f_size)}}};
+      }
       context.submit_and_wait([&](const vk::raii::CommandBuffer& cmd) {
         push.mode = 2u;
         record_mc_pass(cmd, push, max_active);  // only the active items
-        if (in_place) {
-          memory_barrier(cmd, vk::PipelineStageFlagBits::eComputeShader,
-                         vk::AccessFlagBits::eShaderWrite, vk::PipelineStageFlagBits::eHost,
-                         vk::AccessFlagBits::eHostRead);
-          return;
-        }
-        memory_barrier(cmd, vk::PipelineStageFlagBits::eComputeShader,
-                       vk::AccessFlagBits::eShaderWrite, vk::PipelineStageFlagBits::eTransfer,
-                       vk::AccessFlagBits::eTransferRead);
-        cmd.copyBuffer(*v_dev->buffer, *out_back->buffer, vk::BufferCopy(0, 0, v_size));
-        cmd.copyBuffer(*f_dev->buffer, *out_back->buffer, vk::BufferCopy(0, f_at, f_size));
-        memory_barrier(cmd, vk::PipelineStageFlagBits::eTransfer,
-                       vk::AccessFlagBits::eTransferWrite, vk::PipelineStageFlagBits::eHost,
-                       vk::AccessFlagBits::eHostRead);
+        results_to_host(cmd, copies);
       });
       const auto* vw = static_cast<const std::uint32_t*>(out_back->mapped);
       const char* fw = static_cast<const char*>(out_back->mapped) + f_at;
@@ -966,17 +976,11 @@ std::vector<geometry::ChamferHausdorff> VulkanBackend::Impl::chamfer_pairs(
       (grid ? chamfer_grid : chamfer)
           .record(cmd, push, static_cast<std::uint32_t>(n * groups_per_job));
       if (direct_out) {
-        memory_barrier(cmd, vk::PipelineStageFlagBits::eComputeShader,
-                       vk::AccessFlagBits::eShaderWrite, vk::PipelineStageFlagBits::eHost,
-                       vk::AccessFlagBits::eHostRead);
-        return;
+        results_to_host(cmd, {});
+      } else {
+        results_to_host(cmd,
+                        {{*out_device->buffer, *readback->buffer, {vk::BufferCopy(0, 0, n_out)}}});
       }
-      memory_barrier(cmd, vk::PipelineStageFlagBits::eComputeShader,
-                     vk::AccessFlagBits::eShaderWrite, vk::PipelineStageFlagBits::eTransfer,
-                     vk::AccessFlagBits::eTransferRead);
-      cmd.copyBuffer(*out_device->buffer, *readback->buffer, vk::BufferCopy(0, 0, n_out));
-      memory_barrier(cmd, vk::PipelineStageFlagBits::eTransfer, vk::AccessFlagBits::eTransferWrite,
-                     vk::PipelineStageFlagBits::eHost, vk::AccessFlagBits::eHostRead);
     });
     points_copied = inputs_copied = true;
     const auto* result = static_cast<const float*>(readback->mapped);
@@ -1096,16 +1100,11 @@ void VulkanBackend::percentile(const float* values, std::int64_t rows, std::int6
   // Makes the results of the dispatches recorded before visible to the host.
   const auto finish = [&](const vk::raii::CommandBuffer& cmd, vk::DeviceSize n_out) {
     if (readback->device_local) {
-      memory_barrier(cmd, vk::PipelineStageFlagBits::eComputeShader,
-                     vk::AccessFlagBits::eShaderWrite, vk::PipelineStageFlagBits::eHost,
-                     vk::AccessFlagBits::eHostRead);
-      return;
+      results_to_host(cmd, {});
+    } else {
+      results_to_host(cmd,
+                      {{*device_out->buffer, *readback->buffer, {vk::BufferCopy(0, 0, n_out)}}});
     }
-    memory_barrier(cmd, vk::PipelineStageFlagBits::eComputeShader, vk::AccessFlagBits::eShaderWrite,
-                   vk::PipelineStageFlagBits::eTransfer, vk::AccessFlagBits::eTransferRead);
-    cmd.copyBuffer(*device_out->buffer, *readback->buffer, vk::BufferCopy(0, 0, n_out));
-    memory_barrier(cmd, vk::PipelineStageFlagBits::eTransfer, vk::AccessFlagBits::eTransferWrite,
-                   vk::PipelineStageFlagBits::eHost, vk::AccessFlagBits::eHostRead);
   };
 
   for (std::int64_t first = 0; first < rows; first += chunk) {
@@ -1294,24 +1293,15 @@ void VulkanBackend::fit_rotations(const geometry::ShapeStackView& P,
               vk::PipelineStageFlagBits::eComputeShader, vk::AccessFlagBits::eShaderRead);
         }
         impl_->fit.record(cmd, push, groups_x);
-        if (direct_out) {
-          memory_barrier(cmd, vk::PipelineStageFlagBits::eComputeShader,
-                         vk::AccessFlagBits::eShaderWrite, vk::PipelineStageFlagBits::eHost,
-                         vk::AccessFlagBits::eHostRead);
-          return;
+        std::vector<ResultCopy> copies;
+        if (!direct_out && maps) {
+          copies.push_back(
+              {*maps_device->buffer, *maps_back->buffer, {vk::BufferCopy(0, 0, n_maps)}});
         }
-        memory_barrier(cmd, vk::PipelineStageFlagBits::eComputeShader,
-                       vk::AccessFlagBits::eShaderWrite, vk::PipelineStageFlagBits::eTransfer,
-                       vk::AccessFlagBits::eTransferRead);
-        if (maps) {
-          cmd.copyBuffer(*maps_device->buffer, *maps_back->buffer, vk::BufferCopy(0, 0, n_maps));
+        if (!direct_out && residuals) {
+          copies.push_back({*res_device->buffer, *res_back->buffer, {vk::BufferCopy(0, 0, n_res)}});
         }
-        if (residuals) {
-          cmd.copyBuffer(*res_device->buffer, *res_back->buffer, vk::BufferCopy(0, 0, n_res));
-        }
-        memory_barrier(cmd, vk::PipelineStageFlagBits::eTransfer,
-                       vk::AccessFlagBits::eTransferWrite, vk::PipelineStageFlagBits::eHost,
-                       vk::AccessFlagBits::eHostRead);
+        results_to_host(cmd, copies);
       });
       inputs_copied = true;
       if (maps) unpad_maps(static_cast<const float*>(maps_back->mapped), count, maps + 9 * first);
