@@ -455,11 +455,11 @@ struct VulkanBackend::Impl {
   // thread-pool overhead per workgroup) about four per hardware thread; per copy at most the
   // test option; at least 1.
   std::int64_t mc_groups(std::int64_t wanted, std::int64_t copies) const;
-  // Texels a marching_cubes texel view may hold (maxTexelBufferElements, or the option).
-  std::int64_t mc_max_texels() const {
+  // Texels a texel view may hold: maxTexelBufferElements, at most 2^31 - 1 (texel indices are
+  // int in the shaders), at most `option` where that test option is set (> 0).
+  std::int64_t texel_limit(std::int64_t option = 0) const {
     std::int64_t t = std::min<std::int64_t>(context.limits().maxTexelBufferElements, 0x7fffffff);
-    if (options.max_marching_cubes_texels > 0) t = std::min(t, options.max_marching_cubes_texels);
-    return t;
+    return option > 0 ? std::min(t, option) : t;
   }
 };
 
@@ -553,7 +553,8 @@ void VulkanBackend::Impl::marching_cubes_batch(const std::vector<geometry::Scala
           reinterpret_cast<std::uintptr_t>(g.values) % 16 == 0) {
         imported = import_host_memory(context, g.values, values_size);
         if (imported && (imported->buffer.size % 16 != 0 ||
-                         static_cast<std::int64_t>(imported->buffer.size / 16) > mc_max_texels())) {
+                         static_cast<std::int64_t>(imported->buffer.size / 16) >
+                             texel_limit(options.max_marching_cubes_texels))) {
           imported.reset();
         }
       }
@@ -815,8 +816,7 @@ std::vector<geometry::ChamferHausdorff> VulkanBackend::Impl::chamfer_pairs(
                                " points exceed the device's dispatch limits on the Vulkan "
                                "backend");
   }
-  // Texel indices are int in the shader.
-  const std::int64_t max_texels = std::min<std::int64_t>(limits.maxTexelBufferElements, 0x7fffffff);
+  const std::int64_t max_texels = texel_limit();
   const std::int64_t total_jobs = 2 * static_cast<std::int64_t>(pairs.size());
   const std::int64_t out_cap = std::min(range, kMaxChunkBytes) / std::int64_t{sizeof(float)};
   std::int64_t chunk = std::min<std::int64_t>(
@@ -839,10 +839,7 @@ std::vector<geometry::ChamferHausdorff> VulkanBackend::Impl::chamfer_pairs(
       grids.cell_start.insert(grids.cell_start.end(), b.cell_start.begin(), b.cell_start.end());
       grids.points.insert(grids.points.end(), b.points.begin(), b.points.end());
     }
-    std::int64_t max_grid_texels = max_texels;
-    if (options.max_chamfer_texels > 0) {
-      max_grid_texels = std::min(max_grid_texels, options.max_chamfer_texels);
-    }
+    const std::int64_t max_grid_texels = texel_limit(options.max_chamfer_texels);
     const std::int64_t point_texels = stacked_points;
     const std::int64_t cell_texels = static_cast<std::int64_t>(grids.cell_start.size());
     if (point_texels > max_grid_texels || cell_texels > max_grid_texels) {
@@ -1047,10 +1044,7 @@ void VulkanBackend::percentile(const float* values, std::int64_t rows, std::int6
   const vk::PhysicalDeviceLimits& limits = impl_->context.limits();
   const std::int64_t align = static_cast<std::int64_t>(std::max<vk::DeviceSize>(
       {kTexelBytes, limits.minTexelBufferOffsetAlignment, limits.minStorageBufferOffsetAlignment}));
-  std::int64_t max_texels = std::min<std::int64_t>(limits.maxTexelBufferElements, 0x7fffffff);
-  if (impl_->options.max_percentile_texels > 0) {
-    max_texels = std::min(max_texels, impl_->options.max_percentile_texels);
-  }
+  const std::int64_t max_texels = impl_->texel_limit(impl_->options.max_percentile_texels);
   const std::int64_t range =
       std::min<std::int64_t>(limits.maxStorageBufferRange, max_texels * kTexelBytes) / kTexelBytes *
       kTexelBytes;
@@ -1185,12 +1179,8 @@ void VulkanBackend::fit_rotations(const geometry::ShapeStackView& P,
   const vk::PhysicalDeviceLimits& limits = impl_->context.limits();
   const std::int64_t range = limits.maxStorageBufferRange;
   const std::int64_t total = P.num_shapes * n;
-  // Texel indices are int in the shader.
-  const std::int64_t max_texels = std::min<std::int64_t>(limits.maxTexelBufferElements, 0x7fffffff);
-  std::int64_t max_point_texels = max_texels;
-  if (impl_->options.max_fit_texels > 0) {
-    max_point_texels = std::min(max_point_texels, impl_->options.max_fit_texels);
-  }
+  const std::int64_t max_texels = impl_->texel_limit();
+  const std::int64_t max_point_texels = impl_->texel_limit(impl_->options.max_fit_texels);
   const FitTopology topology = fit_topology(adjacency, P.num_shapes);
   if (2 * n > max_point_texels || topology.rows > max_texels || total > std::int64_t{0xffffffff}) {
     throw geometry::InputError(
@@ -1339,7 +1329,7 @@ std::vector<geometry::TriMesh> VulkanBackend::marching_cubes(
   // storage binding, an r32ui and an rgba32ui view) must fit the device's limits.
   const vk::PhysicalDeviceLimits& limits = impl_->context.limits();
   const std::int64_t range = limits.maxStorageBufferRange;
-  const std::int64_t max_texels = impl_->mc_max_texels();
+  const std::int64_t max_texels = impl_->texel_limit(impl_->options.max_marching_cubes_texels);
   const std::int64_t value_cap = std::min({range, kMaxChunkBytes, 16 * max_texels});  // bytes
   const std::int64_t work_cap = std::min(range, 4 * max_texels);                      // bytes
   const std::int64_t max_groups = limits.maxComputeWorkGroupCount[0];
