@@ -42,9 +42,10 @@ struct VulkanBackendOptions {
   // Upper bound on texels (16 bytes) of the percentile input view, which bounds rows per
   // dispatch too; 0 = maxTexelBufferElements. Tests set it small.
   std::int64_t max_percentile_texels = 0;
-  // Let percentile read the caller's array in place where the device can import host memory
-  // as device-local memory (VK_EXT_external_memory_host: lavapipe), instead of copying it into
-  // a staging buffer. Tests turn it off to cover the staging path on such devices.
+  // Let percentile, and marching_cubes for a single grid with nz % 4 == 0, read the caller's
+  // array in place where the device can import host memory as device-local memory
+  // (VK_EXT_external_memory_host: lavapipe), instead of copying it into a staging buffer. Tests
+  // turn it off to cover the staging path on such devices.
   bool import_host_memory = true;
   // Upper bound on directed chamfer_hausdorff jobs (one set against another; two per pair) per
   // dispatch; 0 = as many as maxComputeWorkGroupCount[0] and maxStorageBufferRange allow.
