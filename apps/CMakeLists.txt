@@ -24,7 +24,7 @@ add_executable(arapd-sample arapd-sample/main.cpp)
 arapd_target_defaults(arapd-sample)
 target_link_libraries(arapd-sample PRIVATE arapd::learn CLI11::CLI11)
 
-# arapd-eval: the paper's Table 1 metrics of trained runs (learn/evaluate.h).
+# arapd-eval: the paper's Table 1 metrics of trained runs (learn/evaluation/evaluate.h).
 add_executable(arapd-eval arapd-eval/main.cpp)
 arapd_target_defaults(arapd-eval)
 target_link_libraries(arapd-eval PRIVATE arapd::learn CLI11::CLI11)

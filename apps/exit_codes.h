@@ -7,7 +7,7 @@
 #include <iostream>
 #include <string>
 
-#include "geometry/error.h"
+#include "geometry/core/error.h"
 
 namespace arapd::apps {
 

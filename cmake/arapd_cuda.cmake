@@ -1,5 +1,5 @@
 # CUDA (issue 7) for the cuda backend of arapd_gpu: CUDA C++ kernels (gpu/cuda/*.cu) and the host
-# side (gpu/cuda_backend.cpp) over the static CUDA runtime.
+# side (gpu/cuda/cuda_backend.cpp) over the static CUDA runtime.
 #
 # ARAPD_WITH_CUDA is AUTO by default: ON where nvcc is found (on the PATH, through CUDACXX or
 # CMAKE_CUDA_COMPILER, or in $CUDA_HOME/bin, $CUDA_PATH/bin, /usr/local/cuda/bin), else OFF,

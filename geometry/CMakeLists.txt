@@ -1,5 +1,5 @@
 # arapd_geometry: meshes, point sets and the CPU reference of every kernel. No Torch, no Vulkan.
-file(GLOB ARAPD_GEOMETRY_SOURCES CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/*.cpp")
+file(GLOB_RECURSE ARAPD_GEOMETRY_SOURCES CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/*.cpp")
 add_library(arapd_geometry STATIC ${ARAPD_GEOMETRY_SOURCES})
 add_library(arapd::geometry ALIAS arapd_geometry)
 arapd_target_defaults(arapd_geometry)
@@ -11,7 +11,7 @@ target_link_libraries(arapd_geometry
 if(ARAPD_WITH_ASSIMP)
   target_link_libraries(arapd_geometry PRIVATE assimp::assimp)
   # Only import_md2.cpp reads it; a target-wide definition would recompile all of geometry/.
-  set_property(SOURCE import_md2.cpp APPEND PROPERTY COMPILE_DEFINITIONS ARAPD_WITH_ASSIMP=1)
+  set_property(SOURCE io/import_md2.cpp APPEND PROPERTY COMPILE_DEFINITIONS ARAPD_WITH_ASSIMP=1)
 endif()
 # OpenMesh's headers define min/max macros on some platforms and want _USE_MATH_DEFINES.
 target_compile_definitions(arapd_geometry PRIVATE _USE_MATH_DEFINES)

@@ -2,7 +2,7 @@
 # backend forwards to arapd_geometry; the Vulkan backend (vk::raii over SPIR-V embedded from
 # shaders/) is built when ARAPD_WITH_VULKAN is ON, the CUDA backend (gpu/cuda/*.cu kernels over the
 # static CUDA runtime) when cmake/arapd_cuda.cmake enables CUDA. No Torch, nothing about networks.
-add_library(arapd_gpu STATIC argument_checks.cpp backend.cpp cpu_backend.cpp point_grid.cpp
+add_library(arapd_gpu STATIC argument_checks.cpp backend.cpp cpu/cpu_backend.cpp point_grid.cpp
                              r_deform.cpp)
 add_library(arapd::gpu ALIAS arapd_gpu)
 arapd_target_defaults(arapd_gpu)
@@ -10,9 +10,9 @@ target_include_directories(arapd_gpu PUBLIC "${PROJECT_SOURCE_DIR}")
 target_link_libraries(arapd_gpu PUBLIC arapd::geometry)
 
 if(ARAPD_WITH_VULKAN)
-  target_sources(arapd_gpu PRIVATE vulkan_context.cpp vulkan_buffer.cpp vulkan_pipeline.cpp
-                                   vulkan_backend.cpp)
-  # PUBLIC so tests can reach VulkanBackend (gpu/vulkan_backend.h) only in builds that have it.
+  target_sources(arapd_gpu PRIVATE vulkan/vulkan_context.cpp vulkan/vulkan_buffer.cpp
+                                   vulkan/vulkan_pipeline.cpp vulkan/vulkan_backend.cpp)
+  # PUBLIC so tests can reach VulkanBackend (gpu/vulkan/vulkan_backend.h) only in builds that have it.
   target_compile_definitions(arapd_gpu PUBLIC ARAPD_WITH_VULKAN=1)
   target_link_libraries(arapd_gpu PRIVATE Vulkan::Vulkan)
   arapd_add_shaders(arapd_gpu "${PROJECT_SOURCE_DIR}/shaders/percentile.comp"
@@ -39,7 +39,7 @@ if(ARAPD_CUDA_ENABLED)
                          $<$<COMPILE_LANGUAGE:CUDA>:-Xcompiler=-Wall,-Wextra>)
   target_link_libraries(arapd_cuda_kernels PUBLIC CUDA::cudart_static)
 
-  target_sources(arapd_gpu PRIVATE cuda_backend.cpp)
+  target_sources(arapd_gpu PRIVATE cuda/cuda_backend.cpp)
   # PRIVATE: only backend.cpp asks; the CUDA test target sets it for itself (tests/CMakeLists.txt).
   # A PUBLIC define would change the flags of everything above arapd_gpu (learn/, apps/), so the
   # first CUDA build of a folder would miss ccache on all of it (20+ minutes here).

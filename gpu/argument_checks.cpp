@@ -3,7 +3,7 @@
 #include <cmath>
 #include <sstream>
 
-#include "geometry/error.h"
+#include "geometry/core/error.h"
 
 namespace arapd::gpu {
 

@@ -7,10 +7,10 @@
 #include <string>
 #include <vector>
 
-#include "geometry/adjacency.h"
-#include "geometry/chamfer_hausdorff.h"
-#include "geometry/fit_rotations.h"
-#include "geometry/scalar_grid.h"
+#include "geometry/core/scalar_grid.h"
+#include "geometry/kernels/chamfer_hausdorff.h"
+#include "geometry/kernels/fit_rotations.h"
+#include "geometry/mesh/adjacency.h"
 
 namespace arapd::gpu {
 

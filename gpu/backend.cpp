@@ -3,12 +3,12 @@
 #include <cstdlib>
 #include <stdexcept>
 
-#include "gpu/cpu_backend.h"
+#include "gpu/cpu/cpu_backend.h"
 #if ARAPD_WITH_VULKAN
-#include "gpu/vulkan_backend.h"
+#include "gpu/vulkan/vulkan_backend.h"
 #endif
 #if ARAPD_WITH_CUDA
-#include "gpu/cuda_backend.h"
+#include "gpu/cuda/cuda_backend.h"
 #endif
 
 namespace arapd::gpu {

@@ -4,17 +4,18 @@
 // closed enum (`--gpu-backend cpu|vulkan|cuda|auto`), and passed down to whatever runs kernels.
 //
 // Every method takes the arguments of its CPU reference in geometry/ (same shapes, units and
-// conventions; see geometry/percentile.h, fit_rotations.h, marching_cubes.h,
+// conventions; see geometry/kernels/percentile.h, fit_rotations.h, marching_cubes.h,
 // chamfer_hausdorff.h) and gives the same result within the tolerance documented there.
 // Per-backend status (issues 6 and 7):
 //   cpu     all four kernels (forwards to geometry/).
-//   vulkan  all four kernels (gpu/vulkan_backend.h): percentile bit-exact with the cpu backend,
+//   vulkan  all four kernels (gpu/vulkan/vulkan_backend.h): percentile bit-exact with the cpu
+//   backend,
 //           chamfer_hausdorff (uniform grids on CPU-type devices, tiled brute force on GPUs;
 //           float32 distances reduced on the host in double), fit_rotations (rigid,
 //           similarity, affine; residuals within 2e-5 l_i of the cpu backend) and
 //           marching_cubes (F identical to the cpu backend, V within 1e-5 spacing: the
 //           interpolation parameter t is float32 on the device; prefix scans on the device).
-//   cuda    all four kernels as CUDA C++ (gpu/cuda_backend.h; built where nvcc is found, runs
+//   cuda    all four kernels as CUDA C++ (gpu/cuda/cuda_backend.h; built where nvcc is found, runs
 //           on an NVIDIA GPU): percentile bit-exact, marching_cubes F and V identical,
 //           fit_rotations and chamfer_hausdorff within the vulkan bounds; device-pointer entry
 //           points for LibTorch CUDA tensors.
@@ -25,11 +26,11 @@
 #include <string>
 #include <vector>
 
-#include "geometry/adjacency.h"
-#include "geometry/chamfer_hausdorff.h"
-#include "geometry/fit_rotations.h"
-#include "geometry/scalar_grid.h"
-#include "geometry/types.h"
+#include "geometry/core/scalar_grid.h"
+#include "geometry/core/types.h"
+#include "geometry/kernels/chamfer_hausdorff.h"
+#include "geometry/kernels/fit_rotations.h"
+#include "geometry/mesh/adjacency.h"
 
 namespace arapd::gpu {
 
@@ -65,13 +66,13 @@ class Backend {
   // calls with the same sizes must not raise it; tests check that.
   virtual std::int64_t device_allocations() const { return 0; }
 
-  // Per-row nearest-rank percentile; see geometry/percentile.h for the exact definition
+  // Per-row nearest-rank percentile; see geometry/kernels/percentile.h for the exact definition
   // (k = max(1, ceil(p n / 100)), order -inf < finite < +inf < NaN, -0 before +0).
   // values: rows by cols float32, row-major; p in [0, 100]; out: rows floats.
   virtual void percentile(const float* values, std::int64_t rows, std::int64_t cols, double p,
                           float* out) = 0;
 
-  // Batched per-vertex map fits and residuals r_i; see geometry/fit_rotations.h.
+  // Batched per-vertex map fits and residuals r_i; see geometry/kernels/fit_rotations.h.
   virtual void fit_rotations(const geometry::ShapeStackView& P, const geometry::ShapeStackView& Q,
                              const std::vector<geometry::Index>& pairs,
                              const geometry::Adjacency& adjacency,
@@ -79,12 +80,12 @@ class Backend {
                              float* residuals) = 0;
 
   // Batched marching cubes: meshes[s] extracts {value = iso} of grids[s]; see
-  // geometry/marching_cubes.h (welded, ordered and oriented as documented there).
+  // geometry/kernels/marching_cubes.h (welded, ordered and oriented as documented there).
   virtual std::vector<geometry::TriMesh> marching_cubes(
       const std::vector<geometry::ScalarGridView>& grids, float iso) = 0;
 
   // Chamfer/Hausdorff of shape pairs[k].a of A against shape pairs[k].b of B; see
-  // geometry/chamfer_hausdorff.h.
+  // geometry/kernels/chamfer_hausdorff.h.
   virtual std::vector<geometry::ChamferHausdorff> chamfer_hausdorff(
       const geometry::ShapeStackView& A, const geometry::ShapeStackView& B,
       const std::vector<geometry::ShapePair>& pairs) = 0;

@@ -1,7 +1,7 @@
 # arapd_learn: LibTorch modules, EDM, Stage I training and checkpoints (DESIGN.md section 3).
 # The LibTorch headers are precompiled once for the library; files that do not need them
 # (configs, progress, logs) skip the precompiled header.
-file(GLOB ARAPD_LEARN_SOURCES CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/*.cpp")
+file(GLOB_RECURSE ARAPD_LEARN_SOURCES CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/*.cpp")
 add_library(arapd_learn STATIC ${ARAPD_LEARN_SOURCES})
 add_library(arapd::learn ALIAS arapd_learn)
 arapd_target_defaults(arapd_learn)
@@ -11,6 +11,6 @@ target_link_libraries(arapd_learn PUBLIC arapd::gpu arapd::geometry torch nlohma
 target_link_libraries(arapd_learn PRIVATE OpenMP::OpenMP_CXX)  # Eigen's parallel sparse products
 target_precompile_headers(arapd_learn PRIVATE <torch/torch.h>)
 set_source_files_properties(
-  "${CMAKE_CURRENT_SOURCE_DIR}/config.cpp" "${CMAKE_CURRENT_SOURCE_DIR}/progress.cpp"
-  "${CMAKE_CURRENT_SOURCE_DIR}/json_log.cpp" "${CMAKE_CURRENT_SOURCE_DIR}/mesh_hierarchy.cpp"
+  "${CMAKE_CURRENT_SOURCE_DIR}/common/config.cpp" "${CMAKE_CURRENT_SOURCE_DIR}/common/progress.cpp"
+  "${CMAKE_CURRENT_SOURCE_DIR}/common/json_log.cpp" "${CMAKE_CURRENT_SOURCE_DIR}/mesh/mesh_hierarchy.cpp"
   PROPERTIES SKIP_PRECOMPILE_HEADERS ON)

@@ -47,7 +47,7 @@ for deb in "${debs[@]}"; do
   fi
 done
 log "unpacked ${#debs[@]} packages into $deps"
-# The human family's motion-capture clips sit at a fixed path (geometry/body_family.h): copy the
+# The human family's motion-capture clips sit at a fixed path (geometry/body/body_family.h): copy the
 # carried ones there when the machine has none (a new folder of data files; nothing else in /
 # is touched).
 bvh=/usr/share/assimp/models/BVH

@@ -1,12 +1,12 @@
 #version 450
 // Per-vertex map fits and residuals r_i (the CPU reference and the exact definitions are in
-// geometry/fit_rotations.h). One invocation per (pair, vertex): item g of the whole call is
+// geometry/kernels/fit_rotations.h). One invocation per (pair, vertex): item g of the whole call is
 // pair g / n, vertex g % n; a dispatch covers items [first, first + count) and writes them at
 // g - first of its output buffers.
 //
 // Per item: M = sum_j dp dq^T over the 1-ring (dp = p_i - p_j, dq = q_i - q_j, float32), plus
 // C = sum_j dp dp^T and pp = trace C for similarity/affine; the 3x3 SVD in registers (the
-// algorithm of geometry/svd3x3.cpp, ported: scale by max |a_ij|, 4 approximate Jacobi sweeps on
+// algorithm of geometry/kernels/svd3x3.cpp, ported: scale by max |a_ij|, 4 approximate Jacobi sweeps on
 // A^T A with the quaternion accumulated, one exact one-sided Jacobi sweep on B = A V, sorting
 // with sign-consistent swaps, QR by 3 Givens rotations, sigma = diag(U^T B)); then
 //   rigid       R = V U^T (U, V proper, sigma_2 signed)
@@ -41,7 +41,7 @@ layout(set = 0, binding = 1) uniform isamplerBuffer topology;
 layout(std430, set = 0, binding = 2) writeonly buffer Maps { vec4 maps[]; };
 layout(std430, set = 0, binding = 3) writeonly buffer Residuals { float residuals[]; };
 
-// Mirrored on the host by FitPush in gpu/vulkan_backend.cpp.
+// Mirrored on the host by FitPush in gpu/vulkan/vulkan_backend.cpp.
 layout(push_constant) uniform Push {
   uint n;           // points per shape
   uint num_p;       // P shapes in binding 0 (the Q slots start at point num_p n)

@@ -1,5 +1,5 @@
 #version 450
-// Marching cubes (CPU reference and the exact output definition: geometry/marching_cubes.h) for a
+// Marching cubes (CPU reference and the exact output definition: geometry/kernels/marching_cubes.h) for a
 // batch of grids in one dispatch per pass. The unit of work is an item: a segment of 32 samples
 // k in [32 s, 32 s + 32) of a row r = i * ny + j of one grid; item (r, s) of grid g is number
 // item_start(g) + r * segs + s, so the items of all grids are one range. Workgroup w serves grid
@@ -50,7 +50,7 @@ layout(set = 0, binding = 0) uniform samplerBuffer values;  // all grids, padded
 // (edges 0-7 in word 2c, 8-14 in word 2c + 1) and the triangle count in bits 28-31 of word
 // 2c + 1; [kGridBase, + 8 * num_grids) the grid table (fields below); from pc.mask_base the
 // masks (one word per item); the records, counters and lists where the push constants say
-// (McLayout in gpu/vulkan_backend.cpp).
+// (McLayout in gpu/vulkan/vulkan_backend.cpp).
 layout(std430, set = 0, binding = 1) buffer Work {
   uint work[];
 };
@@ -75,7 +75,7 @@ uvec4 record(uint r) {
   return texelFetch(records, int(r));
 }
 
-// Mirrored on the host by MarchingCubesPush in gpu/vulkan_backend.cpp.
+// Mirrored on the host by MarchingCubesPush in gpu/vulkan/vulkan_backend.cpp.
 layout(push_constant) uniform Push {
   uint mode;             // 1 count, 2 generate (0: signs, marching_cubes_signs.comp)
   uint num_grids;        // entries of the grid table
@@ -93,7 +93,7 @@ layout(push_constant) uniform Push {
 pc;
 
 const uint kGridBase = 512u;
-// Grid table fields (host mirror: McGrid in gpu/vulkan_backend.cpp).
+// Grid table fields (host mirror: McGrid in gpu/vulkan/vulkan_backend.cpp).
 const uint kNx = 0u, kNy = 1u, kNz = 2u, kSegs = 3u, kValueOffset = 4u, kItemStart = 5u,
            kRowStart = 6u;
 
@@ -210,7 +210,7 @@ struct Runs {
 // Vertex index, relative to the grid, of cube edge e of the cube at k0 + b: the scanned start of
 // the (row, axis, segment) run holding it plus the popcount of the crossed edges below it (the
 // start of the next segment's run where the edge is the first past this segment). Cube edge
-// e = 4 * axis + m (geometry/marching_cubes_table.h): m holds the lower end's offsets along the
+// e = 4 * axis + m (geometry/kernels/marching_cubes_table.h): m holds the lower end's offsets along the
 // two other axes, the lower axis in bit 0 (x: dy | dz << 1, y: dx | dz << 1, z: dx | dy << 1).
 uint vertex_of(Runs u, uint e, uint b) {
   uint axis = e >> 2, m = e & 3u;

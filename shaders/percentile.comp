@@ -2,8 +2,8 @@
 #extension GL_KHR_shader_subgroup_basic : require
 #extension GL_KHR_shader_subgroup_arithmetic : require
 // Per-row nearest-rank percentile (the p_c-th percentile of the residuals r_i in r_deform, paper
-// section "Stage III"); the CPU reference and the exact definition are in geometry/percentile.h.
-// The host computes the 0-based rank k - 1 exactly as geometry/percentile.cpp does, so this
+// section "Stage III"); the CPU reference and the exact definition are in geometry/kernels/percentile.h.
+// The host computes the 0-based rank k - 1 exactly as geometry/kernels/percentile.cpp does, so this
 // kernel only selects the (rank + 1)-th smallest value of each row; the result is bit-identical
 // to the CPU one (an element of the row, or the canonical quiet NaN when it lands in the NaN
 // tail). Values are compared as order-preserving uint32 keys (-inf < finite < +inf < NaN, -0
@@ -57,7 +57,7 @@ layout(std430, set = 0, binding = 1) writeonly buffer Result {
   uint result[];
 };
 
-// Mirrored on the host by PercentilePush in gpu/vulkan_backend.cpp.
+// Mirrored on the host by PercentilePush in gpu/vulkan/vulkan_backend.cpp.
 layout(push_constant) uniform Push {
   uint cols;   // values per row (>= 1)
   uint rank;   // 0-based rank to select, < cols

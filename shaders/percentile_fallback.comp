@@ -7,7 +7,7 @@
 // radix select. Split out because lavapipe runs both sides of every branch: inside
 // percentile.comp this path cost every row 8-10 ms per call even though it is never taken on
 // typical data (docs/benchmarks.md). Keys, ranks and the result are exactly those of
-// percentile.comp (see there and geometry/percentile.h).
+// percentile.comp (see there and geometry/kernels/percentile.h).
 
 layout(local_size_x = 64) in;
 
@@ -21,7 +21,7 @@ layout(std430, set = 0, binding = 2) readonly buffer Rows {
   uint fallback_rows[];
 };
 
-// Mirrored on the host by PercentilePush in gpu/vulkan_backend.cpp (as for percentile.comp,
+// Mirrored on the host by PercentilePush in gpu/vulkan/vulkan_backend.cpp (as for percentile.comp,
 // except that `rows` counts the entries of fallback_rows).
 layout(push_constant) uniform Push {
   uint cols;   // values per row (>= 1)

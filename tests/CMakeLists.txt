@@ -1,7 +1,8 @@
-# One GoogleTest executable per test file, mirroring the source tree (tests/geometry/X_test.cpp
-# tests geometry/X). Discovered by CTest, so `ctest -R name` runs one case.
+# One GoogleTest executable per test file, mirroring the source tree (tests/geometry/ROOM/X_test.cpp
+# tests geometry/ROOM/X). Discovered by CTest, so `ctest -R name` runs one case.
 function(arapd_add_tests layer library)
-  file(GLOB test_sources CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/${layer}/*_test.cpp")
+  file(GLOB_RECURSE test_sources CONFIGURE_DEPENDS
+       "${CMAKE_CURRENT_SOURCE_DIR}/${layer}/*_test.cpp")
   foreach(source IN LISTS test_sources)
     get_filename_component(name "${source}" NAME_WE)
     set(target "${layer}_${name}")
@@ -36,7 +37,8 @@ endif()
 
 # learn/: one executable for all its tests, so LibTorch's headers are precompiled and its
 # libraries linked once (a test file per unit all the same).
-file(GLOB learn_test_sources CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/learn/*_test.cpp")
+file(GLOB_RECURSE learn_test_sources CONFIGURE_DEPENDS
+     "${CMAKE_CURRENT_SOURCE_DIR}/learn/*_test.cpp")
 add_executable(learn_tests ${learn_test_sources})
 arapd_target_defaults(learn_tests)
 target_link_libraries(learn_tests PRIVATE arapd::learn GTest::gtest GTest::gtest_main

@@ -12,8 +12,8 @@
 #include <Eigen/Geometry>
 
 #include "bench.h"
-#include "geometry/chamfer_hausdorff.h"
-#include "geometry/random_shapes.h"
+#include "geometry/core/random_shapes.h"
+#include "geometry/kernels/chamfer_hausdorff.h"
 #include "gpu/backend.h"
 
 namespace arapd::bench {

@@ -18,7 +18,7 @@
 #include <Eigen/Geometry>
 
 #include "bench.h"
-#include "geometry/marching_cubes.h"
+#include "geometry/kernels/marching_cubes.h"
 #include "gpu/backend.h"
 
 namespace arapd::bench {

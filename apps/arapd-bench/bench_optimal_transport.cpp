@@ -11,8 +11,8 @@
 #include <Eigen/Geometry>
 
 #include "bench.h"
-#include "geometry/optimal_transport.h"
-#include "geometry/random_shapes.h"
+#include "geometry/core/random_shapes.h"
+#include "geometry/kernels/optimal_transport.h"
 
 namespace arapd::bench {
 namespace {

@@ -13,10 +13,10 @@
 #include <Eigen/Geometry>
 
 #include "bench.h"
-#include "geometry/adjacency.h"
-#include "geometry/fit_rotations.h"
-#include "geometry/icosphere.h"
-#include "geometry/random_shapes.h"
+#include "geometry/core/random_shapes.h"
+#include "geometry/kernels/fit_rotations.h"
+#include "geometry/mesh/adjacency.h"
+#include "geometry/mesh/icosphere.h"
 #include "gpu/backend.h"
 
 namespace arapd::bench {

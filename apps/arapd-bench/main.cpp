@@ -20,7 +20,7 @@
 #include <nlohmann/json.hpp>
 
 #include "bench.h"
-#include "geometry/error.h"
+#include "geometry/core/error.h"
 #include "gpu/backend.h"
 
 namespace {

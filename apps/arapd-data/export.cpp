@@ -12,10 +12,10 @@
 #include <vector>
 
 #include "commands.h"
-#include "geometry/error.h"
-#include "geometry/shape_collection.h"
-#include "geometry/write_mesh.h"
-#include "geometry/write_point_set.h"
+#include "geometry/collection/shape_collection.h"
+#include "geometry/core/error.h"
+#include "geometry/io/write_mesh.h"
+#include "geometry/io/write_point_set.h"
 
 namespace arapd::data {
 

@@ -11,10 +11,10 @@
 #include <vector>
 
 #include "commands.h"
-#include "geometry/body_family.h"
-#include "geometry/error.h"
-#include "geometry/shape_collection.h"
-#include "geometry/validate_mesh.h"
+#include "geometry/body/body_family.h"
+#include "geometry/collection/shape_collection.h"
+#include "geometry/core/error.h"
+#include "geometry/mesh/validate_mesh.h"
 
 namespace arapd::data {
 

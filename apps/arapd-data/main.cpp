@@ -16,7 +16,7 @@
 #include "apps/exit_codes.h"
 
 #include "commands.h"
-#include "geometry/error.h"
+#include "geometry/core/error.h"
 
 namespace {
 

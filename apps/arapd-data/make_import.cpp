@@ -7,15 +7,15 @@
 #include <string>
 
 #include "commands.h"
-#include "geometry/body_family.h"
-#include "geometry/error.h"
-#include "geometry/import_md2.h"
-#include "geometry/import_mesh_folder.h"
-#include "geometry/import_npy_stack.h"
-#include "geometry/import_options.h"
-#include "geometry/import_point_folder.h"
-#include "geometry/point_collection.h"
-#include "geometry/shape_collection.h"
+#include "geometry/body/body_family.h"
+#include "geometry/collection/point_collection.h"
+#include "geometry/collection/shape_collection.h"
+#include "geometry/core/error.h"
+#include "geometry/io/import_md2.h"
+#include "geometry/io/import_mesh_folder.h"
+#include "geometry/io/import_npy_stack.h"
+#include "geometry/io/import_options.h"
+#include "geometry/io/import_point_folder.h"
 
 namespace arapd::data {
 

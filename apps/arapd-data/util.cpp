@@ -10,7 +10,7 @@
 #include <vector>
 
 #include "commands.h"
-#include "geometry/error.h"
+#include "geometry/core/error.h"
 
 namespace arapd::data {
 

@@ -1,8 +1,8 @@
 // arapd-eval: the metrics of the paper's Table 1 for a trained run (DESIGN.md sections 5-6):
 // e_r (with and without latent optimization), e_t, d_W, d_n, and the correlation of r_deform
-// with e_t. A thin layer over arapd::learn::evaluate (learn/evaluate.h; docs/evaluation.md).
-// The table goes to stdout, progress lines to stderr, --json is written to a temporary name and
-// renamed. Exit codes: 0 success, 2 bad input or usage, 1 other failures.
+// with e_t. A thin layer over arapd::learn::evaluate (learn/evaluation/evaluate.h;
+// docs/evaluation.md). The table goes to stdout, progress lines to stderr, --json is written to a
+// temporary name and renamed. Exit codes: 0 success, 2 bad input or usage, 1 other failures.
 #include <fstream>
 #include <iostream>
 #include <string>
@@ -12,9 +12,9 @@
 
 #include "apps/exit_codes.h"
 
-#include "geometry/error.h"
-#include "geometry/file_util.h"
-#include "learn/evaluate.h"
+#include "geometry/core/error.h"
+#include "geometry/core/file_util.h"
+#include "learn/evaluation/evaluate.h"
 
 namespace {
 using arapd::geometry::InputError;

@@ -18,12 +18,12 @@
 #include <nlohmann/json.hpp>
 #include "apps/exit_codes.h"
 
-#include "geometry/error.h"
-#include "geometry/npy.h"
-#include "geometry/read_mesh.h"
-#include "geometry/shape_collection.h"
-#include "geometry/write_mesh.h"
-#include "learn/model.h"
+#include "geometry/collection/shape_collection.h"
+#include "geometry/core/error.h"
+#include "geometry/io/npy.h"
+#include "geometry/io/read_mesh.h"
+#include "geometry/io/write_mesh.h"
+#include "learn/stages/model.h"
 
 namespace {
 namespace fs = std::filesystem;

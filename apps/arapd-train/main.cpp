@@ -10,9 +10,9 @@
 
 #include "apps/exit_codes.h"
 
-#include "geometry/error.h"
-#include "learn/progress.h"
-#include "learn/train.h"
+#include "geometry/core/error.h"
+#include "learn/common/progress.h"
+#include "learn/stages/train.h"
 
 int main(int argc, char** argv) {
   namespace l = arapd::learn;

@@ -1,5 +1,5 @@
 // Brute-force nearest-neighbour distances for Chamfer/Hausdorff on CUDA (the CPU reference and
-// the exact definitions are in geometry/chamfer_hausdorff.h; the structure follows
+// the exact definitions are in geometry/kernels/chamfer_hausdorff.h; the structure follows
 // shaders/chamfer_hausdorff.comp, with the reduction on the device).
 //
 // A directed job is "every point of a query set against every point of a target set"; job g of

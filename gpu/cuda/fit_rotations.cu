@@ -1,7 +1,7 @@
 // Per-vertex map fits and residuals r_i on CUDA (paper section "Stage III", eq.
-// Eq:Deformation:i; the CPU reference and the exact definitions are in geometry/fit_rotations.h).
-// A line-by-line port of shaders/fit_rotations.comp, which ports geometry/svd3x3.cpp: one thread
-// per (pair, vertex) item g (pair g / n, vertex g % n).
+// Eq:Deformation:i; the CPU reference and the exact definitions are in
+// geometry/kernels/fit_rotations.h). A line-by-line port of shaders/fit_rotations.comp, which ports
+// geometry/kernels/svd3x3.cpp: one thread per (pair, vertex) item g (pair g / n, vertex g % n).
 //
 // Per item: M = sum_j dp dq^T over the CSR 1-ring (dp = p_i - p_j, dq = q_i - q_j, float32),
 // plus C = sum_j dp dp^T and pp = trace C for similarity/affine; the 3x3 SVD in registers

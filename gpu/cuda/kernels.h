@@ -4,7 +4,7 @@
 // launcher enqueues work on `stream` and returns without synchronising; it throws
 // std::runtime_error naming the kernel when the launch fails (cudaGetLastError). The semantics
 // of each kernel are those of its CPU reference in geometry/ (cited per launcher); the host side
-// (gpu/cuda_backend.cpp) validates arguments, computes ranks and sizes, and owns the buffers.
+// (gpu/cuda/cuda_backend.cpp) validates arguments, computes ranks and sizes, and owns the buffers.
 
 #include <cstdint>
 
@@ -21,7 +21,8 @@ void check(cudaError_t err, const char* what);
 // architecture); throws like check().
 void probe_kernels();
 
-// ---- percentile (geometry/percentile.h) ------------------------------------------------------
+// ---- percentile (geometry/kernels/percentile.h)
+// ------------------------------------------------------
 
 // out[r] = the (rank + 1)-th smallest of row r of values (rows by cols, row-major) in the order
 // -inf < finite < +inf < NaN (all NaNs equal, -0 before +0); a result in the NaN tail is the
@@ -30,7 +31,8 @@ constexpr int kPercentileBlock = 256;
 void launch_percentile(const float* values, std::int64_t rows, std::int64_t cols,
                        std::uint32_t rank, float* out, cudaStream_t stream);
 
-// ---- fit_rotations (geometry/fit_rotations.h) ------------------------------------------------
+// ---- fit_rotations (geometry/kernels/fit_rotations.h)
+// ------------------------------------------------
 
 struct FitRotationsArgs {
   const float* P = nullptr;                 // num_p shapes of n points, xyz float32
@@ -47,15 +49,16 @@ struct FitRotationsArgs {
   float* residuals = nullptr;               // null, or num_p * n floats
 };
 // One thread per (pair, vertex) item (a pair index outside [0, num_q) gives NaN maps and
-// residuals, never an out-of-bounds read): ring sums, the 3x3 SVD of geometry/svd3x3.cpp in float32
-// (McAdams et al. 2011: Jacobi sweeps on A^T A with quaternion accumulation, sorting, QR by
+// residuals, never an out-of-bounds read): ring sums, the 3x3 SVD of geometry/kernels/svd3x3.cpp in
+// float32 (McAdams et al. 2011: Jacobi sweeps on A^T A with quaternion accumulation, sorting, QR by
 // Givens rotations), the map of the mode, and the residual over a second pass of the ring.
 void launch_fit_rotations(const FitRotationsArgs& args, cudaStream_t stream);
 
 // Bare rotation fits R_m = argmax_{R in SO(3)} trace(R M_m) for count row-major 3x3 matrices.
 void launch_fit_rotations_bare(const float* M, std::int64_t count, float* R, cudaStream_t stream);
 
-// ---- marching_cubes (geometry/marching_cubes.h) ----------------------------------------------
+// ---- marching_cubes (geometry/kernels/marching_cubes.h)
+// ----------------------------------------------
 
 // The case table as plain bytes, uploaded once: num_triangles[256], then triangles[256][15]
 // (cube edges, -1 past the case's triangles), then kCubeEdgeCorner[e][0] for the 12 edges.
@@ -89,7 +92,8 @@ void launch_marching_cubes_scan(std::uint32_t* counts, std::int64_t N, void* tem
 // CPU computes them (t = (iso - v0) / (v1 - v0) in double, no fused multiply-adds).
 void launch_marching_cubes_generate(const MarchingCubesArgs& args, cudaStream_t stream);
 
-// ---- chamfer_hausdorff (geometry/chamfer_hausdorff.h) ----------------------------------------
+// ---- chamfer_hausdorff (geometry/kernels/chamfer_hausdorff.h)
+// ----------------------------------------
 
 // Directed job g of a call: pair k = g / 2 (pair k = (pairs[2k], pairs[2k + 1]), or
 // (k / num_b, k % num_b) when pairs is null: all pairs), direction g % 2 (0: A_a -> B_b, 1:

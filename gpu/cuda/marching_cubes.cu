@@ -1,5 +1,5 @@
 // Marching cubes on CUDA (Lorensen & Cline 1987; the CPU reference and the exact output
-// definition are in geometry/marching_cubes.h), the three steps that header names for a GPU
+// definition are in geometry/kernels/marching_cubes.h), the three steps that header names for a GPU
 // port, all on the device:
 //   classify  one thread per sample s = (i ny + j) nz + k: for each axis a, counts[slot] = 1 when
 //             the grid edge {p, p + e_a} exists and its ends differ in sign (inside = value <
@@ -11,7 +11,7 @@
 //             mapped to its global slot's vertex index.
 // Vertex order (by slot) and triangle order (by cube, then table order) are the CPU's, so F is
 // identical; positions are computed in double without fused multiply-adds, as the CPU does, so V
-// is identical too. The case table is geometry/marching_cubes_table.h's, uploaded as bytes.
+// is identical too. The case table is geometry/kernels/marching_cubes_table.h's, uploaded as bytes.
 
 #include <cstdint>
 #include <stdexcept>
@@ -99,7 +99,7 @@ __global__ void __launch_bounds__(kMcBlock) generate_kernel(MarchingCubesArgs g)
     if (in0 == (f1 < g.iso)) continue;
     const std::int64_t slot = (p.r * 3 + a) * g.nz + p.k;
     const std::int64_t v = first[slot];
-    // As geometry/marching_cubes.cpp: t in double, p[a] += t, V = o + h p, each operation
+    // As geometry/kernels/marching_cubes.cpp: t in double, p[a] += t, V = o + h p, each operation
     // rounded on its own (the _rn intrinsics keep nvcc from fusing them).
     const double v0 = f0, v1 = f1;
     const double t = __ddiv_rn(__dsub_rn(iso, v0), __dsub_rn(v1, v0));

@@ -1,7 +1,7 @@
 // Per-row nearest-rank percentile on CUDA: the port of shaders/percentile.comp (same algorithm,
 // same keys), so results are bit-identical to the cpu and vulkan backends. The CPU reference and
-// the exact definition are in geometry/percentile.h; the host computes the 0-based rank exactly
-// as geometry/percentile.cpp does.
+// the exact definition are in geometry/kernels/percentile.h; the host computes the 0-based rank
+// exactly as geometry/kernels/percentile.cpp does.
 //
 // One block of 256 threads per row. Radix select on order-preserving uint32 keys (-inf < finite
 // < +inf < NaN, -0 before +0): the key range [lo, hi] of the row (block min/max), which answers

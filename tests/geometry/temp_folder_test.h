@@ -10,7 +10,7 @@
 #include <iterator>
 #include <string>
 
-#include "geometry/error.h"
+#include "geometry/core/error.h"
 
 namespace arapd::geometry::testing {
 

@@ -1,11 +1,11 @@
 #pragma once
-// Shared fixtures for geometry tests: the seeded generators of geometry/random_shapes.h and a
+// Shared fixtures for geometry tests: the seeded generators of geometry/core/random_shapes.h and a
 // rigid transform of a point matrix.
 
 #include <Eigen/Dense>
 
-#include "geometry/random_shapes.h"
-#include "geometry/types.h"
+#include "geometry/core/random_shapes.h"
+#include "geometry/core/types.h"
 
 namespace arapd::geometry::testing {
 

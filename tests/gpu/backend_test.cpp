@@ -1,4 +1,4 @@
-// gpu/backend.h and gpu/cpu_backend.h: choosing a backend by kind, and the cpu backend giving
+// gpu/backend.h and gpu/cpu/cpu_backend.h: choosing a backend by kind, and the cpu backend giving
 // exactly what geometry/ gives.
 
 #include "gpu/backend.h"
@@ -13,12 +13,12 @@
 
 #include <gtest/gtest.h>
 
-#include "geometry/chamfer_hausdorff.h"
-#include "geometry/fit_rotations.h"
-#include "geometry/icosphere.h"
-#include "geometry/marching_cubes.h"
-#include "geometry/percentile.h"
-#include "gpu/cpu_backend.h"
+#include "geometry/kernels/chamfer_hausdorff.h"
+#include "geometry/kernels/fit_rotations.h"
+#include "geometry/kernels/marching_cubes.h"
+#include "geometry/kernels/percentile.h"
+#include "geometry/mesh/icosphere.h"
+#include "gpu/cpu/cpu_backend.h"
 
 namespace arapd::gpu {
 namespace {

@@ -9,11 +9,11 @@
 #include <random>
 #include <vector>
 
-#include "geometry/adjacency.h"
-#include "geometry/icosphere.h"
-#include "geometry/random_shapes.h"
-#include "gpu/cpu_backend.h"
-#include "vulkan_test.h"
+#include "geometry/core/random_shapes.h"
+#include "geometry/mesh/adjacency.h"
+#include "geometry/mesh/icosphere.h"
+#include "gpu/cpu/cpu_backend.h"
+#include "gpu/vulkan_test.h"
 
 namespace arapd::gpu {
 namespace {

@@ -8,7 +8,7 @@
 #include <memory>
 
 #include "gpu/backend.h"
-#include "gpu/cpu_backend.h"
+#include "gpu/cpu/cpu_backend.h"
 
 namespace arapd::gpu::testing {
 

@@ -10,8 +10,8 @@
 
 #include <torch/torch.h>
 
-#include "geometry/body_family.h"
-#include "geometry/shape_collection.h"
+#include "geometry/body/body_family.h"
+#include "geometry/collection/shape_collection.h"
 
 namespace arapd::learn::testing {
 

@@ -1,0 +1,153 @@
+#include "geometry/io/read_mesh.h"
+
+#include <cmath>
+#include <fstream>
+#include <optional>
+#include <sstream>
+
+#include "geometry/core/error.h"
+#include "geometry/core/file_util.h"
+#include "geometry/mesh/openmesh_convert.h"
+
+namespace arapd::geometry {
+namespace {
+
+struct DeclaredCounts {
+  long vertices = -1;
+  long faces = -1;
+};
+
+// Element counts an OFF or PLY header declares, to detect truncated files (OpenMesh reads what
+// is there and may not complain).
+std::optional<DeclaredCounts> declared_counts(const std::string& path, const std::string& ext) {
+  std::ifstream in(path, std::ios::binary);
+  std::string line;
+  DeclaredCounts c;
+  if (ext == ".off") {
+    // "OFF" (possibly with prefixes like "NOFF", or "OFF V F E" on one line), then V F E.
+    std::string word;
+    if (!(in >> word) || word.find("OFF") == std::string::npos) return std::nullopt;
+    std::getline(in, line);
+    std::istringstream rest(line);
+    if (rest >> c.vertices >> c.faces) return c;
+    while (std::getline(in, line)) {
+      const auto first = line.find_first_not_of(" \t\r");
+      if (first == std::string::npos || line[first] == '#') continue;
+      std::istringstream counts(line);
+      if (counts >> c.vertices >> c.faces) return c;
+      return std::nullopt;
+    }
+    return std::nullopt;
+  }
+  if (ext == ".ply") {
+    while (std::getline(in, line)) {
+      if (!line.empty() && line.back() == '\r') line.pop_back();
+      std::istringstream words(line);
+      std::string kw, element;
+      long n = -1;
+      words >> kw;
+      if (kw == "end_header") return c;
+      if (kw == "element" && (words >> element >> n)) {
+        if (element == "vertex") c.vertices = n;
+        if (element == "face") c.faces = n;
+      }
+    }
+    return std::nullopt;
+  }
+  return std::nullopt;
+}
+
+// OpenMesh's ASCII readers stop at a "nan" or "inf" token and then report the faces that use the
+// missing vertices, which hides the cause; find such tokens first and name their line.
+void reject_non_finite_tokens(const std::string& path, const std::string& ext) {
+  std::ifstream in(path, std::ios::binary);
+  std::string line;
+  bool in_ply_header = ext == ".ply";
+  for (long lineno = 1; std::getline(in, line); ++lineno) {
+    if (in_ply_header) {
+      if (line.rfind("format binary", 0) == 0) return;  // binary PLY: checked after reading
+      if (line.rfind("end_header", 0) == 0) in_ply_header = false;
+      continue;
+    }
+    if (!line.empty() && line[0] == '#') continue;
+    std::istringstream words(line);
+    std::string word;
+    while (words >> word) {
+      char* end = nullptr;
+      const double v = std::strtod(word.c_str(), &end);
+      if (end != word.c_str() && *end == '\0' && !std::isfinite(v)) {
+        throw InputError("read_mesh: '" + path + "' line " + std::to_string(lineno) + ": '" + word +
+                         "' is not a finite coordinate");
+      }
+    }
+  }
+}
+
+}  // namespace
+
+TriMesh read_mesh(const std::string& path) {
+  const std::string ext = detail::lower_extension(path);
+  if (ext != ".obj" && ext != ".ply" && ext != ".off") {
+    throw InputError("read_mesh: '" + path + "' has extension '" + ext +
+                     "', expected .obj, .ply or .off");
+  }
+  detail::require_nonempty_file("read_mesh", path);
+  reject_non_finite_tokens(path, ext);
+  detail::OmMesh om;
+  OpenMesh::IO::Options opt;
+  std::string errors;
+  bool ok = false;
+  {
+    detail::OpenMeshErrorCapture capture;
+    ok = OpenMesh::IO::read_mesh(om, path, opt);
+    errors = capture.text();
+  }
+  if (!ok) {
+    throw InputError("read_mesh: '" + path + "' could not be parsed as " + ext.substr(1) +
+                     (errors.empty() ? std::string() : ": " + errors));
+  }
+  if (om.n_vertices() == 0) throw InputError("read_mesh: '" + path + "' has no vertices");
+  long split = 0;
+  for (const auto fh : om.faces()) split += om.status(fh).fixed_nonmanifold();
+  if (split > 0 || errors.find("complex") != std::string::npos) {
+    throw InputError("read_mesh: '" + path + "' has " + std::to_string(split) +
+                     " faces on non-manifold edges or vertices (OpenMesh would have to duplicate "
+                     "their vertices); expected an edge-manifold triangle mesh");
+  }
+  if (!errors.empty()) {
+    // The importer drops faces with invalid or repeated indices and reports it here.
+    throw InputError("read_mesh: '" + path + "' has faces that could not be read: " + errors);
+  }
+  if (const auto declared = declared_counts(path, ext)) {
+    if (declared->vertices >= 0 && declared->vertices != static_cast<long>(om.n_vertices())) {
+      throw InputError("read_mesh: '" + path + "' declares " + std::to_string(declared->vertices) +
+                       " vertices but " + std::to_string(om.n_vertices()) +
+                       " were read (truncated file?)");
+    }
+    if (declared->faces >= 0 && static_cast<long>(om.n_faces()) < declared->faces) {
+      throw InputError("read_mesh: '" + path + "' declares " + std::to_string(declared->faces) +
+                       " faces but " + std::to_string(om.n_faces()) +
+                       " were read (truncated file?)");
+    }
+  }
+  TriMesh mesh;
+  mesh.V.resize(static_cast<Eigen::Index>(om.n_vertices()), 3);
+  for (const auto vh : om.vertices()) {
+    const auto& pt = om.point(vh);
+    for (int k = 0; k < 3; ++k) {
+      if (!std::isfinite(pt[k])) {
+        throw InputError("read_mesh: '" + path + "' vertex " + std::to_string(vh.idx()) +
+                         " has a non-finite coordinate");
+      }
+      mesh.V(vh.idx(), k) = pt[k];
+    }
+  }
+  mesh.F.resize(static_cast<Eigen::Index>(om.n_faces()), 3);
+  for (const auto fh : om.faces()) {
+    int c = 0;
+    for (const auto vh : om.fv_range(fh)) mesh.F(fh.idx(), c++) = vh.idx();
+  }
+  return mesh;
+}
+
+}  // namespace arapd::geometry

@@ -1,0 +1,225 @@
+#include "learn/stages/alternation.h"
+
+#include <chrono>
+#include <cmath>
+#include <limits>
+
+#include "learn/mesh/arap_regularizer.h"
+#include "learn/stages/scoring.h"
+
+namespace arapd::learn {
+namespace {
+
+double seconds_since(std::chrono::steady_clock::time_point start) {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+}
+
+torch::Tensor decode_batches(StageOneState& state, const torch::Tensor& codes) {
+  torch::NoGradGuard no_grad;
+  std::vector<torch::Tensor> parts;
+  const std::int64_t count = codes.size(0), batch = 64;
+  for (std::int64_t begin = 0; begin < count; begin += batch)
+    parts.push_back(state.autoencoder
+                        ->decode(codes.narrow(0, begin, std::min(batch, count - begin))
+                                     .to(state.device, torch::kFloat))
+                        .to(torch::kCPU));
+  if (parts.empty()) return torch::zeros({0, state.hierarchy.num_vertices(0), 3});
+  return torch::cat(parts);
+}
+
+}  // namespace
+
+torch::Tensor decode_codes(StageOneState& state, const torch::Tensor& codes) {
+  const bool was_training = state.autoencoder->is_training();
+  state.autoencoder->eval();
+  torch::Tensor shapes = decode_batches(state, codes);
+  if (was_training) state.autoencoder->train();
+  return shapes;
+}
+
+AlternationData make_alternation_data(const StageOneState& state,
+                                      const torch::Tensor& training_shapes, gpu::Backend& backend) {
+  AlternationData data;
+  data.training_shapes = training_shapes;
+  const geometry::TriMesh& mesh = state.hierarchy.meshes.front();
+  data.adjacency = geometry::adjacency(mesh.F, static_cast<geometry::Index>(mesh.V.rows()));
+  data.edges = directed_edges(data.adjacency, state.device);
+  data.backend = &backend;
+  return data;
+}
+
+torch::Tensor mean_regularizer(StageOneState& state, const AlternationData& data,
+                               const torch::Tensor& codes, at::Generator& generator) {
+  const RegularizerConfig& c = state.config.regularizer;
+  const std::int64_t B = codes.size(0), d = codes.size(1);
+  const std::int64_t k = c.directions == 0 ? d : c.directions;
+  const double h = c.fd_step * state.sigma_data;
+  // Directions (B, k, d): the identity, or k random unit vectors per code.
+  torch::Tensor U;
+  if (c.directions == 0) {
+    U = torch::eye(d).unsqueeze(0).expand({B, d, d});
+  } else {
+    U = torch::randn({B, k, d}, generator, torch::TensorOptions().dtype(torch::kFloat));
+    U = U / U.norm(2, /*dim=*/2, /*keepdim=*/true);
+  }
+  const torch::Tensor z = codes.to(torch::kCPU, torch::kFloat).unsqueeze(1);  // (B, 1, d)
+  const torch::Tensor all = torch::cat({z, z + h * U}, 1).reshape({B * (k + 1), d});
+  const torch::Tensor shapes =
+      state.autoencoder->decode(all.to(state.device)).view({B, k + 1, -1, 3});
+  torch::Tensor total = torch::zeros({}, torch::TensorOptions().dtype(torch::kDouble));
+  total = total.to(state.device);
+  for (std::int64_t b = 0; b < B; ++b) {
+    const torch::Tensor p = shapes[b][0];
+    const torch::Tensor J = ((shapes[b].narrow(0, 1, k) - p) / h).reshape({k, -1}).t();
+    // delta relative to the mean squared column norm of J, so it means the same in any units.
+    const double scale = J.detach().square().sum().item<double>() / static_cast<double>(k);
+    total = total + normalized_arap_regularizer(p, J, data.edges, c.delta * std::max(scale, 1e-30));
+  }
+  return total / static_cast<double>(B);
+}
+
+void train_decoder_stage(StageOneState& state, const AlternationData& data,
+                         const AlternationCallback& on_epoch) {
+  const AutoencoderConfig& ae = state.config.autoencoder;
+  const RegularizerConfig& c = state.config.regularizer;
+  const std::int64_t count = data.training_shapes.size(0);
+  set_learning_rate(*state.autoencoder_optimizer, c.lr);
+  while (state.epoch < state.config.stages.autoencoder_epochs) {
+    const auto start = std::chrono::steady_clock::now();
+    // p_sync of this epoch, from the current (EMA) latent model.
+    const torch::Tensor pool =
+        draw_codes(state, c.samples_per_epoch, c.sampler_steps, state.generator);
+    state.autoencoder->train();
+    const torch::Tensor order = torch::randperm(count, state.generator, torch::kLong);
+    RoundMeasures m;
+    for (std::int64_t begin = 0; begin < count; begin += ae.batch_size) {
+      const std::int64_t size = std::min<std::int64_t>(ae.batch_size, count - begin);
+      const torch::Tensor batch =
+          data.training_shapes.index_select(0, order.narrow(0, begin, size).to(state.device));
+      const torch::Tensor picks =
+          torch::randint(pool.size(0), {c.samples_per_step}, state.generator, torch::kLong);
+      state.autoencoder_optimizer->zero_grad();
+      const AutoencoderLoss terms = autoencoder_loss(state, batch);
+      const torch::Tensor l_reg =
+          mean_regularizer(state, data, pool.index_select(0, picks), state.generator);
+      const double recon = terms.reconstruction.item<double>(), reg = l_reg.item<double>();
+      check_finite(recon, "stage II decoder", "reconstruction", state.step, state.epoch);
+      check_finite(reg, "stage II decoder", "l_reg (normalized ARAP)", state.step, state.epoch);
+      torch::Tensor loss = terms.reconstruction + c.weight * l_reg.to(torch::kFloat);
+      if (ae.variational) loss = loss + ae.kl_weight * terms.kl;
+      loss.backward();
+      state.autoencoder_optimizer->step();
+      ++state.step;
+      m.reconstruction += recon * size;
+      m.l_reg += reg * size;
+    }
+    m.reconstruction /= count;
+    m.l_reg /= count;
+    ++state.epoch;
+    if (on_epoch) on_epoch(Phase::kDecoder, state.epoch, m, double(count), seconds_since(start));
+  }
+}
+
+std::vector<float> score_codes(StageOneState& state, const AlternationData& data,
+                               const torch::Tensor& codes, bool exclude_self) {
+  const torch::Tensor shapes = decode_codes(state, codes);
+  const auto closest =
+      latent_neighbours(codes, state.codes, state.config.scoring.top_k, exclude_self);
+  return deformation_scores(*data.backend, shapes, data.training_shapes, closest, data.adjacency,
+                            state.config.scoring);
+}
+
+void begin_latent_stage(StageOneState& state, const AlternationData& data) {
+  state.autoencoder->eval();
+  state.codes = encode_shapes(state, data.training_shapes);
+  state.sigma_0 = sigma_zero(state.codes, state.config.scoring.sigma0_factor);
+  const std::vector<float> scores = score_codes(state, data, state.codes, /*exclude_self=*/true);
+  state.eta = median(scores);
+  if (!(state.eta > 0))
+    throw std::runtime_error("stage III: the median r_deform of the training codes is " +
+                             std::to_string(state.eta) +
+                             "; the weights w(z) need eta > 0 (identical training shapes?)");
+  state.phase = Phase::kLatent;
+  state.epoch = 0;
+}
+
+void train_latent_stage(StageOneState& state, const AlternationData& data,
+                        const AlternationCallback& on_epoch) {
+  const DiffusionConfig& dm = state.config.diffusion;
+  const ScoringConfig& sc = state.config.scoring;
+  const bool weighting = state.config.stages.latent_weighting;
+  const torch::Tensor centred = (state.codes - state.latent_mean).to(state.device);
+  const std::int64_t N = centred.size(0);
+  const std::int64_t M = weighting ? sc.synthetic_factor * N : 0;
+  const std::int64_t steps_per_epoch = dm.repeats * ((N + dm.batch_size - 1) / dm.batch_size);
+  const std::int64_t per_step = (M + steps_per_epoch - 1) / steps_per_epoch;
+  set_learning_rate(*state.denoiser_optimizer, dm.lr);
+  while (state.epoch < state.config.stages.diffusion_epochs) {
+    const auto start = std::chrono::steady_clock::now();
+    RoundMeasures m;
+    torch::Tensor synthetic, weights;
+    if (M > 0) {
+      // This epoch's p_sync codes, scored and weighted (eq. Eq:DM:Loss2's second term).
+      auto t0 = std::chrono::steady_clock::now();
+      state.synthetic_codes = draw_codes(state, M, sc.sampler_steps, state.generator);
+      m.sample_seconds = seconds_since(t0);
+      t0 = std::chrono::steady_clock::now();
+      const std::vector<float> scores = score_codes(state, data, state.synthetic_codes, false);
+      m.score_seconds = seconds_since(t0);
+      m.scored = M;
+      state.synthetic_scores = torch::tensor(scores, torch::kFloat);
+      state.synthetic_weights = score_weights(scores, state.eta);
+      synthetic = (state.synthetic_codes - state.latent_mean).to(state.device);
+      weights = state.synthetic_weights.to(state.device);
+      m.mean_weight = state.synthetic_weights.mean().item<double>();
+      m.mean_score = state.synthetic_scores.mean().item<double>();
+    }
+    const torch::Tensor synthetic_order =
+        M > 0 ? torch::randperm(M, state.generator, torch::kLong) : torch::Tensor();
+    state.denoiser->train();
+    std::int64_t seen = 0, used = 0, step_in_epoch = 0;
+    for (int pass = 0; pass < dm.repeats; ++pass) {
+      const torch::Tensor order = torch::randperm(N, state.generator, torch::kLong);
+      for (std::int64_t begin = 0; begin < N; begin += dm.batch_size, ++step_in_epoch) {
+        const std::int64_t size = std::min<std::int64_t>(dm.batch_size, N - begin);
+        const torch::Tensor z =
+            centred.index_select(0, order.narrow(0, begin, size).to(state.device));
+        state.denoiser_optimizer->zero_grad();
+        const torch::Tensor data_loss =
+            denoising_loss(state, z, std::numeric_limits<double>::infinity()).sum(1).mean();
+        const double data_value = data_loss.item<double>();
+        check_finite(data_value, "stage III latent diffusion", "denoising (p_data)", state.step,
+                     state.epoch);
+        torch::Tensor loss = data_loss;
+        const std::int64_t from = step_in_epoch * per_step;
+        if (M > 0 && from < M) {
+          const torch::Tensor picks =
+              synthetic_order.narrow(0, from, std::min(per_step, M - from)).to(state.device);
+          const torch::Tensor w = weights.index_select(0, picks);
+          const torch::Tensor synthetic_loss =
+              (denoising_loss(state, synthetic.index_select(0, picks), state.sigma_0).sum(1) * w)
+                  .mean();
+          const double value = synthetic_loss.item<double>();
+          check_finite(value, "stage III latent diffusion", "weighted denoising (p_sync)",
+                       state.step, state.epoch);
+          loss = loss + synthetic_loss;
+          m.synthetic_loss += value * picks.size(0);
+          used += picks.size(0);
+        }
+        loss.backward();
+        state.denoiser_optimizer->step();
+        ++state.step;
+        update_ema(state.denoiser_ema, state.denoiser, dm.ema_decay, state.step);
+        m.data_loss += data_value * size;
+        seen += size;
+      }
+    }
+    m.data_loss /= std::max<std::int64_t>(seen, 1);
+    if (used > 0) m.synthetic_loss /= used;
+    ++state.epoch;
+    if (on_epoch)
+      on_epoch(Phase::kLatent, state.epoch, m, double(seen + used), seconds_since(start));
+  }
+}
+
+}  // namespace arapd::learn

@@ -1,0 +1,197 @@
+#include "learn/stages/model.h"
+
+#include <ATen/CPUGeneratorImpl.h>
+
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+
+#include <nlohmann/json.hpp>
+
+#include "geometry/core/error.h"
+#include "learn/common/device.h"
+#include "learn/common/tensor_convert.h"
+#include "learn/stages/stage_one.h"
+
+namespace arapd::learn {
+namespace fs = std::filesystem;
+
+struct TrainedModel::State {
+  StageOneState stage;
+  std::string data_dir;
+};
+
+namespace {
+
+torch::Tensor to_torch(const Eigen::MatrixXd& m, const torch::Device& device) {
+  Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> f = m.cast<float>();
+  return torch::from_blob(f.data(), {f.rows(), f.cols()}, torch::kFloat).clone().to(device);
+}
+
+}  // namespace
+
+TrainedModel::TrainedModel(std::unique_ptr<State> state) : state_(std::move(state)) {}
+TrainedModel::TrainedModel(TrainedModel&&) noexcept = default;
+TrainedModel& TrainedModel::operator=(TrainedModel&&) noexcept = default;
+TrainedModel::~TrainedModel() = default;
+
+TrainedModel TrainedModel::load(const std::string& run_dir, const std::string& gpu_backend,
+                                const std::string& checkpoint_name) {
+  const fs::path root(run_dir);
+  const fs::path config_path = root / "config.toml";
+  if (!fs::is_regular_file(config_path))
+    throw geometry::InputError("--run '" + run_dir + "': no config.toml (not a run folder)");
+  fs::path checkpoint = root / "checkpoints" / (checkpoint_name + ".pt");
+  if (checkpoint_name.empty()) {
+    checkpoint = root / "checkpoints" / "final.pt";
+    if (!fs::is_regular_file(checkpoint)) checkpoint = root / "checkpoints" / "stage1.pt";
+  }
+  if (!fs::is_regular_file(checkpoint))
+    throw geometry::InputError(
+        "--run '" + run_dir + "': no " + checkpoint.string() +
+        (checkpoint_name.empty() || checkpoint_name == "stage1"
+             ? " (Stage I has not finished; resume it with arapd-train --resume)"
+             : " (no checkpoint of that name)"));
+  const Config config = read_config(config_path.string());
+  const torch::Device device = network_device(gpu_backend);
+  set_torch_threads(config.run.threads);
+  auto state = std::make_unique<State>();
+  state->stage = load_checkpoint(checkpoint.string(), config, device);
+  state->stage.autoencoder->eval();
+  state->stage.denoiser_ema->eval();
+  std::ifstream info_file(root / "run.json");
+  if (info_file) {
+    std::stringstream text;
+    text << info_file.rdbuf();
+    state->data_dir = nlohmann::json::parse(text.str()).value("data", "");
+  }
+  return TrainedModel(std::move(state));
+}
+
+const geometry::TriMesh& TrainedModel::template_mesh() const {
+  return state_->stage.hierarchy.meshes.front();
+}
+
+int TrainedModel::latent_dim() const {
+  return state_->stage.config.autoencoder.latent_dim;
+}
+
+std::int64_t TrainedModel::num_vertices() const {
+  return state_->stage.hierarchy.num_vertices(0);
+}
+
+const std::string& TrainedModel::data_dir() const {
+  return state_->data_dir;
+}
+
+Eigen::MatrixXd TrainedModel::sample_codes(std::int64_t count, std::uint64_t seed,
+                                           int sampler_steps) {
+  at::Generator generator = at::make_generator<at::CPUGeneratorImpl>(seed);
+  return to_eigen(draw_codes(state_->stage, count, sampler_steps, generator));
+}
+
+std::vector<geometry::MatrixX3d> TrainedModel::decode(const Eigen::MatrixXd& codes) {
+  if (codes.cols() != latent_dim())
+    throw geometry::InputError("decode: codes have " + std::to_string(codes.cols()) +
+                               " columns, the model's latent_dim is " +
+                               std::to_string(latent_dim()));
+  torch::NoGradGuard no_grad;
+  const torch::Tensor shapes =
+      state_->stage.autoencoder->decode(to_torch(codes, state_->stage.device));
+  std::vector<geometry::MatrixX3d> out;
+  for (std::int64_t b = 0; b < shapes.size(0); ++b) out.push_back(to_matrix(shapes, b));
+  return out;
+}
+
+Eigen::MatrixXd TrainedModel::encode(const std::vector<geometry::MatrixX3d>& shapes) {
+  torch::NoGradGuard no_grad;
+  std::vector<torch::Tensor> parts;
+  for (std::size_t i = 0; i < shapes.size(); ++i) {
+    if (shapes[i].rows() != num_vertices())
+      throw geometry::InputError(
+          "encode: shape " + std::to_string(i) + " has " + std::to_string(shapes[i].rows()) +
+          " vertices, the model's template has " + std::to_string(num_vertices()));
+    parts.push_back(to_tensor(shapes[i], state_->stage.device));
+  }
+  if (parts.empty()) return Eigen::MatrixXd(0, latent_dim());
+  return to_eigen(state_->stage.autoencoder->encode(torch::cat(parts)));
+}
+
+Eigen::MatrixXd TrainedModel::training_codes() const {
+  return to_eigen(state_->stage.codes);
+}
+
+const std::vector<std::int64_t>& TrainedModel::train_indices() const {
+  return state_->stage.train_indices;
+}
+
+std::vector<geometry::MatrixX3d> TrainedModel::interpolate(const geometry::MatrixX3d& a,
+                                                           const geometry::MatrixX3d& b,
+                                                           int steps) {
+  if (steps < 2)
+    throw geometry::InputError("interpolate: --steps is " + std::to_string(steps) +
+                               ", expected at least 2 (both end shapes are included)");
+  const Eigen::MatrixXd ends = encode({a, b});
+  Eigen::MatrixXd codes(steps, ends.cols());
+  for (int i = 0; i < steps; ++i) {
+    const double t = double(i) / (steps - 1);
+    codes.row(i) = (1.0 - t) * ends.row(0) + t * ends.row(1);
+  }
+  return decode(codes);
+}
+
+TrainedModel::Reconstruction TrainedModel::reconstruct(const geometry::MatrixX3d& shape) {
+  Reconstruction result;
+  result.V = decode(encode({shape})).front();
+  result.vertex_error = (result.V - shape).rowwise().norm();
+  return result;
+}
+
+// ARAPReg's e_r protocol: the decoder is frozen and only the codes move. Gradients are taken
+// with respect to the codes alone (torch::autograd::grad), so the decoder's parameters and their
+// .grad stay untouched; the modules stay in eval mode. Each shape keeps its best code seen, so
+// the result is never worse than the encoder's on the objective.
+Eigen::MatrixXd TrainedModel::optimize_codes(const std::vector<geometry::MatrixX3d>& shapes,
+                                             int iterations, double lr) {
+  if (iterations < 0 || !(lr > 0))
+    throw geometry::InputError("optimize_codes: iterations " + std::to_string(iterations) +
+                               " and rate " + std::to_string(lr) +
+                               ", expected iterations >= 0 and rate > 0");
+  const Eigen::MatrixXd init = encode(shapes);
+  if (iterations == 0 || shapes.empty()) return init;
+  StageOneState& s = state_->stage;
+  torch::AutoGradMode grad_mode(true);
+  Eigen::MatrixXd result = init;
+  constexpr std::size_t kChunk = 64;  // shapes per batch: bounds the decoder's activations
+  for (std::size_t begin = 0; begin < shapes.size(); begin += kChunk) {
+    const std::size_t end = std::min(shapes.size(), begin + kChunk);
+    const auto rows = static_cast<Eigen::Index>(end - begin);
+    std::vector<torch::Tensor> parts;
+    for (std::size_t i = begin; i < end; ++i) parts.push_back(to_tensor(shapes[i], s.device));
+    const torch::Tensor target = torch::cat(parts);
+    torch::Tensor z = to_torch(init.middleRows(static_cast<Eigen::Index>(begin), rows), s.device)
+                          .requires_grad_(true);
+    torch::optim::Adam optimizer({z}, torch::optim::AdamOptions(lr));
+    torch::Tensor best = z.detach().clone();
+    torch::Tensor best_loss = torch::full({rows}, std::numeric_limits<float>::infinity(),
+                                          torch::TensorOptions().device(s.device));
+    for (int it = 0; it <= iterations; ++it) {
+      // Per shape: mean over vertices of the squared distance.
+      const torch::Tensor loss = (s.autoencoder->decode(z) - target).pow(2).sum(-1).mean(-1);
+      {
+        torch::NoGradGuard no_grad;
+        const torch::Tensor better = loss.detach() < best_loss;
+        best_loss = torch::where(better, loss.detach(), best_loss);
+        best = torch::where(better.unsqueeze(1), z.detach(), best);
+      }
+      if (it == iterations) break;  // the last evaluation only scores the final step
+      // Summed over shapes: each code's gradient is that of its own shape's loss.
+      z.mutable_grad() = torch::autograd::grad({loss.sum()}, {z})[0];
+      optimizer.step();
+    }
+    result.middleRows(static_cast<Eigen::Index>(begin), rows) = to_eigen(best.to(torch::kCPU));
+  }
+  return result;
+}
+
+}  // namespace arapd::learn

@@ -1,0 +1,77 @@
+#pragma once
+// A trained run, loaded for use (`arapd-sample`, `arapd-eval`): the autoencoder and the EMA
+// denoiser of a checkpoint of RUN with the run's config. No LibTorch in this header.
+
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "geometry/core/types.h"
+
+namespace arapd::learn {
+
+class TrainedModel {
+ public:
+  // Loads RUN (config.toml and a checkpoint). checkpoint: "" = the run's result
+  // (checkpoints/final.pt of a finished `--stage all` run, else checkpoints/stage1.pt), or the
+  // name of a file in RUN/checkpoints without ".pt" ("stage1", "round_03", ...). gpu_backend as
+  // in learn/common/device.h. Throws geometry::InputError naming the file when the run is
+  // incomplete or unreadable.
+  static TrainedModel load(const std::string& run_dir, const std::string& gpu_backend = "cpu",
+                           const std::string& checkpoint = "");
+
+  TrainedModel(TrainedModel&&) noexcept;
+  TrainedModel& operator=(TrainedModel&&) noexcept;
+  ~TrainedModel();
+
+  // The template (level 0 of the hierarchy): its faces are every decoded shape's faces.
+  const geometry::TriMesh& template_mesh() const;
+  int latent_dim() const;
+  std::int64_t num_vertices() const;
+  // The data folder the run trained on (run.json).
+  const std::string& data_dir() const;
+
+  // `count` latent codes (count by d) from the run's generator, seeded: the EMA denoiser through
+  // EDM's Heun sampler (or rectified flow's Euler steps), or N(0, I) for the ARAPReg baseline's
+  // "prior"; sampler_steps > 0 overrides the config's step count.
+  Eigen::MatrixXd sample_codes(std::int64_t count, std::uint64_t seed, int sampler_steps = 0);
+  // Codes (count by d) -> shapes (n by 3 each, the data's units).
+  std::vector<geometry::MatrixX3d> decode(const Eigen::MatrixXd& codes);
+  // Shapes (n by 3 each) -> codes (count by d). Throws InputError when a shape's vertex count
+  // is not the template's.
+  Eigen::MatrixXd encode(const std::vector<geometry::MatrixX3d>& shapes);
+  // The training codes p_data (S_train by d) stored in the checkpoint.
+  Eigen::MatrixXd training_codes() const;
+  // The dataset indices of the training shapes (split.json "train" at training time), in the
+  // order of training_codes' rows.
+  const std::vector<std::int64_t>& train_indices() const;
+
+  // Latent optimization with the decoder frozen (ARAPReg's e_r protocol): starting from the
+  // encoder's codes, `iterations` Adam steps (learning rate lr, latent units) on the mean
+  // per-vertex squared distance between decode(z) and each shape. Returns count by d codes.
+  Eigen::MatrixXd optimize_codes(const std::vector<geometry::MatrixX3d>& shapes, int iterations,
+                                 double lr = 1e-2);
+
+  // Interpolation in latent space: encode a and b, decode (1 - t) z_a + t z_b at `steps`
+  // evenly spaced t in [0, 1] (both ends included; steps >= 2).
+  std::vector<geometry::MatrixX3d> interpolate(const geometry::MatrixX3d& a,
+                                               const geometry::MatrixX3d& b, int steps);
+
+  // Encode-decode of one shape and the Euclidean distance of every vertex to its
+  // reconstruction (n values, the data's units).
+  struct Reconstruction {
+    geometry::MatrixX3d V;         // n by 3 decoded shape
+    Eigen::VectorXd vertex_error;  // n distances ||V_i - input_i||
+  };
+  Reconstruction reconstruct(const geometry::MatrixX3d& shape);
+
+ private:
+  struct State;
+  explicit TrainedModel(std::unique_ptr<State> state);
+  std::unique_ptr<State> state_;
+};
+
+}  // namespace arapd::learn

@@ -1,0 +1,472 @@
+#include "learn/stages/train.h"
+
+#include <chrono>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <iostream>
+#include <sstream>
+
+#include <ATen/CPUGeneratorImpl.h>
+#include <nlohmann/json.hpp>
+
+#include "geometry/body/body_family.h"
+#include "geometry/collection/shape_collection.h"
+#include "geometry/core/error.h"
+#include "geometry/core/file_util.h"
+#include "gpu/backend.h"
+#include "learn/common/device.h"
+#include "learn/common/json_log.h"
+#include "learn/common/progress.h"
+#include "learn/common/tensor_convert.h"
+#include "learn/evaluation/evaluate.h"
+#include "learn/stages/alternation.h"
+#include "learn/stages/stage_one.h"
+
+namespace arapd::learn {
+namespace fs = std::filesystem;
+namespace {
+
+using geometry::InputError;
+
+std::string read_text(const fs::path& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw InputError("cannot read '" + path.string() + "'");
+  std::ostringstream text;
+  text << in.rdbuf();
+  return text.str();
+}
+
+// Files of the staging folder: its rename into place makes them appear atomically.
+void write_text(const fs::path& path, const std::string& text) {
+  std::ofstream out(path, std::ios::binary | std::ios::trunc);
+  if (!out || !(out << text) || !out.flush())
+    throw std::runtime_error("cannot write '" + path.string() + "'");
+}
+
+struct RunFolder {
+  fs::path root;
+  fs::path config() const { return root / "config.toml"; }
+  fs::path info() const { return root / "run.json"; }
+  fs::path log() const { return root / "log.jsonl"; }
+  fs::path checkpoints() const { return root / "checkpoints"; }
+  fs::path last() const { return checkpoints() / "last.pt"; }
+  fs::path stage1() const { return checkpoints() / "stage1.pt"; }
+  fs::path final_checkpoint() const { return checkpoints() / "final.pt"; }
+};
+
+const char* phase_name(Phase phase) {
+  switch (phase) {
+    case Phase::kAutoencoder:
+      return "autoencoder";
+    case Phase::kDiffusion:
+      return "diffusion";
+    case Phase::kDone:
+      return "done";
+    case Phase::kDecoder:
+      return "decoder";
+    case Phase::kLatent:
+      return "latent";
+    case Phase::kFinished:
+      return "finished";
+  }
+  return "?";
+}
+
+// The training shapes of a mesh collection as (S_train, n, 3) on `device`.
+torch::Tensor training_shapes(const geometry::ShapeCollection& data, const torch::Device& device) {
+  return to_tensor(data.shapes, data.split.train, device);
+}
+
+geometry::ShapeCollection read_mesh_collection(const std::string& dir) {
+  geometry::ShapeCollection data = geometry::read_shape_collection(dir);
+  if (data.manifest.kind != geometry::CollectionKind::kMesh)
+    throw InputError("data '" + dir +
+                     "': manifest.json kind is \"points\"; Stage I's mesh autoencoder needs kind "
+                     "\"mesh\" (shapes sharing template.ply's connectivity)");
+  if (data.split.train.empty())
+    throw InputError("data '" + dir + "': split.json has no training shapes");
+  return data;
+}
+
+// The paper's convergence measures after a round (stages.eval_samples / eval_fits): d_W of
+// sampled shapes against the training shapes and e_t of the first fits, in data units; null
+// (NaN in JSON terms: absent) when not measured. Codes come from a generator seeded by the run's
+// seed and the round, so the estimates never change the training's random stream.
+struct RoundEstimates {
+  nlohmann::json d_w, e_t;  // numbers, or null when not measured
+  std::int64_t samples = 0, fits = 0;
+  double seconds = 0.0;
+};
+
+RoundEstimates estimate_round(StageOneState& state, const torch::Tensor& training,
+                              const geometry::ShapeCollection& data, const std::string& data_dir,
+                              gpu::Backend& backend) {
+  RoundEstimates r;
+  const StagesConfig& st = state.config.stages;
+  if (st.eval_samples <= 0) return r;
+  const auto start = std::chrono::steady_clock::now();
+  at::Generator generator =
+      at::make_generator<at::CPUGeneratorImpl>(state.config.run.seed * 1000003 + state.round);
+  const torch::Tensor codes = draw_codes(state, st.eval_samples, 0, generator);
+  const torch::Tensor shapes = decode_codes(state, codes).contiguous();
+  const torch::Tensor reference = training.to(torch::kCPU, torch::kFloat).contiguous();
+  const std::int64_t n = shapes.size(1);
+  const geometry::ShapeStackView generated{shapes.data_ptr<float>(), shapes.size(0), n};
+  const WassersteinResult w =
+      wasserstein_distance(backend, generated, {reference.data_ptr<float>(), reference.size(0), n});
+  r.d_w = w.distance;
+  r.samples = shapes.size(0);
+  if (st.eval_fits > 0 && data.params.rows() > 0) {
+    try {
+      const geometry::BodyModel model = geometry::read_body_model(data_dir);
+      std::vector<geometry::MatrixX3d> fitted;
+      std::vector<Eigen::VectorXd> init;
+      for (std::int64_t s = 0; s < std::min<std::int64_t>(st.eval_fits, shapes.size(0)); ++s) {
+        fitted.push_back(to_matrix(shapes, s));
+        const std::int64_t shape_index = state.train_indices[w.closest[s]];
+        init.push_back(data.params.row(shape_index).transpose().cast<double>());
+      }
+      // The fit of arapd-eval's e_t (EvaluateOptions' default lambda), so the estimates and the
+      // evaluation measure the same thing.
+      const std::vector<double> errors =
+          template_fit_errors(backend, model, fitted, init, EvaluateOptions{}.fit);
+      double sum = 0.0;
+      for (double e : errors) sum += e;
+      r.e_t = sum / static_cast<double>(errors.size());
+      r.fits = static_cast<std::int64_t>(errors.size());
+    } catch (const InputError&) {
+      // No body model in the data folder (an imported collection): e_t stays unmeasured.
+    }
+  }
+  r.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  return r;
+}
+
+}  // namespace
+
+TrainSummary train(const TrainOptions& options) {
+  const auto call_start = std::chrono::steady_clock::now();
+  std::ostream& out = options.out ? *options.out : std::cout;
+  if (options.run_dir.empty()) throw InputError("--out: the run folder is required");
+  fs::path root = fs::path(options.run_dir).lexically_normal();
+  if (root.filename().empty()) root = root.parent_path();  // "runs/x/" -> "runs/x"
+  RunFolder run{root};
+
+  // Config, data and run folder are all checked before anything is created.
+  Config config;
+  std::string config_text;
+  std::string data_dir = options.data_dir;
+  Stage stage = options.stage == Stage::kDefault ? Stage::kI : options.stage;
+  if (options.resume) {
+    if (!fs::is_regular_file(run.config()) || !fs::is_regular_file(run.last()))
+      throw InputError("--resume: '" + run.root.string() +
+                       "' is not a run folder with a checkpoint (expected config.toml and "
+                       "checkpoints/last.pt)");
+    if (!options.overrides.empty())
+      throw InputError("--resume: --set cannot change a run's config (" + run.config().string() +
+                       "); start a new run");
+    config_text = read_text(run.config());
+    config = parse_config(config_text, run.config().string());
+    if (!options.config_path.empty() && read_config(options.config_path) != config)
+      throw InputError("--resume: --config '" + options.config_path + "' differs from the run's '" +
+                       run.config().string() + "'; resume without --config or start a new run");
+    const nlohmann::json info = nlohmann::json::parse(read_text(run.info()));
+    const std::string recorded = info.at("data").get<std::string>();
+    if (data_dir.empty()) data_dir = recorded;
+    if (fs::weakly_canonical(data_dir) != fs::weakly_canonical(recorded))
+      throw InputError("--resume: --data '" + data_dir + "' differs from the run's data '" +
+                       recorded + "'");
+    // A resumed run keeps the stage it was started with unless asked for more (a finished
+    // Stage I run resumed with --stage all goes on into the alternation).
+    if (options.stage == Stage::kDefault && info.value("stage", "I") == "all") stage = Stage::kAll;
+  } else {
+    if (options.config_path.empty()) throw InputError("--config: a config file is required");
+    if (data_dir.empty()) throw InputError("--data: a dataset folder is required");
+    config = read_config(options.config_path, options.overrides);
+    // The run's config.toml is the merged result, so the run records what it trained with.
+    config_text = options.overrides.empty() ? read_text(options.config_path) : to_toml(config);
+    if (fs::exists(run.root) && !(fs::is_directory(run.root) && fs::is_empty(run.root)))
+      throw InputError("--out: '" + run.root.string() +
+                       "' exists and is not empty; use --resume to continue it or pick another "
+                       "folder");
+  }
+  const bool prior = config.diffusion.generator == Generator::kPrior;
+  // Threads are set before any parallel work (reading, decimation): set later, the single-
+  // threaded demo trains ~2x slower here (measured; the OpenMP team is already up by then).
+  const int threads = set_torch_threads(config.run.threads);
+  const geometry::ShapeCollection data = read_mesh_collection(data_dir);
+  std::string device_note;
+  const torch::Device device = network_device(options.gpu_backend, &device_note);
+  // The kernel backend that scores in Stage III: the one named (cuda: the CUDA kernels of
+  // gpu/cuda/cuda_backend.h; auto: CUDA, else a Vulkan GPU, else cpu).
+  std::unique_ptr<gpu::Backend> backend;
+  if (stage == Stage::kAll) {
+    const std::string& kernels = options.gpu_backend;
+    try {
+      backend = gpu::make_backend(gpu::parse_backend_kind(kernels));
+    } catch (const std::runtime_error& e) {
+      throw InputError(std::string("--gpu-backend ") + kernels + ": " + e.what());
+    }
+  }
+
+  TrainSummary summary;
+  StageOneState state;
+  const torch::Tensor shapes = training_shapes(data, device);
+  if (options.resume) {
+    state = load_checkpoint(run.last().string(), config, device);
+    if (state.train_indices != data.split.train)
+      throw InputError("--resume: the data's training split differs from the run's");
+    out << "resuming " << run.root.string() << " at " << phase_name(state.phase) << " epoch "
+        << state.epoch;
+    if (state.phase == Phase::kDecoder || state.phase == Phase::kLatent)
+      out << " of round " << state.round + 1;
+    out << "\n";
+    if (stage == Stage::kAll) {
+      nlohmann::json info = nlohmann::json::parse(read_text(run.info()));
+      if (info.value("stage", "I") != "all") {
+        info["stage"] = "all";
+        geometry::detail::write_atomically(run.info().string(), [&](const std::string& t) {
+          write_text(t, info.dump(2) + "\n");
+          return true;
+        });
+      }
+    }
+  } else {
+    state = make_stage_one(config, data.template_mesh, shapes, data.split.train, device);
+    // The run folder appears complete or not at all: config, run.json and the epoch-0
+    // checkpoint are written into a hidden sibling that is renamed into place, so a run killed
+    // at any moment afterwards can be resumed.
+    const fs::path parent = fs::absolute(run.root).parent_path();
+    fs::create_directories(parent);
+    const RunFolder staging{parent / ("." + run.root.filename().string() + ".tmp-arapd-train")};
+    fs::remove_all(staging.root);
+    try {
+      fs::create_directories(staging.checkpoints());
+      write_text(staging.config(), config_text);
+      nlohmann::json info = {{"data", fs::absolute(data_dir).string()},
+                             {"stage", stage == Stage::kAll ? "all" : "I"},
+                             {"config_source", options.config_path},
+                             {"overrides", options.overrides},
+                             {"gpu_backend", options.gpu_backend}};
+      write_text(staging.info(), info.dump(2) + "\n");
+      save_checkpoint(staging.last().string(), state);
+      if (fs::exists(run.root)) fs::remove(run.root);  // an empty folder (checked above)
+      fs::rename(staging.root, run.root);
+    } catch (...) {
+      fs::remove_all(staging.root);
+      throw;
+    }
+  }
+  out << device_note << ", " << threads << " thread(s); " << shapes.size(0)
+      << " training shapes of " << shapes.size(1) << " vertices\n";
+
+  JsonLog log(run.log().string());
+  int epochs_this_call = 0;
+  std::unique_ptr<Progress> progress;
+  auto checkpoint = [&](const char* why) {
+    save_checkpoint(run.last().string(), state);
+    summary.checkpoint = run.last().string();
+    log.write({{"event", "checkpoint"},
+               {"why", why},
+               {"phase", phase_name(state.phase)},
+               {"round", state.round},
+               {"epoch", state.epoch}});
+  };
+  auto copy_last_to = [&](const fs::path& to) {
+    geometry::detail::write_atomically(to.string(), [&](const std::string& temporary) {
+      return fs::copy_file(run.last(), temporary, fs::copy_options::overwrite_existing);
+    });
+  };
+  // Periodic checkpoints and the test hook, after every epoch of every phase.
+  auto after_epoch = [&](int epoch, int total) {
+    const int every = config.run.checkpoint_every;
+    if (every > 0 && epoch % every == 0 && epoch < total) checkpoint("periodic");
+    ++epochs_this_call;
+    if (options.stop_after_epochs >= 0 && epochs_this_call >= options.stop_after_epochs)
+      throw TrainingStopped("stopped after " + std::to_string(epochs_this_call) +
+                            " epoch(s) as asked");
+  };
+  auto on_epoch = [&](Phase phase, int epoch, double loss, double items, double seconds) {
+    const bool autoencoder = phase == Phase::kAutoencoder;
+    (autoencoder ? summary.autoencoder_seconds : summary.diffusion_seconds) += seconds;
+    (autoencoder ? summary.autoencoder_loss : summary.diffusion_loss) = loss;
+    log.write({{"stage", "I"},
+               {"phase", phase_name(phase)},
+               {"epoch", epoch},
+               {"step", state.step},
+               {"loss", loss},
+               {autoencoder ? "shapes_per_s" : "codes_per_s", items / seconds},
+               {"seconds", seconds}});
+    if (progress) progress->update(epoch, loss, items, seconds);
+    after_epoch(epoch, autoencoder ? config.autoencoder.epochs : config.diffusion.epochs);
+  };
+  RoundMeasures round_measures;  // the last epoch's of each stage, for the round's log line
+  auto on_round_epoch = [&](Phase phase, int epoch, const RoundMeasures& m, double items,
+                            double seconds) {
+    const bool decoder = phase == Phase::kDecoder;
+    nlohmann::json line = {{"stage", decoder ? "II" : "III"},
+                           {"phase", phase_name(phase)},
+                           {"round", state.round + 1},
+                           {"epoch", epoch},
+                           {"step", state.step},
+                           {"seconds", seconds}};
+    double loss = 0.0;
+    if (decoder) {
+      summary.decoder_seconds += seconds;
+      line["reconstruction"] = m.reconstruction;
+      line["l_reg"] = m.l_reg;
+      line["shapes_per_s"] = items / seconds;
+      round_measures.reconstruction = m.reconstruction;
+      round_measures.l_reg = m.l_reg;
+      loss = m.reconstruction;
+    } else {
+      summary.latent_seconds += seconds;
+      line["loss"] = m.data_loss;
+      line["synthetic_loss"] = m.synthetic_loss;
+      line["mean_w"] = m.mean_weight;
+      line["mean_r_deform"] = m.mean_score;
+      line["codes_per_s"] = items / seconds;
+      line["sample_seconds"] = m.sample_seconds;
+      line["score_seconds"] = m.score_seconds;
+      if (m.scored > 0) line["scored_per_s"] = double(m.scored) / m.score_seconds;
+      round_measures.data_loss = m.data_loss;
+      round_measures.synthetic_loss = m.synthetic_loss;
+      round_measures.mean_weight = m.mean_weight;
+      round_measures.mean_score = m.mean_score;
+      loss = m.data_loss;
+    }
+    log.write(line);
+    if (progress) progress->update(epoch, loss, items, seconds);
+    after_epoch(epoch, decoder ? config.stages.autoencoder_epochs : config.stages.diffusion_epochs);
+  };
+
+  if (options.stop_after_epochs == 0)
+    throw TrainingStopped("stopped before the first epoch as asked");
+  if (state.phase == Phase::kAutoencoder) {
+    progress = std::make_unique<Progress>("stage I autoencoder", config.autoencoder.epochs,
+                                          state.epoch, "shapes", out, options.terminal);
+    train_autoencoder(state, shapes, on_epoch);
+    progress->finish();
+    encode_training_set(state, shapes);
+    log.write({{"stage", "I"},
+               {"event", "encoded"},
+               {"codes", state.codes.size(0)},
+               {"sigma_data", state.sigma_data}});
+    out << "encoded " << state.codes.size(0)
+        << " training shapes; sigma_data = " << state.sigma_data << "\n";
+    // The ARAPReg baseline samples its prior: there is no latent model to train.
+    if (prior) state.phase = Phase::kDone;
+    checkpoint("autoencoder done");
+  }
+  const bool stage_one_ran = state.phase == Phase::kDiffusion || state.phase == Phase::kAutoencoder;
+  if (state.phase == Phase::kDiffusion) {
+    progress = std::make_unique<Progress>("stage I diffusion", config.diffusion.epochs, state.epoch,
+                                          "codes", out, options.terminal);
+    train_diffusion(state, on_epoch);
+    progress->finish();
+    checkpoint("stage I done");
+  }
+  if (!fs::is_regular_file(run.stage1()) && state.phase == Phase::kDone) copy_last_to(run.stage1());
+  if (stage_one_ran || state.phase == Phase::kDone) {
+    summary.sigma_data = state.sigma_data;
+    log.write({{"stage", "I"},
+               {"event", "done"},
+               {"seconds", summary.autoencoder_seconds + summary.diffusion_seconds},
+               {"autoencoder_seconds", summary.autoencoder_seconds},
+               {"diffusion_seconds", summary.diffusion_seconds}});
+    out << "stage I done; checkpoint " << run.stage1().string() << "\n";
+  }
+
+  if (stage == Stage::kAll) {
+    const StagesConfig& st = config.stages;
+    const AlternationData alternation = make_alternation_data(state, shapes, *backend);
+    if (state.phase == Phase::kDone) {
+      state.phase = st.rounds > 0 ? Phase::kDecoder : Phase::kFinished;
+      state.epoch = 0;
+      state.round = 0;
+      if (st.rounds == 0) out << "stages.rounds = 0: no alternation (NoReg)\n";
+    }
+    while (state.phase == Phase::kDecoder || state.phase == Phase::kLatent) {
+      const std::string round_label =
+          "round " + std::to_string(state.round + 1) + "/" + std::to_string(st.rounds);
+      if (state.phase == Phase::kDecoder) {
+        if (st.decoder_regularizer) {
+          progress = std::make_unique<Progress>("stage II " + round_label, st.autoencoder_epochs,
+                                                state.epoch, "shapes", out, options.terminal);
+          train_decoder_stage(state, alternation, on_round_epoch);
+          progress->finish();
+        }
+        begin_latent_stage(state, alternation);
+        log.write({{"stage", "III"},
+                   {"event", "scored"},
+                   {"round", state.round + 1},
+                   {"eta", state.eta},
+                   {"sigma_0", state.sigma_0}});
+        checkpoint("stage II done");
+      }
+      if (!prior) {
+        progress = std::make_unique<Progress>("stage III " + round_label, st.diffusion_epochs,
+                                              state.epoch, "codes", out, options.terminal);
+        train_latent_stage(state, alternation, on_round_epoch);
+        progress->finish();
+      }
+      ++state.round;
+      const bool last = state.round >= st.rounds;
+      state.phase = last ? Phase::kFinished : Phase::kDecoder;
+      state.epoch = 0;
+      checkpoint("round done");
+      char name[32];
+      std::snprintf(name, sizeof name, "round_%02d.pt", state.round);
+      copy_last_to(run.checkpoints() / name);
+      const RoundEstimates estimates = estimate_round(state, shapes, data, data_dir, *backend);
+      log.write({{"event", "round"},
+                 {"round", state.round},
+                 {"d_W", estimates.d_w},
+                 {"e_t", estimates.e_t},
+                 {"estimate_samples", estimates.samples},
+                 {"estimate_fits", estimates.fits},
+                 {"estimate_seconds", estimates.seconds},
+                 {"l_reg", round_measures.l_reg},
+                 {"reconstruction", round_measures.reconstruction},
+                 {"mean_w", round_measures.mean_weight},
+                 {"mean_r_deform", round_measures.mean_score},
+                 {"eta", state.eta},
+                 {"sigma_0", state.sigma_0},
+                 {"checkpoint", (run.checkpoints() / name).string()}});
+      out << round_label << " done: l_reg " << round_measures.l_reg << ", mean w "
+          << round_measures.mean_weight << ", eta " << state.eta << ", sigma_0 " << state.sigma_0;
+      if (estimates.samples > 0) out << ", d_W ~ " << estimates.d_w;
+      if (estimates.fits > 0) out << ", e_t ~ " << estimates.e_t;
+      out << "\n";
+      ++summary.rounds;
+    }
+    if (state.phase == Phase::kFinished) {
+      if (!fs::is_regular_file(run.final_checkpoint())) copy_last_to(run.final_checkpoint());
+      out << "alternation done (" << st.rounds << " rounds); checkpoint "
+          << run.final_checkpoint().string() << "\n";
+    }
+  }
+
+  summary.autoencoder_epochs =
+      state.phase == Phase::kAutoencoder ? state.epoch : config.autoencoder.epochs;
+  summary.diffusion_epochs = state.phase == Phase::kAutoencoder ? 0
+                             : state.phase == Phase::kDiffusion ? state.epoch
+                             : prior                            ? 0
+                                                                : config.diffusion.epochs;
+  summary.sigma_data = state.sigma_data;
+  summary.completed_rounds = state.round;
+  summary.seconds =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - call_start).count();
+  log.write({{"event", "done"},
+             {"stage", stage == Stage::kAll ? "all" : "I"},
+             {"seconds", summary.seconds},
+             {"autoencoder_seconds", summary.autoencoder_seconds},
+             {"diffusion_seconds", summary.diffusion_seconds},
+             {"decoder_seconds", summary.decoder_seconds},
+             {"latent_seconds", summary.latent_seconds}});
+  out << "done in " << summary.seconds << " s\n";
+  return summary;
+}
+
+}  // namespace arapd::learn
