@@ -1,8 +1,8 @@
-// arapd-demo: the README's main job until the training pipeline exists. It makes a limb-like
-// shape, a near-isometric bend of it and a non-isometric stretch of it, then runs every geometry
-// kernel on them and writes the meshes plus a JSON summary. The point it shows is the paper's
-// premise (section "Stage III"): ARAP scores tell an articulation (bend) from a distortion
-// (stretch) of similar size.
+// arapd-demo: every geometry kernel on one test shape (the last step of scripts/demo.sh, after
+// training, sampling and evaluation). It makes a limb-like shape, a near-isometric bend of it and a
+// non-isometric stretch of it, then runs every geometry kernel on them and writes the meshes plus a
+// JSON summary. The point it shows is the paper's premise (section "Stage III"): ARAP scores tell
+// an articulation (bend) from a distortion (stretch) of similar size.
 #include <omp.h>
 
 #include <algorithm>

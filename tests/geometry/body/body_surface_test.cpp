@@ -252,7 +252,7 @@ TEST_P(BodySurfaceSizes, WeightsFollowTheBones) {
 
 INSTANTIATE_TEST_SUITE_P(body_surface, BodySurfaceSizes, ::testing::Values(300, 1500, 6890));
 
-TEST(body_surface, IsDeterministic) {
+TEST(BodySurface, IsDeterministic) {
   StickFigure s = stick_figure();
   s.options.target_vertices = 1500;
   const BodySurface again = body_surface(s.skeleton, s.options);
@@ -263,7 +263,7 @@ TEST(body_surface, IsDeterministic) {
   EXPECT_EQ(again.weights.weight, first.weights.weight);
 }
 
-TEST(body_surface, SingleTaperedCapsuleMatchesTheUnionOfBalls) {
+TEST(BodySurface, SingleTaperedCapsuleMatchesTheUnionOfBalls) {
   // One bone: the surface is {min_t |x - c(t)| - r(t) = 0}; check it by brute force over t.
   Skeleton skeleton;
   skeleton.joints.push_back({"a", -1, Eigen::Vector3d::Zero()});
@@ -292,7 +292,7 @@ TEST(body_surface, SingleTaperedCapsuleMatchesTheUnionOfBalls) {
   EXPECT_EQ(b.weights.weight.col(0), Eigen::VectorXd::Ones(b.mesh.V.rows()));
 }
 
-TEST(body_surface, DefaultRadiiWork) {
+TEST(BodySurface, DefaultRadiiWork) {
   StickFigure s = stick_figure();
   BodySurfaceOptions options;
   options.target_vertices = 800;
@@ -302,7 +302,7 @@ TEST(body_surface, DefaultRadiiWork) {
   EXPECT_NO_THROW(b.weights.check(s.skeleton.num_joints()));
 }
 
-TEST(body_surface, RejectsBadInput) {
+TEST(BodySurface, RejectsBadInput) {
   const StickFigure s = stick_figure();
   {
     BodySurfaceOptions options = s.options;

@@ -52,7 +52,7 @@ void expect_matches(const ChamferHausdorff& r, const ChamferHausdorff& e, double
   near(r.hausdorff, e.hausdorff, "hausdorff");
 }
 
-TEST(chamfer_hausdorff, SetAgainstItselfIsZero) {
+TEST(ChamferHausdorff, SetAgainstItselfIsZero) {
   std::mt19937_64 rng(1);
   for (Eigen::Index n : {1, 7, 1500}) {
     const MatrixX3f a = random_cloud(n, rng);
@@ -63,7 +63,7 @@ TEST(chamfer_hausdorff, SetAgainstItselfIsZero) {
   }
 }
 
-TEST(chamfer_hausdorff, FarTranslationGivesTranslationLength) {
+TEST(ChamferHausdorff, FarTranslationGivesTranslationLength) {
   // When the copy is far away, every nearest neighbour lies across the gap, and the farthest
   // such distance is |t| up to the set's diameter over |t|; for t large it tends to |t|.
   std::mt19937_64 rng(2);
@@ -81,7 +81,7 @@ TEST(chamfer_hausdorff, FarTranslationGivesTranslationLength) {
   expect_matches(r, chamfer_hausdorff_reference(to_double(a), to_double(b)));
 }
 
-TEST(chamfer_hausdorff, TranslatedCopyOfOnePointIsExact) {
+TEST(ChamferHausdorff, TranslatedCopyOfOnePointIsExact) {
   MatrixX3f a(1, 3);
   a << 1.0f, 2.0f, 3.0f;
   MatrixX3f b = a;
@@ -92,7 +92,7 @@ TEST(chamfer_hausdorff, TranslatedCopyOfOnePointIsExact) {
   EXPECT_DOUBLE_EQ(r.chamfer_squared, 50.0);
 }
 
-TEST(chamfer_hausdorff, Symmetric) {
+TEST(ChamferHausdorff, Symmetric) {
   std::mt19937_64 rng(3);
   const MatrixX3f a = random_cloud(300, rng), b = random_cloud(77, rng);
   const ChamferHausdorff ab = chamfer_hausdorff(a, b), ba = chamfer_hausdorff(b, a);
@@ -103,7 +103,7 @@ TEST(chamfer_hausdorff, Symmetric) {
   EXPECT_DOUBLE_EQ(ab.hausdorff_a_to_b, ba.hausdorff_b_to_a);
 }
 
-TEST(chamfer_hausdorff, MatchesBruteForceOnAwkwardSizes) {
+TEST(ChamferHausdorff, MatchesBruteForceOnAwkwardSizes) {
   std::mt19937_64 rng(4);
   const std::vector<std::pair<Eigen::Index, Eigen::Index>> sizes = {
       {1, 1}, {1, 7}, {7, 1}, {7, 7}, {1000, 1}, {1, 1000}, {1003, 1237}, {2048, 31}, {9000, 8191}};
@@ -115,7 +115,7 @@ TEST(chamfer_hausdorff, MatchesBruteForceOnAwkwardSizes) {
   }
 }
 
-TEST(chamfer_hausdorff, LeafSizeAndThreadsDoNotChangeTheResult) {
+TEST(ChamferHausdorff, LeafSizeAndThreadsDoNotChangeTheResult) {
   std::mt19937_64 rng(5);
   const MatrixX3f a = deformed_sphere(3000, rng), b = deformed_sphere(2500, rng);
   const ChamferHausdorff e = chamfer_hausdorff_reference(to_double(a), to_double(b));
@@ -129,7 +129,7 @@ TEST(chamfer_hausdorff, LeafSizeAndThreadsDoNotChangeTheResult) {
   }
 }
 
-TEST(chamfer_hausdorff, PairListMatchesSinglePairs) {
+TEST(ChamferHausdorff, PairListMatchesSinglePairs) {
   std::mt19937_64 rng(6);
   const Eigen::Index n = 257;
   std::vector<float> stack_a(3 * n * 4), stack_b(3 * n * 3);
@@ -158,7 +158,7 @@ TEST(chamfer_hausdorff, PairListMatchesSinglePairs) {
   }
 }
 
-TEST(chamfer_hausdorff, CostMatrixEntriesEqualSinglePairs) {
+TEST(ChamferHausdorff, CostMatrixEntriesEqualSinglePairs) {
   std::mt19937_64 rng(7);
   // Variable-size sets on the vector form, equal-size sets on the stack form.
   std::vector<MatrixX3f> va, vb;
@@ -208,7 +208,7 @@ TEST(chamfer_hausdorff, CostMatrixEntriesEqualSinglePairs) {
   }
 }
 
-TEST(chamfer_hausdorff, EmptySetThrows) {
+TEST(ChamferHausdorff, EmptySetThrows) {
   const MatrixX3f empty(0, 3);
   MatrixX3f one(1, 3);
   one << 0.0f, 0.0f, 0.0f;
@@ -223,7 +223,7 @@ TEST(chamfer_hausdorff, EmptySetThrows) {
                InputError);
 }
 
-TEST(chamfer_hausdorff, BadPairsAndNonFiniteThrow) {
+TEST(ChamferHausdorff, BadPairsAndNonFiniteThrow) {
   MatrixX3f one(1, 3);
   one << 0.0f, 0.0f, 0.0f;
   EXPECT_THROW(chamfer_hausdorff(std::vector<MatrixX3f>{one}, std::vector<MatrixX3f>{one},

@@ -232,7 +232,7 @@ int inside_components_6(const ScalarGrid& g, float iso) {
   return count;
 }
 
-TEST(marching_cubes_table, EveryCaseClosesInsideABoundaryLayer) {
+TEST(MarchingCubesTable, EveryCaseClosesInsideABoundaryLayer) {
   // Each of the 256 cases as the inner 2x2x2 block of a 4x4x4 grid whose boundary is outside:
   // the surface must be closed, oriented, one genus-0 sphere per 6-connected inside component.
   const MarchingCubesTable& table = marching_cubes_table();
@@ -261,7 +261,7 @@ TEST(marching_cubes_table, EveryCaseClosesInsideABoundaryLayer) {
   }
 }
 
-TEST(marching_cubes_table, SingleCubeHasOneVertexPerCrossedEdgeAndOpenEdgesOnFaces) {
+TEST(MarchingCubesTable, SingleCubeHasOneVertexPerCrossedEdgeAndOpenEdgesOnFaces) {
   // For every case of one cube, its triangles' boundary edges lie on the cube faces and each
   // crossed cube edge carries exactly one vertex.
   for (int code = 1; code < 255; ++code) {
@@ -290,7 +290,7 @@ TEST(marching_cubes_table, SingleCubeHasOneVertexPerCrossedEdgeAndOpenEdgesOnFac
   }
 }
 
-TEST(marching_cubes, SphereIsOneClosedGenus0SurfaceWithAnalyticAreaAndVolume) {
+TEST(MarchingCubes, SphereIsOneClosedGenus0SurfaceWithAnalyticAreaAndVolume) {
   const double r = 0.7;
   const ScalarGrid g = sample(sphere_sdf(Eigen::RowVector3d::Zero(), r), 64, 64, 64);
   const TriMesh m = marching_cubes(g);
@@ -317,7 +317,7 @@ TEST(marching_cubes, SphereIsOneClosedGenus0SurfaceWithAnalyticAreaAndVolume) {
   }
 }
 
-TEST(marching_cubes, TorusHasGenus1AndAnalyticAreaAndVolume) {
+TEST(MarchingCubes, TorusHasGenus1AndAnalyticAreaAndVolume) {
   const double R = 0.55, r = 0.25;
   const ScalarGrid g = sample(torus_sdf(R, r), 80, 80, 80);
   const TriMesh m = marching_cubes(g);
@@ -332,7 +332,7 @@ TEST(marching_cubes, TorusHasGenus1AndAnalyticAreaAndVolume) {
   EXPECT_NEAR(enclosed_volume(m.V, m.F), volume, 0.015 * volume);
 }
 
-TEST(marching_cubes, TwoSeparateSpheresGiveTwoComponents) {
+TEST(MarchingCubes, TwoSeparateSpheresGiveTwoComponents) {
   const Field a = sphere_sdf({-0.5, 0, 0}, 0.3), b = sphere_sdf({0.5, 0.1, 0}, 0.35);
   const ScalarGrid g =
       sample([&](const Eigen::RowVector3d& p) { return std::min(a(p), b(p)); }, 48, 40, 36);
@@ -347,7 +347,7 @@ TEST(marching_cubes, TwoSeparateSpheresGiveTwoComponents) {
   EXPECT_NEAR(enclosed_volume(m.V, m.F), v, 0.03 * v);
 }
 
-TEST(marching_cubes, RandomNoiseIsWatertightAndOriented) {
+TEST(MarchingCubes, RandomNoiseIsWatertightAndOriented) {
   // Values random in [-1, 1]: ambiguous faces everywhere, the case that tears the classic table.
   const std::vector<std::array<Index, 3>> sizes = {{3, 3, 3},  {7, 13, 5},  {16, 16, 16},
                                                    {5, 30, 9}, {33, 6, 70}, {10, 10, 131}};
@@ -369,7 +369,7 @@ TEST(marching_cubes, RandomNoiseIsWatertightAndOriented) {
   }
 }
 
-TEST(marching_cubes, ExactIsoValuesCountAsOutsideAndStayWatertight) {
+TEST(MarchingCubes, ExactIsoValuesCountAsOutsideAndStayWatertight) {
   // Integer values in {-1, 0, 1} with iso 0: a third of the samples sit exactly on the iso value.
   std::uint64_t seed = 100;
   for (const auto& s : std::vector<std::array<Index, 3>>{{6, 6, 6}, {7, 13, 5}, {20, 17, 23}}) {
@@ -401,7 +401,7 @@ TEST(marching_cubes, ExactIsoValuesCountAsOutsideAndStayWatertight) {
   EXPECT_TRUE(genus0_check(m2.F).ok);
 }
 
-TEST(marching_cubes, SampleOnIsoIsOutsideAndReceivesTheVertex) {
+TEST(MarchingCubes, SampleOnIsoIsOutsideAndReceivesTheVertex) {
   // Centre -1, all others exactly 0 = iso: only the centre is inside; its six edges end at
   // samples on iso, so the octahedron's vertices are those samples (t = 1 or 0, no NaN).
   const GridBox box{Eigen::RowVector3d(1, 2, 3), Eigen::RowVector3d(0.5, 0.25, 2)};
@@ -424,7 +424,7 @@ TEST(marching_cubes, SampleOnIsoIsOutsideAndReceivesTheVertex) {
   EXPECT_NEAR(enclosed_volume(m.V, m.F), 4.0 / 3.0 * 0.5 * 0.25 * 2, 1e-12);
 }
 
-TEST(marching_cubes, TinyAndDegenerateGridSizes) {
+TEST(MarchingCubes, TinyAndDegenerateGridSizes) {
   for (const auto& s : std::vector<std::array<Index, 3>>{
            {0, 0, 0}, {1, 1, 1}, {1, 5, 5}, {5, 1, 5}, {5, 5, 1}, {2, 2, 1}}) {
     ScalarGrid g(s[0], s[1], s[2], {}, -1.0f);
@@ -450,7 +450,7 @@ TEST(marching_cubes, TinyAndDegenerateGridSizes) {
   EXPECT_EQ(marching_cubes(ScalarGrid(2, 2, 2, {}, 1.0f)).F.rows(), 0);
 }
 
-TEST(marching_cubes, NonCubicGridMatchesReferenceAndAxisOrder) {
+TEST(MarchingCubes, NonCubicGridMatchesReferenceAndAxisOrder) {
   // 7x13x5 with a sphere elongated along y: checks the z-fastest layout against positions.
   const GridBox box{Eigen::RowVector3d(-1, -2, -0.5), Eigen::RowVector3d(1.0 / 3, 1.0 / 3, 0.25)};
   ScalarGrid g(7, 13, 5, box);
@@ -474,7 +474,7 @@ TEST(marching_cubes, NonCubicGridMatchesReferenceAndAxisOrder) {
   EXPECT_NEAR(extent[2], 0.8, 0.1);
 }
 
-TEST(marching_cubes, BoxOffsetAndSpacingPlaceTheSurface) {
+TEST(MarchingCubes, BoxOffsetAndSpacingPlaceTheSurface) {
   // Anisotropic spacing and an offset origin: the sphere comes out where the world-space SDF says.
   const Eigen::RowVector3d c(3.0, -2.0, 0.5);
   const double r = 0.6;
@@ -504,7 +504,7 @@ TEST(marching_cubes, BoxOffsetAndSpacingPlaceTheSurface) {
   EXPECT_TRUE(b.spacing.isApprox(Eigen::RowVector3d(0.5, 2, 1)));
 }
 
-TEST(marching_cubes, OutputIsIdenticalForAnyThreadCount) {
+TEST(MarchingCubes, OutputIsIdenticalForAnyThreadCount) {
   const ScalarGrid sphere = sample(sphere_sdf({0.1, -0.05, 0.2}, 0.6), 45, 70, 130);
   const ScalarGrid noise = noise_grid(61, 41, 150, 7, false);
   for (const ScalarGrid* g : {&sphere, &noise}) {
@@ -513,7 +513,7 @@ TEST(marching_cubes, OutputIsIdenticalForAnyThreadCount) {
   }
 }
 
-TEST(marching_cubes, BatchedEqualsOneByOne) {
+TEST(MarchingCubes, BatchedEqualsOneByOne) {
   std::vector<ScalarGrid> grids;
   grids.push_back(sample(sphere_sdf(Eigen::RowVector3d::Zero(), 0.5), 20, 20, 20));
   grids.push_back(noise_grid(7, 13, 5, 3, false));
@@ -538,7 +538,7 @@ TEST(marching_cubes, BatchedEqualsOneByOne) {
   EXPECT_TRUE(marching_cubes(std::vector<ScalarGridView>{}).empty());
 }
 
-TEST(marching_cubes, RejectsBadInput) {
+TEST(MarchingCubes, RejectsBadInput) {
   ScalarGrid g = sample(sphere_sdf(Eigen::RowVector3d::Zero(), 0.5), 9, 10, 11);
   g.at(3, 4, 5) = std::nanf("");
   try {

@@ -46,7 +46,7 @@ void expect_valid_plan(const OptimalTransport& ot, const RowMatrixXd& C) {
   EXPECT_LE(ot.plan.size(), std::size_t(n + m - 1));  // a basic solution
 }
 
-TEST(optimal_transport, MatchesBruteForceOverPermutations) {
+TEST(OptimalTransport, MatchesBruteForceOverPermutations) {
   std::mt19937_64 rng(1);
   for (int n = 1; n <= 7; ++n) {
     for (int trial = 0; trial < 5; ++trial) {
@@ -109,7 +109,7 @@ double brute_force_2x3(const RowMatrixXd& C) {
   return best;
 }
 
-TEST(optimal_transport, TwoByThreeMatchesPolytopeVertices) {
+TEST(OptimalTransport, TwoByThreeMatchesPolytopeVertices) {
   std::mt19937_64 rng(2);
   for (int trial = 0; trial < 50; ++trial) {
     const RowMatrixXd C = random_costs(2, 3, rng);
@@ -125,7 +125,7 @@ TEST(optimal_transport, TwoByThreeMatchesPolytopeVertices) {
   }
 }
 
-TEST(optimal_transport, UnequalSizesUseGcdScaledSupplies) {
+TEST(OptimalTransport, UnequalSizesUseGcdScaledSupplies) {
   std::mt19937_64 rng(3);
   const RowMatrixXd C = random_costs(4, 6, rng);  // gcd 2: supply 3, demand 2
   const OptimalTransport ot = optimal_transport(C);
@@ -137,7 +137,7 @@ TEST(optimal_transport, UnequalSizesUseGcdScaledSupplies) {
   EXPECT_NEAR(optimal_transport(row).cost, row.mean(), 1e-15);
 }
 
-TEST(optimal_transport, ScalingAndShiftInvariance) {
+TEST(OptimalTransport, ScalingAndShiftInvariance) {
   std::mt19937_64 rng(4);
   const RowMatrixXd C = random_costs(9, 6, rng);
   const double base = optimal_transport(C).cost;
@@ -148,7 +148,7 @@ TEST(optimal_transport, ScalingAndShiftInvariance) {
   EXPECT_NEAR(optimal_transport(RowMatrixXd(C.array() - 5.0)).cost, base - 5.0, 1e-12);
 }
 
-TEST(optimal_transport, ZeroDiagonalGivesZero) {
+TEST(OptimalTransport, ZeroDiagonalGivesZero) {
   std::mt19937_64 rng(5);
   for (int n : {1, 7, 60}) {
     RowMatrixXd C = random_costs(n, n, rng).array() + 0.1;
@@ -159,7 +159,7 @@ TEST(optimal_transport, ZeroDiagonalGivesZero) {
   }
 }
 
-TEST(optimal_transport, ColumnGenerationMatchesCompleteGraph) {
+TEST(OptimalTransport, ColumnGenerationMatchesCompleteGraph) {
   std::mt19937_64 rng(6);
   std::normal_distribution<double> g;
   for (const auto& [n, m] : std::vector<std::pair<int, int>>{{300, 300}, {257, 190}, {120, 400}}) {
@@ -187,7 +187,7 @@ TEST(optimal_transport, ColumnGenerationMatchesCompleteGraph) {
   }
 }
 
-TEST(optimal_transport, CostOnlyLeavesPlanEmpty) {
+TEST(OptimalTransport, CostOnlyLeavesPlanEmpty) {
   std::mt19937_64 rng(7);
   const RowMatrixXd C = random_costs(5, 5, rng);
   OptimalTransportOptions o;
@@ -198,7 +198,7 @@ TEST(optimal_transport, CostOnlyLeavesPlanEmpty) {
   EXPECT_NEAR(ot.cost, optimal_transport(C).cost, 1e-15);
 }
 
-TEST(optimal_transport, AllPivotRulesAgree) {
+TEST(OptimalTransport, AllPivotRulesAgree) {
   std::mt19937_64 rng(8);
   const RowMatrixXd C = random_costs(30, 45, rng);
   const double base = optimal_transport(C).cost;
@@ -210,7 +210,7 @@ TEST(optimal_transport, AllPivotRulesAgree) {
   }
 }
 
-TEST(optimal_transport, BadInputThrows) {
+TEST(OptimalTransport, BadInputThrows) {
   EXPECT_THROW(optimal_transport(RowMatrixXd(0, 3)), InputError);
   EXPECT_THROW(optimal_transport(RowMatrixXd(2, 0)), InputError);
   RowMatrixXd C = RowMatrixXd::Ones(3, 3);

@@ -93,7 +93,7 @@ void expect_consistent_sampling(const TriMesh& input, const Decimation& d) {
   for (Index k = 0; k < n_out; ++k) EXPECT_EQ(up.row(d.kept[k]), input.V.row(d.kept[k]));
 }
 
-TEST(decimate, SphereHitsTargetExactlyAndStaysGenus0) {
+TEST(Decimate, SphereHitsTargetExactlyAndStaysGenus0) {
   const TriMesh sphere = icosphere(26);  // 6762 vertices
   const double area = surface_area(sphere.V, sphere.F);
   for (const Index target : {3000, 1500, 300, 50}) {
@@ -108,7 +108,7 @@ TEST(decimate, SphereHitsTargetExactlyAndStaysGenus0) {
   }
 }
 
-TEST(decimate, SmoothlyDeformedSphere) {
+TEST(Decimate, SmoothlyDeformedSphere) {
   std::mt19937_64 rng(7);
   TriMesh shape = icosphere(20);
   shape.V = testing::smooth_deform(shape.V, rng, 0.3);
@@ -120,7 +120,7 @@ TEST(decimate, SmoothlyDeformedSphere) {
   expect_consistent_sampling(shape, d);
 }
 
-TEST(decimate, TorusKeepsGenusOne) {
+TEST(Decimate, TorusKeepsGenusOne) {
   const TriMesh t = torus(80, 40, 1.0, 0.35);
   const Decimation d = decimate(t, 400);
   EXPECT_EQ(d.mesh.V.rows(), 400);
@@ -129,7 +129,7 @@ TEST(decimate, TorusKeepsGenusOne) {
   EXPECT_NEAR(surface_area(d.mesh.V, d.mesh.F) / surface_area(t.V, t.F), 1.0, 0.05);
 }
 
-TEST(decimate, UpsamplingFindsTheNearestTriangle) {
+TEST(Decimate, UpsamplingFindsTheNearestTriangle) {
   std::mt19937_64 rng(3);
   TriMesh shape = icosphere(10);  // 1002 vertices
   shape.V = testing::smooth_deform(shape.V, rng, 0.4);
@@ -148,7 +148,7 @@ TEST(decimate, UpsamplingFindsTheNearestTriangle) {
   }
 }
 
-TEST(decimate, IsDeterministic) {
+TEST(Decimate, IsDeterministic) {
   std::mt19937_64 rng(11);
   TriMesh shape = icosphere(12);
   shape.V = testing::smooth_deform(shape.V, rng);
@@ -160,7 +160,7 @@ TEST(decimate, IsDeterministic) {
   EXPECT_EQ(a.up_weights, b.up_weights);
 }
 
-TEST(decimate, TargetAboveSizeReturnsInput) {
+TEST(Decimate, TargetAboveSizeReturnsInput) {
   const TriMesh sphere = icosphere(3);
   const Decimation d = decimate(sphere, 1000);
   EXPECT_EQ(d.mesh.V, sphere.V);
@@ -168,7 +168,7 @@ TEST(decimate, TargetAboveSizeReturnsInput) {
   expect_consistent_sampling(sphere, d);
 }
 
-TEST(decimate, WithoutUpsamplingLeavesItEmpty) {
+TEST(Decimate, WithoutUpsamplingLeavesItEmpty) {
   DecimateOptions options;
   options.compute_upsampling = false;
   options.max_aspect_ratio = 0;
@@ -179,7 +179,7 @@ TEST(decimate, WithoutUpsamplingLeavesItEmpty) {
   EXPECT_TRUE(genus0_check(d.mesh.F).ok);
 }
 
-TEST(decimate, StrictAspectRatioFallsBackToReachTheTarget) {
+TEST(Decimate, StrictAspectRatioFallsBackToReachTheTarget) {
   // Almost no collapse keeps every triangle this round; the second pass drops the bound.
   DecimateOptions options;
   options.max_aspect_ratio = 1.2;
@@ -188,7 +188,7 @@ TEST(decimate, StrictAspectRatioFallsBackToReachTheTarget) {
   expect_closed_genus0(d.mesh);
 }
 
-TEST(decimate, RejectsBadInput) {
+TEST(Decimate, RejectsBadInput) {
   const TriMesh sphere = icosphere(4);
   EXPECT_THROW(decimate(sphere, 3), InputError);
   EXPECT_THROW(decimate(TriMesh{}, 10), InputError);
@@ -244,7 +244,7 @@ TEST(decimate, RejectsBadInput) {
   EXPECT_THROW(decimate(flipped, 50), InputError);
 }
 
-TEST(decimate, RejectedMessageNamesTheProblem) {
+TEST(Decimate, RejectedMessageNamesTheProblem) {
   TriMesh fin = icosphere(2);
   const Index n = static_cast<Index>(fin.V.rows());
   fin.V.conservativeResize(n + 1, 3);
@@ -268,7 +268,7 @@ namespace {
 // Regression: the animal template's chain of 4x reductions runs out of collapses under the
 // aspect-ratio bound and finishes in a second pass, which crashed inside OpenMesh's quadric
 // module on the deleted faces of the first pass (arapd-train on `animal` segfaulted).
-TEST(decimate, SecondPassAfterTheAspectRatioBoundOnTheAnimalTemplate) {
+TEST(Decimate, SecondPassAfterTheAspectRatioBoundOnTheAnimalTemplate) {
   BodyFamilyOptions options;  // as `arapd-data make animal --vertices 1500 --seed 1`
   options.family = FamilyKind::kAnimal;
   options.vertices = 1500;

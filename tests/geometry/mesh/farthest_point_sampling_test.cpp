@@ -32,7 +32,7 @@ MatrixX3d clusters(int k, int per_cluster, std::mt19937_64& rng) {
   return Q;
 }
 
-TEST(farthest_point_sampling, DistinctIndices) {
+TEST(FarthestPointSampling, DistinctIndices) {
   std::mt19937_64 rng(1);
   for (int n : {1, 7, 1500}) {
     MatrixX3d P = MatrixX3d::Random(n, 3);
@@ -47,7 +47,7 @@ TEST(farthest_point_sampling, DistinctIndices) {
   EXPECT_EQ(s[0], 3);
 }
 
-TEST(farthest_point_sampling, FirstKPicksHitEveryCluster) {
+TEST(FarthestPointSampling, FirstKPicksHitEveryCluster) {
   std::mt19937_64 rng(2);
   for (int k : {2, 5, 12}) {
     const int per = 40;
@@ -64,7 +64,7 @@ TEST(farthest_point_sampling, FirstKPicksHitEveryCluster) {
   }
 }
 
-TEST(farthest_point_sampling, EachPickIsFarthestFromThePrevious) {
+TEST(FarthestPointSampling, EachPickIsFarthestFromThePrevious) {
   std::mt19937_64 rng(3);
   const MatrixX3d P = MatrixX3d::Random(300, 3);
   const std::vector<Index> s = farthest_point_sampling(P, 40, {17, 0});
@@ -85,7 +85,7 @@ TEST(farthest_point_sampling, EachPickIsFarthestFromThePrevious) {
   }
 }
 
-TEST(farthest_point_sampling, DeterministicAndThreadIndependent) {
+TEST(FarthestPointSampling, DeterministicAndThreadIndependent) {
   std::mt19937_64 rng(4);
   const MatrixX3d P = MatrixX3d::Random(60000, 3);  // above the parallel threshold
   const std::vector<Index> a = farthest_point_sampling(P, 50, {-1, 99});
@@ -99,7 +99,7 @@ TEST(farthest_point_sampling, DeterministicAndThreadIndependent) {
   EXPECT_EQ(farthest_point_sampling(Pf, 50, {5, 0}), farthest_point_sampling(Pd, 50, {5, 0}));
 }
 
-TEST(farthest_point_sampling, BadInputThrows) {
+TEST(FarthestPointSampling, BadInputThrows) {
   const MatrixX3d P = MatrixX3d::Random(5, 3);
   EXPECT_THROW(farthest_point_sampling(P, 6), InputError);
   EXPECT_THROW(farthest_point_sampling(P, -1), InputError);

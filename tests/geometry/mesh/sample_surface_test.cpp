@@ -12,7 +12,7 @@
 namespace arapd::geometry {
 namespace {
 
-TEST(sample_surface, SamplesLieOnTheIcosphere) {
+TEST(SampleSurface, SamplesLieOnTheIcosphere) {
   const int f = 8;
   const TriMesh m = icosphere(f);
   // A flat triangle inscribed in the unit sphere lies between the sphere and its plane, at
@@ -35,7 +35,7 @@ TEST(sample_surface, SamplesLieOnTheIcosphere) {
   }
 }
 
-TEST(sample_surface, UniformByArea) {
+TEST(SampleSurface, UniformByArea) {
   const TriMesh m = icosphere(6);
   const int n = 40000;
   const PointSet s = sample_surface(m, n, {123, SampleNormals::kFace});
@@ -50,7 +50,7 @@ TEST(sample_surface, UniformByArea) {
   EXPECT_NEAR(cap, 0.25, 0.02);
 }
 
-TEST(sample_surface, UniformOnAMeshWithUnequalTriangles) {
+TEST(SampleSurface, UniformOnAMeshWithUnequalTriangles) {
   // A unit square (two triangles) and a right triangle of area 2: the fraction of samples on
   // each is its share of the area.
   TriMesh m;
@@ -66,7 +66,7 @@ TEST(sample_surface, UniformOnAMeshWithUnequalTriangles) {
   for (Eigen::Index i = 0; i < n; ++i) EXPECT_DOUBLE_EQ(s.N(i, 2), 1.0);  // +z, counter-clockwise
 }
 
-TEST(sample_surface, NormalsAreUnitAndOutward) {
+TEST(SampleSurface, NormalsAreUnitAndOutward) {
   const TriMesh m = icosphere(5);
   for (SampleNormals mode : {SampleNormals::kFace, SampleNormals::kInterpolatedVertex}) {
     const PointSet s = sample_surface(m, 3000, {7, mode});
@@ -87,7 +87,7 @@ TEST(sample_surface, NormalsAreUnitAndOutward) {
   EXPECT_LT(ev, ef);
 }
 
-TEST(sample_surface, DeterministicForASeed) {
+TEST(SampleSurface, DeterministicForASeed) {
   const TriMesh m = icosphere(3);
   const PointSet a = sample_surface(m, 100, {42, SampleNormals::kFace});
   const PointSet b = sample_surface(m, 100, {42, SampleNormals::kFace});
@@ -98,7 +98,7 @@ TEST(sample_surface, DeterministicForASeed) {
   EXPECT_EQ(sample_surface(m, 0).P.rows(), 0);
 }
 
-TEST(sample_surface, BadInputThrows) {
+TEST(SampleSurface, BadInputThrows) {
   TriMesh m = icosphere(1);
   EXPECT_THROW(sample_surface(m, -1), InputError);
   TriMesh no_faces;

@@ -70,7 +70,7 @@ TriMesh concat(const TriMesh& a, const TriMesh& b, const Eigen::RowVector3d& shi
   return m;
 }
 
-TEST(topology, IcosphereIsOneGenus0Sphere) {
+TEST(Topology, IcosphereIsOneGenus0Sphere) {
   for (int f : {1, 2, 5}) {
     const TriMesh m = icosphere(f);
     EXPECT_EQ(euler_characteristic(m.F), 2);
@@ -95,7 +95,7 @@ TEST(topology, IcosphereIsOneGenus0Sphere) {
   }
 }
 
-TEST(topology, CubeAreaAndVolumeAreExactAndInvariant) {
+TEST(Topology, CubeAreaAndVolumeAreExactAndInvariant) {
   const TriMesh m = unit_cube();
   EXPECT_TRUE(genus0_check(m.F).ok);
   EXPECT_NEAR(surface_area(m.V, m.F), 6.0, 1e-14);
@@ -120,7 +120,7 @@ TEST(topology, CubeAreaAndVolumeAreExactAndInvariant) {
   EXPECT_TRUE(genus0_check(flipped).ok);  // consistently (inward) oriented is still a sphere
 }
 
-TEST(topology, CubeWithAHoleIsAnOpenDisk) {
+TEST(Topology, CubeWithAHoleIsAnOpenDisk) {
   const TriMesh cube = unit_cube();
   MatrixX3i F = cube.F.bottomRows(10);    // drop the z = 0 face (two triangles)
   EXPECT_EQ(euler_characteristic(F), 1);  // a disk
@@ -139,7 +139,7 @@ TEST(topology, CubeWithAHoleIsAnOpenDisk) {
   EXPECT_EQ(t.per_component[0].num_non_manifold_vertices, 0);  // rim vertices are fans (paths)
 }
 
-TEST(topology, ThreeTrianglesOnOneEdgeAreNonManifold) {
+TEST(Topology, ThreeTrianglesOnOneEdgeAreNonManifold) {
   MatrixX3i F(3, 3);
   F << 0, 1, 2, 1, 0, 3, 0, 1, 4;
   const NonManifoldEdges bad = non_manifold_edges(F);
@@ -155,7 +155,7 @@ TEST(topology, ThreeTrianglesOnOneEdgeAreNonManifold) {
   EXPECT_EQ(euler_characteristic(F), 5 - 7 + 3);
 }
 
-TEST(topology, TorusHasGenus1) {
+TEST(Topology, TorusHasGenus1) {
   const TriMesh t = torus(48, 24, 1.0, 0.3);
   EXPECT_EQ(euler_characteristic(t.F), 0);
   EXPECT_EQ(genus(t.F), std::vector<Index>{1});
@@ -167,7 +167,7 @@ TEST(topology, TorusHasGenus1) {
   EXPECT_NEAR(enclosed_volume(t.V, t.F), 2 * M_PI * M_PI * 0.09, 0.02 * 2 * M_PI * M_PI * 0.09);
 }
 
-TEST(topology, TwoSpheresAreTwoComponents) {
+TEST(Topology, TwoSpheresAreTwoComponents) {
   const TriMesh a = icosphere(2);
   const TriMesh m = concat(a, icosphere(1), Eigen::RowVector3d(3, 0, 0));
   for (Connectivity c : {Connectivity::kSharedVertex, Connectivity::kSharedEdge}) {
@@ -187,7 +187,7 @@ TEST(topology, TwoSpheresAreTwoComponents) {
               enclosed_volume(a.V, a.F) + enclosed_volume(icosphere(1).V, icosphere(1).F), 1e-12);
 }
 
-TEST(topology, PinchedSpheresAreRejected) {
+TEST(Topology, PinchedSpheresAreRejected) {
   // Two tetrahedra sharing one vertex: one component by vertices, two by edges.
   MatrixX3i F(8, 3);
   F << 0, 2, 1, 0, 1, 3, 0, 3, 2, 1, 2, 3,  // tetrahedron (0, 1, 2, 3)
@@ -219,7 +219,7 @@ TEST(topology, PinchedSpheresAreRejected) {
   EXPECT_EQ(glued.failure, Genus0Failure::kNonManifoldVertex);
 }
 
-TEST(topology, MisorientedAndDegenerateFacesAreRejected) {
+TEST(Topology, MisorientedAndDegenerateFacesAreRejected) {
   TriMesh m = icosphere(2);
   m.F.row(5) = Eigen::RowVector3i(m.F(5, 0), m.F(5, 2), m.F(5, 1));
   Genus0Check check = genus0_check(m.F);
@@ -235,7 +235,7 @@ TEST(topology, MisorientedAndDegenerateFacesAreRejected) {
   EXPECT_FALSE(genus0_check(MatrixX3i(0, 3)).ok);
 }
 
-TEST(topology, IsolatedVerticesAndBadIndices) {
+TEST(Topology, IsolatedVerticesAndBadIndices) {
   const TriMesh m = icosphere(1);
   const Index n = static_cast<Index>(m.V.rows());
   // An unreferenced vertex: ignored by the one-argument form, counted (+1) by the other.
