@@ -1,6 +1,9 @@
 #include "geometry/io/read_mesh.h"
 
+#include <algorithm>
 #include <cmath>
+#include <cstdint>
+#include <filesystem>
 #include <fstream>
 #include <optional>
 #include <sstream>
@@ -57,6 +60,28 @@ std::optional<DeclaredCounts> declared_counts(const std::string& path, const std
   return std::nullopt;
 }
 
+// A header may claim more elements than the file can hold (a truncated download, a hostile
+// file): OpenMesh reserves memory for the declared counts first, so billions of vertices end in
+// std::bad_alloc without naming the file. Every vertex takes at least 3 bytes (three 1-byte
+// binary coordinates; ASCII needs 6) and every face at least 4 (a 1-byte count and three 1-byte
+// indices; ASCII needs 8), so the file size bounds the counts before anything is allocated.
+void reject_implausible_counts(const std::string& path, const DeclaredCounts& declared) {
+  constexpr std::uintmax_t kMinVertexBytes = 3;
+  constexpr std::uintmax_t kMinFaceBytes = 4;
+  const std::uintmax_t bytes = std::filesystem::file_size(path);
+  const std::uintmax_t vertices = declared.vertices > 0 ? declared.vertices : 0;
+  const std::uintmax_t faces = declared.faces > 0 ? declared.faces : 0;
+  // The first two comparisons keep the sum below from overflowing.
+  if (vertices > bytes / kMinVertexBytes || faces > bytes / kMinFaceBytes ||
+      vertices * kMinVertexBytes + faces * kMinFaceBytes > bytes) {
+    throw InputError("read_mesh: '" + path + "' declares " + std::to_string(declared.vertices) +
+                     " vertices and " + std::to_string(std::max(declared.faces, 0L)) +
+                     " faces, more than its " + std::to_string(bytes) +
+                     " bytes can hold (at least 3 bytes a vertex and 4 a face); truncated or "
+                     "corrupt header?");
+  }
+}
+
 // OpenMesh's ASCII readers stop at a "nan" or "inf" token and then report the faces that use the
 // missing vertices, which hides the cause; find such tokens first and name their line.
 void reject_non_finite_tokens(const std::string& path, const std::string& ext) {
@@ -92,6 +117,8 @@ TriMesh read_mesh(const std::string& path) {
                      "', expected .obj, .ply or .off");
   }
   detail::require_nonempty_file("read_mesh", path);
+  const std::optional<DeclaredCounts> declared = declared_counts(path, ext);
+  if (declared) reject_implausible_counts(path, *declared);
   reject_non_finite_tokens(path, ext);
   detail::OmMesh om;
   OpenMesh::IO::Options opt;
@@ -118,7 +145,7 @@ TriMesh read_mesh(const std::string& path) {
     // The importer drops faces with invalid or repeated indices and reports it here.
     throw InputError("read_mesh: '" + path + "' has faces that could not be read: " + errors);
   }
-  if (const auto declared = declared_counts(path, ext)) {
+  if (declared) {
     if (declared->vertices >= 0 && declared->vertices != static_cast<long>(om.n_vertices())) {
       throw InputError("read_mesh: '" + path + "' declares " + std::to_string(declared->vertices) +
                        " vertices but " + std::to_string(om.n_vertices()) +

@@ -62,6 +62,20 @@ TEST_F(MeshIo, TruncatedOffIsRejected) {
   expect_input_error([&] { read_mesh(path("t.off")); }, "t.off");
 }
 
+// Issue 22: a header claiming billions of elements ended in std::bad_alloc without a file name.
+TEST_F(MeshIo, HugeHeaderCountsAreRejectedBeforeAllocating) {
+  write_text("huge.ply",
+             "ply\nformat binary_little_endian 1.0\nelement vertex 3000000000\n"
+             "property float x\nproperty float y\nproperty float z\nelement face 1\n"
+             "property list uchar int vertex_indices\nend_header\n");
+  expect_input_error([&] { read_mesh(path("huge.ply")); }, "huge.ply", "3000000000 vertices");
+  write_text("huge.off", "OFF\n3 2000000000 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n");
+  expect_input_error([&] { read_mesh(path("huge.off")); }, "huge.off", "2000000000 faces");
+  // Counts that fit the file still read.
+  write_text("ok.off", "OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n");
+  EXPECT_EQ(read_mesh(path("ok.off")).F.rows(), 1);
+}
+
 TEST_F(MeshIo, OutOfRangeAndRepeatedIndicesAreRejected) {
   write_text("bad.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 9\n");
   expect_input_error([&] { read_mesh(path("bad.obj")); }, "bad.obj");
