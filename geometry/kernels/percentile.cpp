@@ -1,13 +1,13 @@
 #include "geometry/kernels/percentile.h"
 
 #include <algorithm>
-#include <cmath>
 #include <cstring>
 #include <limits>
 #include <string>
 #include <vector>
 
 #include "geometry/core/error.h"
+#include "geometry/kernels/percentile_rank.h"
 
 namespace arapd::geometry {
 namespace {
@@ -94,12 +94,7 @@ void percentile(const float* values, std::int64_t rows, std::int64_t cols, doubl
     throw InputError("percentile: rows have " + std::to_string(cols) +
                      " values, expected at least 1");
   }
-  // Nearest rank k = max(1, ceil(p / 100 * n)); p / 100 * n is computed exactly enough that
-  // whole ranks (p = 50, n = 10) are not pushed up by rounding.
-  const double exact = p * static_cast<double>(cols) / 100.0;
-  std::int64_t k = static_cast<std::int64_t>(std::ceil(exact - 1e-9 * std::max(1.0, exact)));
-  k = std::clamp<std::int64_t>(k, 1, cols);
-  const std::int64_t rank = k - 1;
+  const std::int64_t rank = percentile_rank(p, cols) - 1;
 #pragma omp parallel
   {
     std::vector<std::uint32_t> keys(cols), hist(std::size_t{1} << kDigitBits);

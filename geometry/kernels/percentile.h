@@ -6,7 +6,8 @@
 // smallest value (1-based) with k = max(1, ceil(p / 100 * n)); p = 0 gives the minimum and
 // p = 100 the maximum. No interpolation, so the result is always an element of the row.
 // (p * n / 100 within 1e-9 relative of an integer counts as that integer, so p = 80, n = 6890
-// gives k = 5512 despite 0.8 not being a binary fraction.)
+// gives k = 5512 despite 0.8 not being a binary fraction; the rule is percentile_rank in
+// geometry/kernels/percentile_rank.h, which every backend uses.)
 // Order: -inf < finite values < +inf < NaN (numpy.sort's order; NaNs of any sign or payload are
 // equal). The result is NaN exactly when k lands in the NaN tail, i.e. k > n - (#NaN in row).
 // -0.0 orders before +0.0.
