@@ -7,6 +7,16 @@
 
 namespace arapd::gpu {
 
+void check_percentile_args(std::int64_t rows, std::int64_t cols, double p) {
+  if (!(p >= 0.0 && p <= 100.0)) {
+    throw geometry::InputError("percentile: p = " + std::to_string(p) + ", expected [0, 100]");
+  }
+  if (rows > 0 && cols < 1) {
+    throw geometry::InputError("percentile: rows have " + std::to_string(cols) +
+                               " values, expected at least 1");
+  }
+}
+
 void check_fit_sizes(const char* what, std::int64_t n, const geometry::Adjacency& adjacency) {
   if (n != adjacency.num_vertices()) {
     throw geometry::InputError(std::string("fit_rotations: ") + what + " has " + std::to_string(n) +

@@ -14,6 +14,9 @@
 
 namespace arapd::gpu {
 
+// percentile: p in [0, 100] (not NaN), and at least one value per row when there are rows.
+void check_percentile_args(std::int64_t rows, std::int64_t cols, double p);
+
 // fit_rotations: `what` ("P" or "Q") has n points per shape; the adjacency must have n vertices.
 void check_fit_sizes(const char* what, std::int64_t n, const geometry::Adjacency& adjacency);
 // fit_rotations: affine_rcond in [0, 1).

@@ -6,20 +6,9 @@
 // Every method takes the arguments of its CPU reference in geometry/ (same shapes, units and
 // conventions; see geometry/kernels/percentile.h, fit_rotations.h, marching_cubes.h,
 // chamfer_hausdorff.h) and gives the same result within the tolerance documented there.
-// Per-backend status (issues 6 and 7):
-//   cpu     all four kernels (forwards to geometry/).
-//   vulkan  all four kernels (gpu/vulkan/vulkan_backend.h): percentile bit-exact with the cpu
-//   backend,
-//           chamfer_hausdorff (uniform grids on CPU-type devices, tiled brute force on GPUs;
-//           float32 distances reduced on the host in double), fit_rotations (rigid,
-//           similarity, affine; residuals within 2e-5 l_i of the cpu backend) and
-//           marching_cubes (F identical to the cpu backend, V within 1e-5 spacing: the
-//           interpolation parameter t is float32 on the device; prefix scans on the device).
-//   cuda    all four kernels as CUDA C++ (gpu/cuda/cuda_backend.h; built where nvcc is found, runs
-//           on an NVIDIA GPU): percentile bit-exact, marching_cubes F and V identical,
-//           fit_rotations and chamfer_hausdorff within the vulkan bounds; device-pointer entry
-//           points for LibTorch CUDA tensors.
-// A backend object is not thread-safe: one caller at a time.
+// A backend object is not thread-safe: one caller at a time. make_backend (gpu/make_backend.h)
+// makes one of a kind; list_vulkan_devices and list_cuda_devices (gpu/list_vulkan_devices.h,
+// gpu/list_cuda_devices.h) say what devices there are.
 
 #include <cstdint>
 #include <memory>
@@ -97,40 +86,5 @@ class Backend {
  private:
   std::string selection_message_;
 };
-
-// One Vulkan physical device as the loader reports it.
-struct VulkanDeviceInfo {
-  int index = 0;  // position in vkEnumeratePhysicalDevices order (what ARAPD_VK_DEVICE=<n> means)
-  std::string
-      name;  // VkPhysicalDeviceProperties::deviceName, e.g. "llvmpipe (LLVM 15.0.6, 256 bits)"
-  std::string type;     // "discrete", "integrated", "virtual", "cpu" or "other"
-  bool usable = false;  // Vulkan >= 1.1 with a compute queue family
-};
-
-// The Vulkan devices present; empty when the build has no Vulkan, the loader or an ICD is
-// missing, or no device exists. Never throws.
-std::vector<VulkanDeviceInfo> list_vulkan_devices();
-
-// One CUDA device as the runtime reports it.
-struct CudaDeviceInfo {
-  int index = 0;                  // CUDA device index (what ARAPD_CUDA_DEVICE=<n> means)
-  std::string name;               // cudaDeviceProp::name, e.g. "NVIDIA H100 80GB HBM3"
-  int major = 0;                  // compute capability, e.g. 9 ...
-  int minor = 0;                  // ... 0 for sm_90
-  std::int64_t memory_bytes = 0;  // total global memory
-};
-
-// The CUDA devices present; empty when the build has no CUDA, no driver is loaded or no device
-// exists, and then *why (when given) says which. Never throws.
-std::vector<CudaDeviceInfo> list_cuda_devices(std::string* why = nullptr);
-
-// Makes the backend of `kind`. kVulkan throws std::runtime_error when the build has no Vulkan or
-// no usable Vulkan device exists (the message says what was looked for and what was found);
-// kCuda throws std::runtime_error "no usable CUDA device (<reason>)" when the build has no CUDA,
-// no driver or device is there, or the kernels were not built for the device's architecture;
-// kAuto never fails for lack of a GPU: ARAPD_VK_DEVICE forces Vulkan; else a usable CUDA device
-// is taken; else Vulkan on a discrete or integrated GPU; else cpu (a cpu-type Vulkan device such
-// as lavapipe does not count). selection_message() says what was picked and why.
-std::unique_ptr<Backend> make_backend(BackendKind kind);
 
 }  // namespace arapd::gpu

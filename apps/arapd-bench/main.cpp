@@ -22,6 +22,7 @@
 #include "bench.h"
 #include "geometry/core/error.h"
 #include "gpu/backend.h"
+#include "gpu/make_backend.h"
 
 namespace {
 

@@ -1,8 +1,8 @@
 #pragma once
 // The cuda backend (issue 7): the four kernel families as CUDA C++ kernels (gpu/cuda/*.cu) on one
 // NVIDIA GPU. This header is free of CUDA types, so callers need not see the CUDA headers; it
-// exists only in builds with ARAPD_WITH_CUDA (make_backend(BackendKind::kCuda) is the usual way
-// in).
+// exists only in builds with ARAPD_WITH_CUDA (make_backend(BackendKind::kCuda), gpu/make_backend.h,
+// is the usual way in).
 //
 // Kernels and how they compare with the cpu backend (the tolerances of geometry/):
 //   percentile       per-row radix select (gpu/cuda/percentile.cu, the algorithm of
@@ -16,10 +16,11 @@
 //                    the device: within a relative ~1e-6 of each distance (float32 rounding and
 //                    near-ties between candidates).
 //
-// Host entry points (the Backend interface) upload their inputs, run every kernel of the call on
-// the backend's stream and download the results once at the end; the only other read-back is
-// marching cubes' vertex and triangle totals (16 bytes per grid), which size the output.
-// Device buffers come from a pool kept by the backend: a call whose sizes do not exceed an
+// The entry points of each kernel family are in gpu/cuda/<family>_host.cpp, over the runtime of
+// gpu/cuda/cuda_context.h. Host entry points (the Backend interface) upload their inputs, run every
+// kernel of the call on the backend's stream and download the results once at the end; the only
+// other read-back is marching cubes' vertex and triangle totals (16 bytes per grid), which size the
+// output. Device buffers come from a pool kept by the backend: a call whose sizes do not exceed an
 // earlier call's allocates nothing (device_allocations() counts cudaMalloc calls).
 //
 // Device entry points (the *_device methods) take device pointers, e.g. the data_ptr() of
@@ -40,6 +41,8 @@
 #include "gpu/backend.h"
 
 namespace arapd::gpu {
+
+struct CudaContext;
 
 class CudaBackend final : public Backend {
  public:
@@ -105,8 +108,7 @@ class CudaBackend final : public Backend {
                                   void* stream = nullptr);
 
  private:
-  struct Impl;
-  std::unique_ptr<Impl> impl_;
+  std::unique_ptr<CudaContext> context_;  // gpu/cuda/cuda_context.h
 };
 
 }  // namespace arapd::gpu

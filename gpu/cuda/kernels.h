@@ -4,7 +4,8 @@
 // launcher enqueues work on `stream` and returns without synchronising; it throws
 // std::runtime_error naming the kernel when the launch fails (cudaGetLastError). The semantics
 // of each kernel are those of its CPU reference in geometry/ (cited per launcher); the host side
-// (gpu/cuda/cuda_backend.cpp) validates arguments, computes ranks and sizes, and owns the buffers.
+// (gpu/cuda/*_host.cpp over gpu/cuda/cuda_context.h) validates arguments, computes ranks and
+// sizes, and owns the buffers.
 
 #include <cstdint>
 

@@ -16,7 +16,7 @@
 
 #include <vulkan/vulkan_raii.hpp>
 
-#include "gpu/backend.h"
+#include "gpu/list_vulkan_devices.h"
 
 namespace arapd::gpu {
 

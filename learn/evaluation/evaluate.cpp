@@ -20,6 +20,7 @@
 #include "geometry/core/error.h"
 #include "geometry/kernels/optimal_transport.h"
 #include "geometry/mesh/adjacency.h"
+#include "gpu/make_backend.h"
 #include "gpu/r_deform.h"
 #include "learn/stages/model.h"
 

@@ -15,6 +15,7 @@
 #include "geometry/core/error.h"
 #include "geometry/core/file_util.h"
 #include "gpu/backend.h"
+#include "gpu/make_backend.h"
 #include "learn/common/device.h"
 #include "learn/common/json_log.h"
 #include "learn/common/progress.h"

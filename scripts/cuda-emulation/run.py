@@ -5,7 +5,7 @@ A logic check of gpu/cuda/*.cu for machines without an NVIDIA GPU (issue 7): the
 are compiled by the host compiler with emu.h standing in for the CUDA built-ins (threadIdx,
 __syncthreads, atomics, __ldg, ...; kernels with barriers run one fiber per CUDA thread, the
 others thread after thread), cub::DeviceScan is a sequential scan, and runtime.cpp is a stand-in CUDA
-runtime with host memory as device memory. The host side (gpu/cuda/cuda_backend.cpp) and the test are compiled as they
+runtime with host memory as device memory. The host side (gpu/cuda/*.cpp) and the test are compiled as they
 are. What it cannot find: races and missing barriers (threads of a block never overlap between
 barriers), warp-level effects, and the device's float rounding (FMA contraction); only a GPU run
 (scripts/gpu-check.sh) settles those.
@@ -53,8 +53,12 @@ for name in ["check", "percentile", "fit_rotations", "marching_cubes", "chamfer_
     src = work / f"{name}.cpp"
     src.write_text(f'#include "{here}/emu.h"\n' + s)
     objects.append(compile(src, work / f"{name}.o", ["-ffp-contract=off"]))
-for src in ["gpu/cuda/cuda_backend.cpp", "gpu/argument_checks.cpp", "gpu/backend.cpp",
-            "gpu/cpu/cpu_backend.cpp", "tests/gpu/cuda/cuda_backend_test.cpp"]:
+for src in ["gpu/cuda/cuda_context.cpp", "gpu/cuda/cuda_backend.cpp",
+            "gpu/cuda/percentile_host.cpp", "gpu/cuda/fit_rotations_host.cpp",
+            "gpu/cuda/marching_cubes_host.cpp", "gpu/cuda/chamfer_host.cpp",
+            "gpu/argument_checks.cpp", "gpu/backend.cpp", "gpu/make_backend.cpp",
+            "gpu/list_cuda_devices.cpp", "gpu/list_vulkan_devices.cpp", "gpu/cpu/cpu_backend.cpp",
+            "tests/gpu/cuda/cuda_backend_test.cpp"]:
     objects.append(compile(root / src, work / (pathlib.Path(src).stem + ".o")))
 objects.append(compile(here / "runtime.cpp", work / "runtime.o"))
 
@@ -66,5 +70,5 @@ libs = [t for t in libs if not any(d in t for d in drop)]
 exe = work / "cuda_backend_test_emulated"
 subprocess.run(["g++", "-o", str(exe)] + objects + libs + ["-fopenmp", "-lpthread"], check=True,
                cwd=build / "tests")
-gtest = sys.argv[2:] or ["--gtest_filter=-*Timings*"]
+gtest = sys.argv[2:]
 sys.exit(subprocess.run([str(exe)] + gtest).returncode)

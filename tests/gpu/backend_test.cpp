@@ -19,6 +19,9 @@
 #include "geometry/kernels/percentile.h"
 #include "geometry/mesh/icosphere.h"
 #include "gpu/cpu/cpu_backend.h"
+#include "gpu/list_cuda_devices.h"
+#include "gpu/list_vulkan_devices.h"
+#include "gpu/make_backend.h"
 
 namespace arapd::gpu {
 namespace {

@@ -9,6 +9,8 @@
 
 #include "gpu/backend.h"
 #include "gpu/cpu/cpu_backend.h"
+#include "gpu/list_vulkan_devices.h"
+#include "gpu/make_backend.h"
 
 namespace arapd::gpu::testing {
 

@@ -10,7 +10,7 @@
 // residuals within 2e-5 l_i (l_i the ring scale) and rigid/similarity maps within 1e-4;
 // chamfer/hausdorff within a relative 2e-6 of each distance.
 
-#include "gpu/backend.h"
+#include "gpu/make_backend.h"
 
 #include <algorithm>
 #include <chrono>
@@ -33,6 +33,7 @@
 #include "geometry/mesh/adjacency.h"
 #include "geometry/mesh/icosphere.h"
 #include "gpu/cpu/cpu_backend.h"
+#include "gpu/list_cuda_devices.h"
 #if ARAPD_WITH_CUDA
 #include <cuda_runtime_api.h>
 
