@@ -1,14 +1,16 @@
-// gpu/backend.h and gpu/cpu/cpu_backend.h: choosing a backend by kind, and the cpu backend giving
-// exactly what geometry/ gives.
+// gpu/backend.h, gpu/make_backend.h and gpu/cpu/cpu_backend.h: choosing a backend by kind, and
+// the cpu backend giving exactly what geometry/ gives.
 
 #include "gpu/backend.h"
 
 #include <cmath>
+#include <cstdio>
 #include <cstdlib>
 #include <cstring>
 #include <limits>
 #include <random>
 #include <stdexcept>
+#include <string>
 #include <vector>
 
 #include <gtest/gtest.h>
@@ -58,34 +60,61 @@ TEST(MakeBackend, CpuIsNamedAndSaysWhy) {
   EXPECT_EQ(backend->device_allocations(), 0);
 }
 
+// What auto must pick, from the devices listed: a CUDA device whose backend can be made, else a
+// usable discrete or integrated Vulkan GPU, else cpu (lavapipe does not count).
 TEST(MakeBackend, AutoPrefersARealGpuElseCpu) {
   const char* forced = std::getenv("ARAPD_VK_DEVICE");
   if (forced != nullptr && *forced != '\0') GTEST_SKIP() << "ARAPD_VK_DEVICE is set";
+  const bool cuda_listed = !list_cuda_devices().empty();
+  bool cuda = false;
+  if (cuda_listed) {
+    try {
+      cuda = make_backend(BackendKind::kCuda) != nullptr;
+    } catch (const std::runtime_error&) {
+    }
+  }
   bool gpu = false;
   for (const auto& d : list_vulkan_devices()) {
     gpu = gpu || (d.usable && (d.type == "discrete" || d.type == "integrated"));
   }
   const auto backend = make_backend(BackendKind::kAuto);
-  if (!list_cuda_devices().empty() && backend->name() == "cuda") {
-    std::printf("[ auto     ] %s\n", backend->selection_message().c_str());
-    return;  // a CUDA device comes first
+  const std::string& message = backend->selection_message();
+  std::printf("[ auto     ] %s\n", message.c_str());
+  EXPECT_EQ(backend->name(), cuda ? "cuda" : gpu ? "vulkan" : "cpu");
+  EXPECT_NE(message.find("auto"), std::string::npos);
+  if (cuda_listed && !cuda) {
+    EXPECT_NE(message.find("CUDA skipped"), std::string::npos) << message;
   }
-  EXPECT_EQ(backend->name(), gpu ? "vulkan" : "cpu");
-  EXPECT_NE(backend->selection_message().find("auto"), std::string::npos);
-  std::printf("[ auto     ] %s\n", backend->selection_message().c_str());
 }
 
-TEST(MakeBackend, VulkanEitherWorksOrSaysWhatIsMissing) {
-  try {
+// The branch the environment implies: where list_vulkan_devices lists a usable device the backend
+// is made; where it lists none, make_backend throws, saying "no usable Vulkan device" where it
+// found devices (none usable) and "has no Vulkan" in builds without Vulkan.
+TEST(MakeBackend, VulkanWorksExactlyWhereAUsableDeviceIsListed) {
+  const char* forced = std::getenv("ARAPD_VK_DEVICE");
+  if (forced != nullptr && *forced != '\0') GTEST_SKIP() << "ARAPD_VK_DEVICE is set";
+  const std::vector<VulkanDeviceInfo> devices = list_vulkan_devices();
+  bool usable = false;
+  for (const auto& d : devices) usable = usable || d.usable;
+  if (usable) {
     const auto backend = make_backend(BackendKind::kVulkan);
     EXPECT_EQ(backend->name(), "vulkan");
     std::printf("[ vulkan   ] %s\n", backend->selection_message().c_str());
+    return;
+  }
+  try {
+    make_backend(BackendKind::kVulkan);
+    FAIL() << "made a vulkan backend where list_vulkan_devices lists no usable device";
   } catch (const std::runtime_error& e) {
     const std::string what = e.what();
-    EXPECT_TRUE(what.find("no usable Vulkan device") != std::string::npos ||
-                what.find("has no Vulkan") != std::string::npos ||
-                what.find("ARAPD_VK_DEVICE") != std::string::npos)
-        << what;
+#if ARAPD_WITH_VULKAN
+    if (!devices.empty()) {
+      EXPECT_NE(what.find("no usable Vulkan device"), std::string::npos) << what;
+    }
+#else
+    EXPECT_NE(what.find("has no Vulkan"), std::string::npos) << what;
+#endif
+    std::printf("[ vulkan   ] %s\n", what.c_str());
   }
 }
 

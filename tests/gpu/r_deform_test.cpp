@@ -73,7 +73,7 @@ TEST(GpuRDeform, CpuBackendEqualsGeometryReference) {
   }
 }
 
-using GpuRDeformVulkan = testing::VulkanTest;
+using GpuRDeformVulkan = testing::VulkanFixture;
 
 TEST_F(GpuRDeformVulkan, MatchesCpuBackend) {
   const Scene scene;

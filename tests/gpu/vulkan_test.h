@@ -14,7 +14,7 @@
 
 namespace arapd::gpu::testing {
 
-class VulkanTest : public ::testing::Test {
+class VulkanFixture : public ::testing::Test {
  protected:
   void SetUp() override {
 #if !ARAPD_WITH_VULKAN

@@ -51,7 +51,7 @@ double reference_score(const MatrixX3d& p, const MatrixX3d& q, const Adjacency& 
   return v[k - 1];
 }
 
-class RDeformTest : public ::testing::Test {
+class RDeform : public ::testing::Test {
  protected:
   void SetUp() override {
     mesh_ = icosphere(7);  // 492 vertices
@@ -64,7 +64,7 @@ class RDeformTest : public ::testing::Test {
   Stack ref_;
 };
 
-TEST_F(RDeformTest, RigidCopiesScoreZero) {
+TEST_F(RDeform, RigidCopiesScoreZero) {
   std::mt19937_64 rng(22);
   Stack shapes;
   std::vector<std::vector<Index>> closest;
@@ -77,7 +77,7 @@ TEST_F(RDeformTest, RigidCopiesScoreZero) {
   for (float x : s) EXPECT_LE(x, 1e-5f);
 }
 
-TEST_F(RDeformTest, MatchesReferenceForEveryMode) {
+TEST_F(RDeform, MatchesReferenceForEveryMode) {
   std::mt19937_64 rng(23);
   Stack shapes;
   std::vector<std::vector<Index>> closest;
@@ -108,7 +108,7 @@ TEST_F(RDeformTest, MatchesReferenceForEveryMode) {
   }
 }
 
-TEST_F(RDeformTest, GrowsWithDeformation) {
+TEST_F(RDeform, GrowsWithDeformation) {
   Stack shapes;
   std::vector<std::vector<Index>> closest;
   for (double amp : {0.01, 0.05, 0.2, 0.5}) {
@@ -122,7 +122,7 @@ TEST_F(RDeformTest, GrowsWithDeformation) {
   for (int b = 1; b < 4; ++b) EXPECT_GT(s[b], s[b - 1]);
 }
 
-TEST_F(RDeformTest, RejectsBadInput) {
+TEST_F(RDeform, RejectsBadInput) {
   Stack shapes;
   shapes.add(mesh_.V);
   RDeformOptions opt;

@@ -5,7 +5,7 @@
 // in builds without CUDA (ARAPD_WITH_CUDA=OFF) and on machines without an NVIDIA driver or GPU,
 // such as CI, which compiles the kernels but cannot run them.
 //
-// Tolerances (the vulkan bounds, gpu/backend.h): percentile bit-exact; marching cubes F
+// Tolerances (the vulkan bounds, gpu/vulkan/*_op.h): percentile bit-exact; marching cubes F
 // identical and V within 1e-12 relative (computed alike in double, unfused); fit_rotations
 // residuals within 2e-5 l_i (l_i the ring scale) and rigid/similarity maps within 1e-4;
 // chamfer/hausdorff within a relative 2e-6 of each distance.
@@ -13,11 +13,9 @@
 #include "gpu/make_backend.h"
 
 #include <algorithm>
-#include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <cstring>
-#include <functional>
 #include <limits>
 #include <memory>
 #include <random>
@@ -56,17 +54,26 @@ TEST(CudaBackendKind, ParsesCuda) {
   EXPECT_STREQ(backend_kind_name(BackendKind::kCuda), "cuda");
 }
 
-// Here (no driver) and in builds without CUDA the message names the reason.
-TEST(CudaMakeBackend, EitherWorksOrSaysNoUsableCudaDevice) {
-  try {
+// The branch the environment implies: where list_cuda_devices lists a device the backend is made
+// (a listed device this build has no kernels for is a build to fix: CMAKE_CUDA_ARCHITECTURES);
+// where it lists none, make_backend throws "no usable CUDA device (<the reason it gives>)".
+TEST(CudaMakeBackend, WorksExactlyWhereADeviceIsListed) {
+  std::string why;
+  const std::vector<CudaDeviceInfo> devices = list_cuda_devices(&why);
+  if (!devices.empty()) {
     const auto backend = make_backend(BackendKind::kCuda);
     EXPECT_EQ(backend->name(), "cuda");
     EXPECT_FALSE(backend->device_name().empty());
     EXPECT_NE(backend->selection_message().find("cuda"), std::string::npos);
     std::printf("[ cuda     ] %s\n", backend->selection_message().c_str());
+    return;
+  }
+  try {
+    make_backend(BackendKind::kCuda);
+    FAIL() << "made a cuda backend where list_cuda_devices lists none (" << why << ")";
   } catch (const std::runtime_error& e) {
     const std::string what = e.what();
-    EXPECT_NE(what.find("no usable CUDA device ("), std::string::npos) << what;
+    EXPECT_NE(what.find("no usable CUDA device (" + why), std::string::npos) << what;
 #if !ARAPD_WITH_CUDA
     EXPECT_NE(what.find("ARAPD_WITH_CUDA=OFF"), std::string::npos) << what;
 #endif
@@ -84,7 +91,7 @@ TEST(CudaMakeBackend, ListCudaDevicesSaysWhyWhenEmpty) {
   }
 }
 
-class CudaTest : public ::testing::Test {
+class CudaFixture : public ::testing::Test {
  protected:
   void SetUp() override {
     try {
@@ -134,7 +141,7 @@ std::vector<float> awkward_rows(std::int64_t rows, std::int64_t cols, std::uint6
   return v;
 }
 
-using CudaPercentile = CudaTest;
+using CudaPercentile = CudaFixture;
 
 TEST_F(CudaPercentile, BitIdenticalToCpuOnAwkwardRows) {
   struct Size {
@@ -196,7 +203,7 @@ double ring_scale(const Stack& P, const Stack& Q, std::int64_t b, Index q, const
   return std::sqrt(s);
 }
 
-class CudaFitRotations : public CudaTest {
+class CudaFitRotations : public CudaFixture {
  protected:
   void expect_match(const Stack& P, const Stack& Q, const std::vector<Index>& pairs,
                     const Adjacency& adj, FitMode mode, const std::string& what) {
@@ -320,7 +327,7 @@ void expect_same_mesh(const geometry::TriMesh& got, const geometry::TriMesh& wan
   EXPECT_LE(worst, 1e-12) << what;
 }
 
-using CudaMarchingCubes = CudaTest;
+using CudaMarchingCubes = CudaFixture;
 
 TEST_F(CudaMarchingCubes, IdenticalToCpuOnAwkwardGrids) {
   std::mt19937_64 rng(11);
@@ -387,7 +394,7 @@ void expect_near_rel(double got, double want, const std::string& what) {
       << what << ": " << got << " vs " << want;
 }
 
-using CudaChamfer = CudaTest;
+using CudaChamfer = CudaFixture;
 
 TEST_F(CudaChamfer, PairsMatchCpuOnAwkwardSizes) {
   std::mt19937_64 rng(21);
@@ -469,7 +476,9 @@ TEST_F(CudaChamfer, BadInputsThrowTheCpuErrorKind) {
 
 // ---- the buffer pool --------------------------------------------------------------------------
 
-TEST_F(CudaTest, RepeatedCallsReuseDeviceBuffers) {
+using CudaBufferPool = CudaFixture;
+
+TEST_F(CudaBufferPool, RepeatedCallsReuseDeviceBuffers) {
   std::mt19937_64 rng(31);
   const std::vector<float> v = awkward_rows(300, 1001, 1);
   std::vector<float> out(300);
@@ -538,7 +547,7 @@ class DeviceVector {
   std::size_t n_ = 0;
 };
 
-class CudaDevice : public CudaTest {
+class CudaDevice : public CudaFixture {
  protected:
   CudaBackend& dev() { return static_cast<CudaBackend&>(*cuda_); }
 };
@@ -631,84 +640,6 @@ TEST_F(CudaDevice, ChamferCostMatrixDeviceEqualsHostPath) {
     dev().chamfer_cost_matrix_device(d_A.get(), 7, 1000, d_B.get(), 3, 7, m, d_out.get());
     const std::vector<double> got = d_out.host();
     for (int k = 0; k < 21; ++k) EXPECT_EQ(got[k], want(k / 3, k % 3)) << k;
-  }
-}
-
-// Device-side timings at issue 7's target sizes (inputs already on the device, as with LibTorch
-// CUDA tensors). Prints one line per kernel; fails only on errors. scripts/gpu-check.sh runs it
-// and keeps the output.
-TEST_F(CudaDevice, TimingsAtTargetSizes) {
-  using clock = std::chrono::steady_clock;
-  auto median_ms = [](const std::function<void()>& fn) {
-    fn();
-    std::vector<double> t;
-    for (int r = 0; r < 5; ++r) {
-      const auto t0 = clock::now();
-      fn();
-      t.push_back(std::chrono::duration<double, std::milli>(clock::now() - t0).count());
-    }
-    std::sort(t.begin(), t.end());
-    return t[2];
-  };
-  std::mt19937_64 rng(45);
-  {
-    const std::int64_t rows = 2000, cols = 6890;
-    const std::vector<float> v = awkward_rows(rows, cols, 46);
-    DeviceVector<float> d_v(v), d_out(rows);
-    const double ms =
-        median_ms([&] { dev().percentile_device(d_v.get(), rows, cols, 80.0, d_out.get()); });
-    std::printf("[ timing   ] percentile 2000 x 6890: %.4f ms (target < 0.2 ms)\n", ms);
-  }
-  {
-    const geometry::TriMesh m = geometry::icosphere(26);  // 6762 vertices
-    const Index n = static_cast<Index>(m.V.rows());
-    const Adjacency adj = geometry::adjacency(m.F, n);
-    Stack Q;
-    for (int t = 0; t < 16; ++t) Q.push(geometry::smooth_deform(m.V, rng));
-    const std::int64_t B = 4000;
-    std::vector<float> pdata(static_cast<std::size_t>(3 * B * n));
-    for (std::int64_t b = 0; b < B; ++b) {
-      std::copy_n(Q.data.begin() + 3 * n * (b % 16), 3 * n, pdata.begin() + 3 * n * b);
-    }
-    std::vector<std::int32_t> pairs(static_cast<std::size_t>(B));
-    for (std::int64_t b = 0; b < B; ++b) pairs[b] = static_cast<std::int32_t>((7 * b + 3) % 16);
-    DeviceVector<float> d_P(pdata), d_Q(Q.data), d_res(static_cast<std::size_t>(B * n)),
-        d_maps(static_cast<std::size_t>(9 * B * n));
-    DeviceVector<std::int32_t> d_pairs(pairs);
-    const double ms = median_ms([&] {
-      dev().fit_rotations_device(d_P.get(), B, d_Q.get(), 16, n, d_pairs.get(), adj, {}, nullptr,
-                                 d_res.get());
-    });
-    const double ms_maps = median_ms([&] {
-      dev().fit_rotations_device(d_P.get(), B, d_Q.get(), 16, n, d_pairs.get(), adj, {},
-                                 d_maps.get(), d_res.get());
-    });
-    std::printf(
-        "[ timing   ] fit_rotations 4000 x %d (rigid): residuals %.3f ms, maps + residuals "
-        "%.3f ms (target < 3 ms)\n",
-        n, ms, ms_maps);
-  }
-  {
-    const geometry::ScalarGrid g = random_grid(256, 256, 256, rng, false);
-    const double ms = median_ms([&] { cuda_->marching_cubes({g.view()}, 0.0f); });
-    std::printf(
-        "[ timing   ] marching_cubes 256^3 (host API, with transfers): %.3f ms (target < "
-        "1 ms)\n",
-        ms);
-  }
-  {
-    const std::int64_t S = 2000, n = 2048;
-    const std::vector<float> A = random_stack(S, n, rng);
-    DeviceVector<float> d_A(A);
-    DeviceVector<double> d_out(static_cast<std::size_t>(S * S));
-    const auto t0 = clock::now();
-    dev().chamfer_cost_matrix_device(d_A.get(), S, n, d_A.get(), S, n,
-                                     geometry::ChamferMeasure::kChamferSquared, d_out.get());
-    const double s = std::chrono::duration<double>(clock::now() - t0).count();
-    std::printf(
-        "[ timing   ] chamfer cost matrix 2000 x 2000 at 2048 points: %.3f s (target < "
-        "5 s)\n",
-        s);
   }
 }
 

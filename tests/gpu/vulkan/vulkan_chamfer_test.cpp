@@ -92,7 +92,7 @@ void expect_near(const ChamferHausdorff& got, const ChamferHausdorff& want,
   check(got.hausdorff, want.hausdorff, false, "hausdorff");
 }
 
-class VulkanChamfer : public testing::VulkanTest {};
+class VulkanChamfer : public testing::VulkanFixture {};
 
 TEST_F(VulkanChamfer, MatchesCpuOnAwkwardSizes) {
   std::uint64_t seed = 1;

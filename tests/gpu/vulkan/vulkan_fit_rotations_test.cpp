@@ -93,7 +93,7 @@ const char* mode_name(FitMode m) {
   return "?";
 }
 
-class VulkanFitRotations : public testing::VulkanTest {
+class VulkanFitRotations : public testing::VulkanFixture {
  protected:
   // Runs both backends on (P, Q, pairs) and checks the tolerances above.
   void expect_match(const Stack& P, const Stack& Q, const std::vector<Index>& pairs,

@@ -29,7 +29,7 @@ using geometry::TriMesh;
 
 constexpr double kTol = 1e-5;  // times the spacing along the axis
 
-class VulkanMarchingCubes : public testing::VulkanTest {
+class VulkanMarchingCubes : public testing::VulkanFixture {
  protected:
   void expect_same_mesh(const TriMesh& a, const TriMesh& b, const geometry::GridBox& box,
                         const std::string& what) {

@@ -70,7 +70,7 @@ std::vector<float> awkward_rows(std::int64_t rows, std::int64_t cols, std::uint6
   return v;
 }
 
-class VulkanPercentile : public testing::VulkanTest {
+class VulkanPercentile : public testing::VulkanFixture {
  protected:
   // Expects the Vulkan result to equal the cpu one bit for bit.
   void expect_same(const std::vector<float>& v, std::int64_t rows, std::int64_t cols, double p,
