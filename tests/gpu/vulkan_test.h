@@ -9,10 +9,12 @@
 
 #include "gpu/backend.h"
 #include "gpu/cpu/cpu_backend.h"
+#include "gpu/list_vulkan_devices.h"
+#include "gpu/make_backend.h"
 
 namespace arapd::gpu::testing {
 
-class VulkanTest : public ::testing::Test {
+class VulkanFixture : public ::testing::Test {
  protected:
   void SetUp() override {
 #if !ARAPD_WITH_VULKAN
