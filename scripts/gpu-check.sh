@@ -5,12 +5,11 @@
 # Steps, each under its own time limit so the logs come back even when one overruns:
 #   1. scripts/gpu-build.sh, build only                        <= 300 s (learn/ dominates)
 #   2. ctest -R 'cuda|gpu' (the CUDA tests run, not skip)      <=  45 s
-#   3. the CUDA device timings at issue 7's target sizes       <=  40 s
-#   4. arapd-bench --gpu-backend cpu,cuda --quick --validate   <=  30 s,
+#   3. arapd-bench --gpu-backend cpu,cuda --quick --validate   <=  30 s,
 #      cpu,vulkan on the NVIDIA card (issue 6)                  <=  45 s,
-#      and the cuda rows at full size (percentile, rotations, marching cubes)  <= 45 s
-#   5. a short arapd-train --stage all on configs/demo.toml    <=  75 s (with arapd-data)
-#   6. the rest of the CTest suite, in the time left of the 540 s budget
+#      and the cuda rows at full size (percentile, rotations, marching cubes, distances) <= 85 s
+#   4. a short arapd-train --stage all on configs/demo.toml    <=  75 s (with arapd-data)
+#   5. the rest of the CTest suite, in the time left of the 540 s budget
 # So the wall time stays under 9 minutes on 16 cores. Results go to ${OUT:-/tmp/out} as 8 files
 # (the device tool's limit): summary.txt, build.log, ctest.log, timings.log, bench.log,
 # bench-quick.json, bench-cuda.json, train.log. Exits non-zero when any step failed;
@@ -49,16 +48,11 @@ fi
 export LD_LIBRARY_PATH="${ARAPD_DEPS_DIR:-/tmp/arapd-deps}/usr/lib/x86_64-linux-gnu${LD_LIBRARY_PATH:+:$LD_LIBRARY_PATH}"
 jobs=$(nproc)
 
-# 2. The CUDA and gpu tests (the rest of the suite is step 6).
+# 2. The CUDA and gpu tests (the rest of the suite is step 5).
 cd "$build"
 step ctest-cuda-gpu 45 "$out/ctest.log" ctest --output-on-failure -j "$jobs" -R 'cuda|gpu'
 
-# 3. Device-side timings (inputs already on the device, as LibTorch CUDA tensors would be).
-step timings 40 "$out/timings.log" "$build/tests/gpu_cuda_backend_test" \
-  --gtest_filter='CudaDevice.TimingsAtTargetSizes'
-grep '\[ timing' "$out/timings.log" >>"$summary"
-
-# 4. arapd-bench: the validated ratio table, then the cuda rows at full size (issue 7 targets).
+# 3. arapd-bench: the validated ratio table, then the cuda rows at full size (issue 7 targets).
 bench="$build/apps/arapd-bench"
 step bench-quick 30 "$out/bench.log" "$bench" --gpu-backend cpu,cuda --quick --validate \
   --only percentile,rotations,marching_cubes,distances \
@@ -69,11 +63,12 @@ export VK_DRIVER_FILES="${VK_DRIVER_FILES:-/usr/local/nvidia/share/vulkan/icd.d/
 [[ -f "$VK_DRIVER_FILES" ]] || unset VK_DRIVER_FILES
 step bench-vulkan 45 "$out/bench.log" "$bench" --gpu-backend cpu,vulkan \
   --only percentile,rotations,marching_cubes,distances
-# (The 2000 x 2000 Chamfer matrix is timed once in step 3; the bench would run it four times.)
-step bench-cuda 45 "$out/bench.log" "$bench" --gpu-backend cuda \
-  --only percentile,rotations,marching_cubes --json "$out/bench-cuda.json"
+# Full size, the 2000 x 2000 Chamfer matrix included (it was a CUDA test's timing before; timings
+# live in arapd-bench only): the 40 s of the old timing step go to this one.
+step bench-cuda 85 "$out/bench.log" "$bench" --gpu-backend cuda \
+  --only percentile,rotations,marching_cubes,distances --json "$out/bench-cuda.json"
 
-# 5. A short --stage all run of configs/demo.toml (shortened through --set) with networks and
+# 4. A short --stage all run of configs/demo.toml (shortened through --set) with networks and
 # kernels on CUDA.
 data=/tmp/arapd-check/human
 run=/tmp/arapd-check/run
@@ -86,7 +81,7 @@ step train 60 "$out/train.log" "$build/apps/arapd-train" --config "$root/configs
   --set stages.rounds=1 --set stages.eval_samples=16 --set stages.eval_fits=4
 tail -5 "$out/train.log" >>"$summary"
 
-# 6. The rest of the suite in the time left. apps.train_no_cuda expects `--gpu-backend cuda` to
+# 5. The rest of the suite in the time left. apps.train_no_cuda expects `--gpu-backend cuda` to
 # fail, which it must not where CUDA works, so it is left out here.
 left=$((540 - SECONDS))
 if [[ $left -gt 30 ]]; then

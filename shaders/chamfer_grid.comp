@@ -24,7 +24,7 @@ layout(set = 0, binding = 0) uniform samplerBuffer points;
 // Texel c = (cell_start[c], cell_start[c + 1]) of the host's cell_start (gpu/point_grid.h): one
 // fetch gives a cell's run, two a run of cells.
 layout(set = 0, binding = 1) uniform usamplerBuffer cells;
-// Three texels per job, mirrored on the host by GridJob in gpu/vulkan/vulkan_backend.cpp:
+// Three texels per job, mirrored on the host by GridJob in gpu/vulkan/chamfer_op.cpp:
 // (query_first, query_count, out_offset, point_offset), (origin.xyz, h) as float bits,
 // (dims.xyz, cell_offset). query_first and point_offset are texels of `points`.
 layout(set = 0, binding = 2) uniform usamplerBuffer jobs;
@@ -32,7 +32,7 @@ layout(std430, set = 0, binding = 3) writeonly buffer Result {
   float result[];
 };
 
-// Mirrored on the host by ChamferPush in gpu/vulkan/vulkan_backend.cpp.
+// Mirrored on the host by ChamferPush in gpu/vulkan/chamfer_op.cpp.
 layout(push_constant) uniform Push {
   uint groups_per_job;  // ceil(largest query_count / 64)
   uint num_jobs;

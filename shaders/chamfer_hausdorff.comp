@@ -2,7 +2,7 @@
 // Brute-force nearest-neighbour squared distances for the Chamfer/Hausdorff kernel (the CPU
 // reference and the exact definitions are in geometry/kernels/chamfer_hausdorff.h). One directed job is
 // "every point of a query set against every point of a target set"; the host
-// (gpu/vulkan/vulkan_backend.cpp) runs both directions of every shape pair as jobs, many per dispatch,
+// (gpu/vulkan/chamfer_op.cpp) runs both directions of every shape pair as jobs, many per dispatch,
 // and reduces the per-point minima in double there (mean of sqrt, mean of squares, max).
 //
 // Layout: all shapes of both stacks live in one resident buffer of packed xyz float32 triples;
@@ -32,7 +32,7 @@ layout(std430, set = 0, binding = 0) readonly buffer Points { float points[]; };
 layout(std430, set = 0, binding = 1) readonly buffer Jobs { Job jobs[]; };
 layout(std430, set = 0, binding = 2) writeonly buffer Result { float result[]; };
 
-// Mirrored on the host by ChamferPush in gpu/vulkan/vulkan_backend.cpp.
+// Mirrored on the host by ChamferPush in gpu/vulkan/chamfer_op.cpp.
 layout(push_constant) uniform Push {
   uint groups_per_job;  // ceil(largest query_count / 128)
   uint num_jobs;        // jobs in this dispatch

@@ -41,7 +41,7 @@ layout(set = 0, binding = 1) uniform isamplerBuffer topology;
 layout(std430, set = 0, binding = 2) writeonly buffer Maps { vec4 maps[]; };
 layout(std430, set = 0, binding = 3) writeonly buffer Residuals { float residuals[]; };
 
-// Mirrored on the host by FitPush in gpu/vulkan/vulkan_backend.cpp.
+// Mirrored on the host by FitPush in gpu/vulkan/fit_rotations_op.cpp.
 layout(push_constant) uniform Push {
   uint n;           // points per shape
   uint num_p;       // P shapes in binding 0 (the Q slots start at point num_p n)

@@ -50,7 +50,7 @@ layout(set = 0, binding = 0) uniform samplerBuffer values;  // all grids, padded
 // (edges 0-7 in word 2c, 8-14 in word 2c + 1) and the triangle count in bits 28-31 of word
 // 2c + 1; [kGridBase, + 8 * num_grids) the grid table (fields below); from pc.mask_base the
 // masks (one word per item); the records, counters and lists where the push constants say
-// (McLayout in gpu/vulkan/vulkan_backend.cpp).
+// (McLayout in gpu/vulkan/marching_cubes_op.cpp).
 layout(std430, set = 0, binding = 1) buffer Work {
   uint work[];
 };
@@ -75,7 +75,7 @@ uvec4 record(uint r) {
   return texelFetch(records, int(r));
 }
 
-// Mirrored on the host by MarchingCubesPush in gpu/vulkan/vulkan_backend.cpp.
+// Mirrored on the host by MarchingCubesPush in gpu/vulkan/marching_cubes_op.cpp.
 layout(push_constant) uniform Push {
   uint mode;             // 1 count, 2 generate (0: signs, marching_cubes_signs.comp)
   uint num_grids;        // entries of the grid table
@@ -93,7 +93,7 @@ layout(push_constant) uniform Push {
 pc;
 
 const uint kGridBase = 512u;
-// Grid table fields (host mirror: McGrid in gpu/vulkan/vulkan_backend.cpp).
+// Grid table fields (host mirror: McGrid in gpu/vulkan/marching_cubes_op.cpp).
 const uint kNx = 0u, kNy = 1u, kNz = 2u, kSegs = 3u, kValueOffset = 4u, kItemStart = 5u,
            kRowStart = 6u;
 

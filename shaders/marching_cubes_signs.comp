@@ -6,7 +6,7 @@
 // llvmpipe runs both sides of every branch, so a pass costs as much as all the code in its
 // shader; this one is the only full read of the values.
 // Rows are 4-sample aligned (row stride nz rounded up to 4, mc_row_stride in
-// gpu/vulkan/vulkan_backend.cpp: the caller's own array where nz % 4 == 0), so a segment is 8 rgba32f
+// gpu/vulkan/marching_cubes_op.cpp: the caller's own array where nz % 4 == 0), so a segment is 8 rgba32f
 // texels: on llvmpipe every buffer read is a loop over the lanes, and a texel fetch of 4 samples
 // costs about what a storage load of one did (the pass ran ~5x faster at 128^3 than with 32
 // float loads). The last segment of a row reads on into the next row (masked off), the last
@@ -23,7 +23,7 @@ layout(std430, set = 0, binding = 1) buffer Work {
   uint work[];
 };  // as in marching_cubes.comp
 
-// The push-constant block of marching_cubes.comp (MarchingCubesPush in gpu/vulkan/vulkan_backend.cpp).
+// The push-constant block of marching_cubes.comp (MarchingCubesPush in gpu/vulkan/marching_cubes_op.cpp).
 layout(push_constant) uniform Push {
   uint mode;             // unused here
   uint num_grids;        // entries of the grid table

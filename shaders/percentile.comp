@@ -57,7 +57,7 @@ layout(std430, set = 0, binding = 1) writeonly buffer Result {
   uint result[];
 };
 
-// Mirrored on the host by PercentilePush in gpu/vulkan/vulkan_backend.cpp.
+// Mirrored on the host by PercentilePush in gpu/vulkan/percentile_op.cpp.
 layout(push_constant) uniform Push {
   uint cols;   // values per row (>= 1)
   uint rank;   // 0-based rank to select, < cols

@@ -21,7 +21,7 @@ layout(std430, set = 0, binding = 2) readonly buffer Rows {
   uint fallback_rows[];
 };
 
-// Mirrored on the host by PercentilePush in gpu/vulkan/vulkan_backend.cpp (as for percentile.comp,
+// Mirrored on the host by PercentilePush in gpu/vulkan/percentile_op.cpp (as for percentile.comp,
 // except that `rows` counts the entries of fallback_rows).
 layout(push_constant) uniform Push {
   uint cols;   // values per row (>= 1)

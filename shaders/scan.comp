@@ -11,7 +11,7 @@
 //     itself, so there is no third pass for the top level); then tile by tile, each tile's
 //     records get carry + their exclusive scan within the tile, and carry grows by the tile's
 //     total.
-// The host records mode 0, a barrier, mode 1 (gpu/vulkan/vulkan_backend.cpp). Within a tile each
+// The host records mode 0, a barrier, mode 1 (gpu/vulkan/scan_op.cpp). Within a tile each
 // invocation owns kPerThread consecutive records, read as rgba32ui texels (on llvmpipe every
 // buffer access is a loop over the lanes, and a texel fetch costs less than a storage load);
 // subgroup adds (basic + arithmetic) combine a subgroup's invocations, shared memory the
@@ -27,7 +27,7 @@ layout(std430, set = 0, binding = 0) buffer Data {
 // The same buffer, read as rgba32ui texels (texel t = data[t]).
 layout(set = 0, binding = 1) uniform usamplerBuffer data_ro;
 
-// Mirrored on the host by ScanPush in gpu/vulkan/vulkan_backend.cpp.
+// Mirrored on the host by ScanPush in gpu/vulkan/scan_op.cpp.
 layout(push_constant) uniform Push {
   uint mode;         // 0 reduce, 1 scan
   uint n;            // records to scan

@@ -9,6 +9,7 @@
 #include <vector>
 
 #include "bench.h"
+#include "geometry/kernels/percentile_rank.h"
 #include "gpu/backend.h"
 
 namespace arapd::bench {
@@ -25,8 +26,7 @@ void bench_percentile(Bench& bench) {
     const double t =
         bench.time([&] { bench.backend().percentile(values.data(), rows, cols, p, out.data()); });
     double err = 0;
-    const std::int64_t k = std::clamp<std::int64_t>(
-        static_cast<std::int64_t>(std::ceil(p * cols / 100.0 - 1e-9)), 1, cols);
+    const std::int64_t k = geometry::percentile_rank(p, cols);
     for (std::int64_t r = 0; r < rows; r += 37) {
       std::vector<float> row(values.begin() + r * cols, values.begin() + (r + 1) * cols);
       std::sort(row.begin(), row.end());
