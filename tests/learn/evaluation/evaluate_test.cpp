@@ -13,6 +13,7 @@
 
 #include "geometry/body/body_family.h"
 #include "geometry/core/error.h"
+#include "gpu/make_backend.h"
 #include "learn/learn_fixtures.h"
 #include "learn/stages/model.h"
 #include "learn/stages/train.h"
