@@ -19,7 +19,9 @@ namespace {
 
 namespace fs = std::filesystem;
 
-const fs::path kDataDir = fs::path(__FILE__).parent_path().parent_path() / "data" / "bvh";
+// tests/data/bvh, from tests/geometry/body/read_bvh_test.cpp.
+const fs::path kDataDir =
+    fs::path(__FILE__).parent_path().parent_path().parent_path() / "data" / "bvh";
 const fs::path kAssimpBvhDir = "/usr/share/assimp/models/BVH";
 
 std::string read_text(const fs::path& path) {
