@@ -15,6 +15,7 @@
 #include "geometry/core/error.h"
 #include "geometry/core/file_util.h"
 #include "learn/evaluation/evaluate.h"
+#include "learn/evaluation/report.h"
 
 namespace {
 using arapd::geometry::InputError;

@@ -86,6 +86,11 @@ torch::Tensor to_tensor(const geometry::MatrixX3d& V, const torch::Device& devic
   return torch::from_blob(Vf.data(), {1, Vf.rows(), 3}, torch::kFloat).clone().to(device);
 }
 
+torch::Tensor matrix_to_tensor(const Eigen::MatrixXd& m, const torch::Device& device) {
+  Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> f = m.cast<float>();
+  return torch::from_blob(f.data(), {f.rows(), f.cols()}, torch::kFloat).clone().to(device);
+}
+
 Eigen::MatrixXd to_eigen(const torch::Tensor& matrix) {
   TORCH_CHECK(matrix.dim() == 2, "to_eigen: expected a 2-D tensor, got ", matrix.sizes());
   const torch::Tensor c = matrix.detach().to(torch::kCPU, torch::kDouble).contiguous();

@@ -45,6 +45,9 @@ torch::Tensor to_tensor(const geometry::ShapeStack& stack, const std::vector<std
                         const torch::Device& device);
 // One n by 3 shape as a (1, n, 3) float32 tensor.
 torch::Tensor to_tensor(const geometry::MatrixX3d& V, const torch::Device& device);
+// A matrix (rows by cols, e.g. latent codes) as a (rows, cols) float32 tensor on `device`; the
+// inverse of to_eigen for float data.
+torch::Tensor matrix_to_tensor(const Eigen::MatrixXd& m, const torch::Device& device);
 // A 2-D tensor (any dtype and device) as a double matrix of the same shape.
 Eigen::MatrixXd to_eigen(const torch::Tensor& matrix);
 // Row b of a (B, n, 3) tensor as an n by 3 double matrix.

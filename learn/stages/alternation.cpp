@@ -4,8 +4,12 @@
 #include <cmath>
 #include <limits>
 
+#include "learn/common/optimizer_utils.h"
+#include "learn/diffusion/denoising_loss.h"
+#include "learn/diffusion/draw_codes.h"
 #include "learn/mesh/arap_regularizer.h"
 #include "learn/stages/scoring.h"
+#include "learn/stages/stage_one.h"
 
 namespace arapd::learn {
 namespace {
@@ -14,7 +18,7 @@ double seconds_since(std::chrono::steady_clock::time_point start) {
   return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
 }
 
-torch::Tensor decode_batches(StageOneState& state, const torch::Tensor& codes) {
+torch::Tensor decode_batches(RunState& state, const torch::Tensor& codes) {
   torch::NoGradGuard no_grad;
   std::vector<torch::Tensor> parts;
   const std::int64_t count = codes.size(0), batch = 64;
@@ -29,7 +33,7 @@ torch::Tensor decode_batches(StageOneState& state, const torch::Tensor& codes) {
 
 }  // namespace
 
-torch::Tensor decode_codes(StageOneState& state, const torch::Tensor& codes) {
+torch::Tensor decode_codes(RunState& state, const torch::Tensor& codes) {
   const bool was_training = state.autoencoder->is_training();
   state.autoencoder->eval();
   torch::Tensor shapes = decode_batches(state, codes);
@@ -37,8 +41,8 @@ torch::Tensor decode_codes(StageOneState& state, const torch::Tensor& codes) {
   return shapes;
 }
 
-AlternationData make_alternation_data(const StageOneState& state,
-                                      const torch::Tensor& training_shapes, gpu::Backend& backend) {
+AlternationData make_alternation_data(const RunState& state, const torch::Tensor& training_shapes,
+                                      gpu::Backend& backend) {
   AlternationData data;
   data.training_shapes = training_shapes;
   const geometry::TriMesh& mesh = state.hierarchy.meshes.front();
@@ -48,7 +52,7 @@ AlternationData make_alternation_data(const StageOneState& state,
   return data;
 }
 
-torch::Tensor mean_regularizer(StageOneState& state, const AlternationData& data,
+torch::Tensor mean_regularizer(RunState& state, const AlternationData& data,
                                const torch::Tensor& codes, at::Generator& generator) {
   const RegularizerConfig& c = state.config.regularizer;
   const std::int64_t B = codes.size(0), d = codes.size(1);
@@ -78,7 +82,7 @@ torch::Tensor mean_regularizer(StageOneState& state, const AlternationData& data
   return total / static_cast<double>(B);
 }
 
-void train_decoder_stage(StageOneState& state, const AlternationData& data,
+void train_decoder_stage(RunState& state, const AlternationData& data,
                          const AlternationCallback& on_epoch) {
   const AutoencoderConfig& ae = state.config.autoencoder;
   const RegularizerConfig& c = state.config.regularizer;
@@ -120,7 +124,7 @@ void train_decoder_stage(StageOneState& state, const AlternationData& data,
   }
 }
 
-std::vector<float> score_codes(StageOneState& state, const AlternationData& data,
+std::vector<float> score_codes(RunState& state, const AlternationData& data,
                                const torch::Tensor& codes, bool exclude_self) {
   const torch::Tensor shapes = decode_codes(state, codes);
   const auto closest =
@@ -129,7 +133,7 @@ std::vector<float> score_codes(StageOneState& state, const AlternationData& data
                             state.config.scoring);
 }
 
-void begin_latent_stage(StageOneState& state, const AlternationData& data) {
+void begin_latent_stage(RunState& state, const AlternationData& data) {
   state.autoencoder->eval();
   state.codes = encode_shapes(state, data.training_shapes);
   state.sigma_0 = sigma_zero(state.codes, state.config.scoring.sigma0_factor);
@@ -143,7 +147,7 @@ void begin_latent_stage(StageOneState& state, const AlternationData& data) {
   state.epoch = 0;
 }
 
-void train_latent_stage(StageOneState& state, const AlternationData& data,
+void train_latent_stage(RunState& state, const AlternationData& data,
                         const AlternationCallback& on_epoch) {
   const DiffusionConfig& dm = state.config.diffusion;
   const ScoringConfig& sc = state.config.scoring;
@@ -209,7 +213,7 @@ void train_latent_stage(StageOneState& state, const AlternationData& data,
         loss.backward();
         state.denoiser_optimizer->step();
         ++state.step;
-        update_ema(state.denoiser_ema, state.denoiser, dm.ema_decay, state.step);
+        update_ema(*state.denoiser_ema, *state.denoiser, dm.ema_decay, state.step);
         m.data_loss += data_value * size;
         seen += size;
       }

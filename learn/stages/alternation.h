@@ -23,7 +23,7 @@
 
 #include "geometry/mesh/adjacency.h"
 #include "gpu/backend.h"
-#include "learn/stages/stage_one.h"
+#include "learn/stages/run_state.h"
 
 namespace arapd::learn {
 
@@ -52,33 +52,33 @@ struct RoundMeasures {
 using AlternationCallback =
     std::function<void(Phase phase, int epoch, const RoundMeasures&, double items, double seconds)>;
 
-AlternationData make_alternation_data(const StageOneState& state,
-                                      const torch::Tensor& training_shapes, gpu::Backend& backend);
+AlternationData make_alternation_data(const RunState& state, const torch::Tensor& training_shapes,
+                                      gpu::Backend& backend);
 
 // Mean l_reg of m(z) over the rows of `codes` (B, d raw codes), differentiable with respect to
 // the decoder's weights. Directions: all d (config.directions == 0) or that many random unit
 // vectors per code from `generator`.
-torch::Tensor mean_regularizer(StageOneState& state, const AlternationData& data,
+torch::Tensor mean_regularizer(RunState& state, const AlternationData& data,
                                const torch::Tensor& codes, at::Generator& generator);
 
 // Stage II epochs from state.epoch to stages.autoencoder_epochs (phase kDecoder).
-void train_decoder_stage(StageOneState& state, const AlternationData& data,
+void train_decoder_stage(RunState& state, const AlternationData& data,
                          const AlternationCallback& on_epoch);
 
 // Starts Stage III of a round: re-encodes p_data, measures eta and sigma_0 (phase kLatent,
 // epoch 0).
-void begin_latent_stage(StageOneState& state, const AlternationData& data);
+void begin_latent_stage(RunState& state, const AlternationData& data);
 
 // r_deform of raw codes (M, d): decode, closest training codes in latent space, scores.
 // exclude_self when `codes` are the training codes themselves.
-std::vector<float> score_codes(StageOneState& state, const AlternationData& data,
+std::vector<float> score_codes(RunState& state, const AlternationData& data,
                                const torch::Tensor& codes, bool exclude_self);
 
 // Decodes raw codes (M, d) under NoGrad in eval mode: (M, n, 3) float on the CPU.
-torch::Tensor decode_codes(StageOneState& state, const torch::Tensor& codes);
+torch::Tensor decode_codes(RunState& state, const torch::Tensor& codes);
 
 // Stage III epochs from state.epoch to stages.diffusion_epochs (phase kLatent).
-void train_latent_stage(StageOneState& state, const AlternationData& data,
+void train_latent_stage(RunState& state, const AlternationData& data,
                         const AlternationCallback& on_epoch);
 
 }  // namespace arapd::learn

@@ -11,24 +11,16 @@
 #include "geometry/core/error.h"
 #include "learn/common/device.h"
 #include "learn/common/tensor_convert.h"
-#include "learn/stages/stage_one.h"
+#include "learn/diffusion/draw_codes.h"
+#include "learn/stages/checkpoint.h"
 
 namespace arapd::learn {
 namespace fs = std::filesystem;
 
 struct TrainedModel::State {
-  StageOneState stage;
+  RunState stage;
   std::string data_dir;
 };
-
-namespace {
-
-torch::Tensor to_torch(const Eigen::MatrixXd& m, const torch::Device& device) {
-  Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> f = m.cast<float>();
-  return torch::from_blob(f.data(), {f.rows(), f.cols()}, torch::kFloat).clone().to(device);
-}
-
-}  // namespace
 
 TrainedModel::TrainedModel(std::unique_ptr<State> state) : state_(std::move(state)) {}
 TrainedModel::TrainedModel(TrainedModel&&) noexcept = default;
@@ -97,7 +89,7 @@ std::vector<geometry::MatrixX3d> TrainedModel::decode(const Eigen::MatrixXd& cod
                                std::to_string(latent_dim()));
   torch::NoGradGuard no_grad;
   const torch::Tensor shapes =
-      state_->stage.autoencoder->decode(to_torch(codes, state_->stage.device));
+      state_->stage.autoencoder->decode(matrix_to_tensor(codes, state_->stage.device));
   std::vector<geometry::MatrixX3d> out;
   for (std::int64_t b = 0; b < shapes.size(0); ++b) out.push_back(to_matrix(shapes, b));
   return out;
@@ -159,7 +151,7 @@ Eigen::MatrixXd TrainedModel::optimize_codes(const std::vector<geometry::MatrixX
                                ", expected iterations >= 0 and rate > 0");
   const Eigen::MatrixXd init = encode(shapes);
   if (iterations == 0 || shapes.empty()) return init;
-  StageOneState& s = state_->stage;
+  RunState& s = state_->stage;
   torch::AutoGradMode grad_mode(true);
   Eigen::MatrixXd result = init;
   constexpr std::size_t kChunk = 64;  // shapes per batch: bounds the decoder's activations
@@ -169,8 +161,9 @@ Eigen::MatrixXd TrainedModel::optimize_codes(const std::vector<geometry::MatrixX
     std::vector<torch::Tensor> parts;
     for (std::size_t i = begin; i < end; ++i) parts.push_back(to_tensor(shapes[i], s.device));
     const torch::Tensor target = torch::cat(parts);
-    torch::Tensor z = to_torch(init.middleRows(static_cast<Eigen::Index>(begin), rows), s.device)
-                          .requires_grad_(true);
+    torch::Tensor z =
+        matrix_to_tensor(init.middleRows(static_cast<Eigen::Index>(begin), rows), s.device)
+            .requires_grad_(true);
     torch::optim::Adam optimizer({z}, torch::optim::AdamOptions(lr));
     torch::Tensor best = z.detach().clone();
     torch::Tensor best_loss = torch::full({rows}, std::numeric_limits<float>::infinity(),

@@ -4,49 +4,14 @@
 
 #include <chrono>
 #include <cmath>
-#include <filesystem>
 #include <limits>
-#include <sstream>
 
-#include "geometry/core/error.h"
-#include "geometry/core/file_util.h"
-#include "learn/common/tensor_convert.h"
-#include "learn/diffusion/rectified_flow.h"
+#include "learn/common/optimizer_utils.h"
+#include "learn/diffusion/denoising_loss.h"
 
 namespace arapd::learn {
 
-void set_learning_rate(torch::optim::Adam& optimizer, double lr) {
-  for (auto& group : optimizer.param_groups())
-    static_cast<torch::optim::AdamOptions&>(group.options()).lr(lr);
-}
-
-void check_finite(double value, const char* stage, const char* term, std::int64_t step, int epoch) {
-  if (std::isfinite(value)) return;
-  std::ostringstream message;
-  message << stage << ": the loss term '" << term << "' is " << value << " at step " << step
-          << " (epoch " << epoch + 1 << "); stopping (lower the learning rate, check the data)";
-  throw std::runtime_error(message.str());
-}
-
-// EMA with the usual warm-up, so the average does not remember the initial weights for
-// ~1 / (1 - decay) steps: decay_t = min(decay, (1 + t) / (10 + t)).
-void update_ema(EDMPrecond& ema, EDMPrecond& model, double decay, std::int64_t step) {
-  torch::NoGradGuard no_grad;
-  const double d = std::min(decay, (1.0 + step) / (10.0 + step));
-  auto ema_params = ema->parameters();
-  auto params = model->parameters();
-  for (std::size_t i = 0; i < params.size(); ++i) ema_params[i].mul_(d).add_(params[i], 1.0 - d);
-}
-
 namespace {
-
-constexpr std::int64_t kCheckpointFormat = 1;
-
-torch::optim::Adam make_adam(std::vector<torch::Tensor> parameters, double lr,
-                             double weight_decay) {
-  return torch::optim::Adam(std::move(parameters),
-                            torch::optim::AdamOptions(lr).weight_decay(weight_decay));
-}
 
 // Step decay: lr_0 * decay^floor(epoch / every), a function of the epoch so a resumed run gets
 // the same rate.
@@ -78,10 +43,10 @@ EDMPrecond make_denoiser(const Config& config, double sigma_data, const torch::D
   return net;
 }
 
-StageOneState make_stage_one(const Config& config, const geometry::TriMesh& template_mesh,
-                             const torch::Tensor& training_shapes,
-                             std::vector<std::int64_t> train_indices, const torch::Device& device) {
-  StageOneState state;
+RunState make_stage_one(const Config& config, const geometry::TriMesh& template_mesh,
+                        const torch::Tensor& training_shapes,
+                        std::vector<std::int64_t> train_indices, const torch::Device& device) {
+  RunState state;
   state.config = config;
   state.device = device;
   state.train_indices = std::move(train_indices);
@@ -95,10 +60,9 @@ StageOneState make_stage_one(const Config& config, const geometry::TriMesh& temp
   state.denoiser = make_denoiser(config, 0.5, device);
   state.denoiser_ema = make_denoiser(config, 0.5, device);
   copy_weights(state.denoiser_ema, state.denoiser);
-  state.autoencoder_optimizer = std::make_unique<torch::optim::Adam>(make_adam(
-      state.autoencoder->parameters(), config.autoencoder.lr, config.autoencoder.weight_decay));
-  state.denoiser_optimizer = std::make_unique<torch::optim::Adam>(
-      make_adam(state.denoiser->parameters(), config.diffusion.lr, 0.0));
+  state.autoencoder_optimizer = make_adam(state.autoencoder->parameters(), config.autoencoder.lr,
+                                          config.autoencoder.weight_decay);
+  state.denoiser_optimizer = make_adam(state.denoiser->parameters(), config.diffusion.lr, 0.0);
   state.generator = at::make_generator<at::CPUGeneratorImpl>(config.run.seed);
   const int d = config.autoencoder.latent_dim;
   state.codes = torch::zeros({0, d});
@@ -106,126 +70,7 @@ StageOneState make_stage_one(const Config& config, const geometry::TriMesh& temp
   return state;
 }
 
-void save_checkpoint(const std::string& path, StageOneState& state) {
-  torch::serialize::OutputArchive archive;
-  archive.write("format", torch::tensor(kCheckpointFormat));
-  archive.write("phase", torch::tensor(static_cast<std::int64_t>(state.phase)));
-  archive.write("epoch", torch::tensor(static_cast<std::int64_t>(state.epoch)));
-  archive.write("step", torch::tensor(state.step));
-  archive.write("generator", state.generator.get_state());
-  archive.write("train_indices", torch::tensor(state.train_indices, torch::kLong));
-  write_hierarchy(archive, state.hierarchy);
-  torch::serialize::OutputArchive autoencoder, autoencoder_optimizer, denoiser, denoiser_ema,
-      denoiser_optimizer;
-  state.autoencoder->save(autoencoder);
-  state.autoencoder_optimizer->save(autoencoder_optimizer);
-  state.denoiser->save(denoiser);
-  state.denoiser_ema->save(denoiser_ema);
-  state.denoiser_optimizer->save(denoiser_optimizer);
-  archive.write("autoencoder", autoencoder);
-  archive.write("autoencoder_optimizer", autoencoder_optimizer);
-  archive.write("denoiser", denoiser);
-  archive.write("denoiser_ema", denoiser_ema);
-  archive.write("denoiser_optimizer", denoiser_optimizer);
-  archive.write("codes", state.codes.to(torch::kCPU));
-  archive.write("latent_mean", state.latent_mean.to(torch::kCPU));
-  write_scalar(archive, "sigma_data", state.sigma_data);
-  archive.write("round", torch::tensor(static_cast<std::int64_t>(state.round)));
-  write_scalar(archive, "sigma_0", state.sigma_0);
-  write_scalar(archive, "eta", state.eta);
-  const int d = state.config.autoencoder.latent_dim;
-  archive.write("synthetic_codes", state.synthetic_codes.defined()
-                                       ? state.synthetic_codes.to(torch::kCPU)
-                                       : torch::zeros({0, d}));
-  archive.write("synthetic_weights", state.synthetic_weights.defined()
-                                         ? state.synthetic_weights.to(torch::kCPU)
-                                         : torch::zeros({0}));
-  archive.write("synthetic_scores", state.synthetic_scores.defined()
-                                        ? state.synthetic_scores.to(torch::kCPU)
-                                        : torch::zeros({0}));
-  geometry::detail::write_atomically(path, [&](const std::string& temporary) {
-    archive.save_to(temporary);
-    return true;
-  });
-}
-
-StageOneState load_checkpoint(const std::string& path, const Config& config,
-                              const torch::Device& device) {
-  if (!std::filesystem::is_regular_file(path))
-    throw geometry::InputError("checkpoint '" + path + "': no such file");
-  torch::serialize::InputArchive archive;
-  try {
-    archive.load_from(path);
-  } catch (const c10::Error& e) {
-    throw geometry::InputError("checkpoint '" + path + "': not a readable checkpoint (" +
-                               std::string(e.what_without_backtrace()) + ")");
-  }
-  torch::Tensor format, phase, epoch, step, generator_state, train_indices;
-  archive.read("format", format);
-  if (format.item<std::int64_t>() != kCheckpointFormat)
-    throw geometry::InputError("checkpoint '" + path + "': format " +
-                               std::to_string(format.item<std::int64_t>()) + ", expected " +
-                               std::to_string(kCheckpointFormat));
-  StageOneState state;
-  state.config = config;
-  state.device = device;
-  state.hierarchy = read_hierarchy(archive);
-  const auto n = state.hierarchy.num_vertices(0);
-  try {
-    state.autoencoder = MeshAutoencoder(config.autoencoder, state.hierarchy, torch::zeros({n, 3}),
-                                        torch::ones({n, 3}), device);
-    state.denoiser = make_denoiser(config, 0.5, device);
-    state.denoiser_ema = make_denoiser(config, 0.5, device);
-    torch::serialize::InputArchive part;
-    archive.read("autoencoder", part);
-    state.autoencoder->load(part);
-    archive.read("denoiser", part);
-    state.denoiser->load(part);
-    archive.read("denoiser_ema", part);
-    state.denoiser_ema->load(part);
-    state.autoencoder_optimizer = std::make_unique<torch::optim::Adam>(make_adam(
-        state.autoencoder->parameters(), config.autoencoder.lr, config.autoencoder.weight_decay));
-    state.denoiser_optimizer = std::make_unique<torch::optim::Adam>(
-        make_adam(state.denoiser->parameters(), config.diffusion.lr, 0.0));
-    archive.read("autoencoder_optimizer", part);
-    state.autoencoder_optimizer->load(part);
-    archive.read("denoiser_optimizer", part);
-    state.denoiser_optimizer->load(part);
-  } catch (const c10::Error& e) {
-    throw geometry::InputError("checkpoint '" + path +
-                               "': does not match the run's config (architecture fields): " +
-                               std::string(e.what_without_backtrace()));
-  }
-  archive.read("phase", phase);
-  archive.read("epoch", epoch);
-  archive.read("step", step);
-  archive.read("generator", generator_state);
-  archive.read("train_indices", train_indices);
-  archive.read("codes", state.codes);
-  archive.read("latent_mean", state.latent_mean);
-  state.sigma_data = read_scalar(archive, "sigma_data");
-  // The alternation's fields; absent from checkpoints of Stage I runs written before it existed.
-  torch::Tensor round;
-  if (archive.try_read("round", round)) {
-    state.round = static_cast<int>(round.item<std::int64_t>());
-    state.sigma_0 = read_scalar(archive, "sigma_0");
-    state.eta = read_scalar(archive, "eta");
-    archive.read("synthetic_codes", state.synthetic_codes);
-    archive.read("synthetic_weights", state.synthetic_weights);
-    archive.read("synthetic_scores", state.synthetic_scores);
-  }
-  state.phase = static_cast<Phase>(phase.item<std::int64_t>());
-  state.epoch = static_cast<int>(epoch.item<std::int64_t>());
-  state.step = step.item<std::int64_t>();
-  state.generator = at::make_generator<at::CPUGeneratorImpl>(config.run.seed);
-  state.generator.set_state(generator_state);
-  train_indices = train_indices.contiguous();
-  state.train_indices.assign(train_indices.data_ptr<std::int64_t>(),
-                             train_indices.data_ptr<std::int64_t>() + train_indices.numel());
-  return state;
-}
-
-void train_autoencoder(StageOneState& state, const torch::Tensor& training_shapes,
+void train_autoencoder(RunState& state, const torch::Tensor& training_shapes,
                        const EpochCallback& on_epoch) {
   const AutoencoderConfig& c = state.config.autoencoder;
   const std::int64_t count = training_shapes.size(0);
@@ -266,7 +111,7 @@ void train_autoencoder(StageOneState& state, const torch::Tensor& training_shape
   }
 }
 
-torch::Tensor encode_shapes(StageOneState& state, const torch::Tensor& shapes) {
+torch::Tensor encode_shapes(RunState& state, const torch::Tensor& shapes) {
   torch::NoGradGuard no_grad;
   std::vector<torch::Tensor> parts;
   const std::int64_t count = shapes.size(0);
@@ -277,7 +122,7 @@ torch::Tensor encode_shapes(StageOneState& state, const torch::Tensor& shapes) {
   return torch::cat(parts).to(torch::kCPU, torch::kFloat);
 }
 
-void encode_training_set(StageOneState& state, const torch::Tensor& training_shapes) {
+void encode_training_set(RunState& state, const torch::Tensor& training_shapes) {
   torch::NoGradGuard no_grad;
   state.autoencoder->eval();
   state.codes = encode_shapes(state, training_shapes);
@@ -296,7 +141,7 @@ void encode_training_set(StageOneState& state, const torch::Tensor& training_sha
   state.step = 0;
 }
 
-void train_diffusion(StageOneState& state, const EpochCallback& on_epoch) {
+void train_diffusion(RunState& state, const EpochCallback& on_epoch) {
   const DiffusionConfig& c = state.config.diffusion;
   const torch::Tensor centred = (state.codes - state.latent_mean).to(state.device);
   const std::int64_t count = centred.size(0);
@@ -321,7 +166,7 @@ void train_diffusion(StageOneState& state, const EpochCallback& on_epoch) {
         loss.backward();
         state.denoiser_optimizer->step();
         ++state.step;
-        update_ema(state.denoiser_ema, state.denoiser, c.ema_decay, state.step);
+        update_ema(*state.denoiser_ema, *state.denoiser, c.ema_decay, state.step);
         loss_sum += value * size;
         seen += size;
       }
@@ -334,50 +179,7 @@ void train_diffusion(StageOneState& state, const EpochCallback& on_epoch) {
   state.phase = Phase::kDone;
 }
 
-torch::Tensor denoising_loss(StageOneState& state, const torch::Tensor& z, double sigma_max) {
-  if (state.config.diffusion.generator == Generator::kRectifiedFlow)
-    return rectified_flow_loss(state.denoiser, z, state.generator,
-                               rectified_flow_t_max(sigma_max, state.sigma_data));
-  const EdmSchedule schedule = state.schedule();
-  if (!std::isfinite(sigma_max)) return edm_loss(state.denoiser, z, schedule, state.generator);
-  // ln sigma ~ N(p_mean, p_std^2) conditioned on sigma <= sigma_max, by the inverse CDF:
-  // u ~ U(0, Phi(a)), a = (ln sigma_max - p_mean) / p_std, ln sigma = p_mean + p_std Phi^-1(u).
-  const double a = (std::log(sigma_max) - schedule.p_mean) / schedule.p_std;
-  const double cdf = 0.5 * std::erfc(-a / std::sqrt(2.0));
-  const torch::Tensor u =
-      (torch::rand({z.size(0)}, state.generator, torch::TensorOptions().dtype(torch::kDouble)) *
-       cdf)
-          .clamp_min(1e-300);
-  const torch::Tensor normal = std::sqrt(2.0) * torch::erfinv(2.0 * u - 1.0);
-  const torch::Tensor sigma =
-      (schedule.p_mean + schedule.p_std * normal).exp().clamp_max(sigma_max).to(torch::kFloat);
-  return edm_loss(state.denoiser, z, schedule, state.generator, sigma.to(z.device()));
-}
-
-torch::Tensor draw_codes(StageOneState& state, std::int64_t count, int steps,
-                         at::Generator& generator) {
-  const int d = state.config.autoencoder.latent_dim;
-  if (count == 0) return torch::zeros({0, d});
-  switch (state.config.diffusion.generator) {
-    case Generator::kPrior:
-      return torch::randn({count, d}, generator, torch::TensorOptions().dtype(torch::kFloat));
-    case Generator::kRectifiedFlow: {
-      const int n = steps > 0 ? steps : state.config.diffusion.steps;
-      const torch::Tensor centred =
-          rectified_flow_sample(state.denoiser_ema, count, n, generator, state.device);
-      return centred.to(torch::kCPU) + state.latent_mean;
-    }
-    case Generator::kEdm:
-      break;
-  }
-  EdmSchedule schedule = state.schedule();
-  if (steps > 0) schedule.steps = steps;
-  const torch::Tensor centred =
-      edm_sample(state.denoiser_ema, count, schedule, generator, state.device);
-  return centred.to(torch::kCPU) + state.latent_mean;
-}
-
-AutoencoderLoss autoencoder_loss(StageOneState& state, const torch::Tensor& batch) {
+AutoencoderLoss autoencoder_loss(RunState& state, const torch::Tensor& batch) {
   const AutoencoderConfig& c = state.config.autoencoder;
   AutoencoderLoss terms;
   if (!c.variational) {

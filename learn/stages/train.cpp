@@ -19,8 +19,11 @@
 #include "learn/common/json_log.h"
 #include "learn/common/progress.h"
 #include "learn/common/tensor_convert.h"
+#include "learn/diffusion/draw_codes.h"
 #include "learn/evaluation/evaluate.h"
+#include "learn/evaluation/metrics.h"
 #include "learn/stages/alternation.h"
+#include "learn/stages/checkpoint.h"
 #include "learn/stages/stage_one.h"
 
 namespace arapd::learn {
@@ -99,7 +102,7 @@ struct RoundEstimates {
   double seconds = 0.0;
 };
 
-RoundEstimates estimate_round(StageOneState& state, const torch::Tensor& training,
+RoundEstimates estimate_round(RunState& state, const torch::Tensor& training,
                               const geometry::ShapeCollection& data, const std::string& data_dir,
                               gpu::Backend& backend) {
   RoundEstimates r;
@@ -143,21 +146,25 @@ RoundEstimates estimate_round(StageOneState& state, const torch::Tensor& trainin
   return r;
 }
 
-}  // namespace
+// What train() checks before anything is created: the run folder, the config (and the text its
+// RUN/config.toml gets), the data folder and the stage.
+struct OpenedRun {
+  RunFolder run;
+  Config config;
+  std::string config_text;
+  std::string data_dir;
+  Stage stage = Stage::kI;
+};
 
-TrainSummary train(const TrainOptions& options) {
-  const auto call_start = std::chrono::steady_clock::now();
-  std::ostream& out = options.out ? *options.out : std::cout;
+OpenedRun open_run(const TrainOptions& options) {
   if (options.run_dir.empty()) throw InputError("--out: the run folder is required");
   fs::path root = fs::path(options.run_dir).lexically_normal();
   if (root.filename().empty()) root = root.parent_path();  // "runs/x/" -> "runs/x"
-  RunFolder run{root};
-
-  // Config, data and run folder are all checked before anything is created.
-  Config config;
-  std::string config_text;
-  std::string data_dir = options.data_dir;
-  Stage stage = options.stage == Stage::kDefault ? Stage::kI : options.stage;
+  OpenedRun r;
+  r.run = RunFolder{root};
+  const RunFolder& run = r.run;
+  r.data_dir = options.data_dir;
+  r.stage = options.stage == Stage::kDefault ? Stage::kI : options.stage;
   if (options.resume) {
     if (!fs::is_regular_file(run.config()) || !fs::is_regular_file(run.last()))
       throw InputError("--resume: '" + run.root.string() +
@@ -166,42 +173,375 @@ TrainSummary train(const TrainOptions& options) {
     if (!options.overrides.empty())
       throw InputError("--resume: --set cannot change a run's config (" + run.config().string() +
                        "); start a new run");
-    config_text = read_text(run.config());
-    config = parse_config(config_text, run.config().string());
-    if (!options.config_path.empty() && read_config(options.config_path) != config)
+    r.config_text = read_text(run.config());
+    r.config = parse_config(r.config_text, run.config().string());
+    if (!options.config_path.empty() && read_config(options.config_path) != r.config)
       throw InputError("--resume: --config '" + options.config_path + "' differs from the run's '" +
                        run.config().string() + "'; resume without --config or start a new run");
     const nlohmann::json info = nlohmann::json::parse(read_text(run.info()));
     const std::string recorded = info.at("data").get<std::string>();
-    if (data_dir.empty()) data_dir = recorded;
-    if (fs::weakly_canonical(data_dir) != fs::weakly_canonical(recorded))
-      throw InputError("--resume: --data '" + data_dir + "' differs from the run's data '" +
+    if (r.data_dir.empty()) r.data_dir = recorded;
+    if (fs::weakly_canonical(r.data_dir) != fs::weakly_canonical(recorded))
+      throw InputError("--resume: --data '" + r.data_dir + "' differs from the run's data '" +
                        recorded + "'");
     // A resumed run keeps the stage it was started with unless asked for more (a finished
     // Stage I run resumed with --stage all goes on into the alternation).
-    if (options.stage == Stage::kDefault && info.value("stage", "I") == "all") stage = Stage::kAll;
+    if (options.stage == Stage::kDefault && info.value("stage", "I") == "all")
+      r.stage = Stage::kAll;
   } else {
     if (options.config_path.empty()) throw InputError("--config: a config file is required");
-    if (data_dir.empty()) throw InputError("--data: a dataset folder is required");
-    config = read_config(options.config_path, options.overrides);
+    if (r.data_dir.empty()) throw InputError("--data: a dataset folder is required");
+    r.config = read_config(options.config_path, options.overrides);
     // The run's config.toml is the merged result, so the run records what it trained with.
-    config_text = options.overrides.empty() ? read_text(options.config_path) : to_toml(config);
+    r.config_text = options.overrides.empty() ? read_text(options.config_path) : to_toml(r.config);
     if (fs::exists(run.root) && !(fs::is_directory(run.root) && fs::is_empty(run.root)))
       throw InputError("--out: '" + run.root.string() +
                        "' exists and is not empty; use --resume to continue it or pick another "
                        "folder");
   }
-  const bool prior = config.diffusion.generator == Generator::kPrior;
+  return r;
+}
+
+// The state of a resumed run from RUN/checkpoints/last.pt; a run resumed with --stage all
+// records that in run.json.
+RunState resume_run(const OpenedRun& opened, const geometry::ShapeCollection& data,
+                    const torch::Device& device, std::ostream& out) {
+  const RunFolder& run = opened.run;
+  RunState state = load_checkpoint(run.last().string(), opened.config, device);
+  if (state.train_indices != data.split.train)
+    throw InputError("--resume: the data's training split differs from the run's");
+  out << "resuming " << run.root.string() << " at " << phase_name(state.phase) << " epoch "
+      << state.epoch;
+  if (state.phase == Phase::kDecoder || state.phase == Phase::kLatent)
+    out << " of round " << state.round + 1;
+  out << "\n";
+  if (opened.stage == Stage::kAll) {
+    nlohmann::json info = nlohmann::json::parse(read_text(run.info()));
+    if (info.value("stage", "I") != "all") {
+      info["stage"] = "all";
+      geometry::detail::write_atomically(run.info().string(), [&](const std::string& t) {
+        write_text(t, info.dump(2) + "\n");
+        return true;
+      });
+    }
+  }
+  return state;
+}
+
+// The run folder appears complete or not at all: config, run.json and the epoch-0 checkpoint
+// of `state` are written into a hidden sibling that is renamed into place, so a run killed at
+// any moment afterwards can be resumed.
+void create_run_folder(const OpenedRun& opened, const TrainOptions& options, RunState& state) {
+  const RunFolder& run = opened.run;
+  const fs::path parent = fs::absolute(run.root).parent_path();
+  fs::create_directories(parent);
+  const RunFolder staging{parent / ("." + run.root.filename().string() + ".tmp-arapd-train")};
+  fs::remove_all(staging.root);
+  try {
+    fs::create_directories(staging.checkpoints());
+    write_text(staging.config(), opened.config_text);
+    nlohmann::json info = {{"data", fs::absolute(opened.data_dir).string()},
+                           {"stage", opened.stage == Stage::kAll ? "all" : "I"},
+                           {"config_source", options.config_path},
+                           {"overrides", options.overrides},
+                           {"gpu_backend", options.gpu_backend}};
+    write_text(staging.info(), info.dump(2) + "\n");
+    save_checkpoint(staging.last().string(), state);
+    if (fs::exists(run.root)) fs::remove(run.root);  // an empty folder (checked above)
+    fs::rename(staging.root, run.root);
+  } catch (...) {
+    fs::remove_all(staging.root);
+    throw;
+  }
+}
+
+// One call's training of an opened run: the state, the log, the progress bar, the checkpoints
+// and the summary, shared by Stage I and the rounds.
+class Session {
+ public:
+  Session(const TrainOptions& options, const OpenedRun& opened, RunState& state,
+          TrainSummary& summary)
+      : options_(options),
+        run_(opened.run),
+        config_(opened.config),
+        out_(options.out ? *options.out : std::cout),
+        state_(state),
+        summary_(summary),
+        log_(opened.run.log().string()) {}
+
+  // Stage I from wherever the state stands (the autoencoder epochs, encoding, the diffusion
+  // epochs), then stage1.pt.
+  void stage_one(const torch::Tensor& shapes);
+  // The rounds of Stages II and III from wherever the state stands, then final.pt.
+  void rounds(const torch::Tensor& shapes, const geometry::ShapeCollection& data,
+              const std::string& data_dir, gpu::Backend& backend);
+  // The call's closing log line and summary fields.
+  void finish(Stage stage, std::chrono::steady_clock::time_point call_start);
+
+ private:
+  void checkpoint(const char* why);
+  void copy_last_to(const fs::path& to);
+  void after_epoch(int epoch, int total);
+  void on_epoch(Phase phase, int epoch, double loss, double items, double seconds);
+  void on_round_epoch(Phase phase, int epoch, const RoundMeasures& m, double items, double seconds);
+  void round(const AlternationData& alternation, const torch::Tensor& shapes,
+             const geometry::ShapeCollection& data, const std::string& data_dir,
+             gpu::Backend& backend);
+  void start_progress(const std::string& label, int total, const char* unit) {
+    progress_ =
+        std::make_unique<Progress>(label, total, state_.epoch, unit, out_, options_.terminal);
+  }
+
+  const TrainOptions& options_;
+  const RunFolder& run_;
+  const Config& config_;
+  std::ostream& out_;
+  RunState& state_;
+  TrainSummary& summary_;
+  JsonLog log_;
+  int epochs_this_call_ = 0;
+  std::unique_ptr<Progress> progress_;
+  RoundMeasures round_measures_;  // the last epoch's of each stage, for the round's log line
+};
+
+void Session::checkpoint(const char* why) {
+  save_checkpoint(run_.last().string(), state_);
+  summary_.checkpoint = run_.last().string();
+  log_.write({{"event", "checkpoint"},
+              {"why", why},
+              {"phase", phase_name(state_.phase)},
+              {"round", state_.round},
+              {"epoch", state_.epoch}});
+}
+
+void Session::copy_last_to(const fs::path& to) {
+  geometry::detail::write_atomically(to.string(), [&](const std::string& temporary) {
+    return fs::copy_file(run_.last(), temporary, fs::copy_options::overwrite_existing);
+  });
+}
+
+// Periodic checkpoints and the test hook, after every epoch of every phase.
+void Session::after_epoch(int epoch, int total) {
+  const int every = config_.run.checkpoint_every;
+  if (every > 0 && epoch % every == 0 && epoch < total) checkpoint("periodic");
+  ++epochs_this_call_;
+  if (options_.stop_after_epochs >= 0 && epochs_this_call_ >= options_.stop_after_epochs)
+    throw TrainingStopped("stopped after " + std::to_string(epochs_this_call_) +
+                          " epoch(s) as asked");
+}
+
+void Session::on_epoch(Phase phase, int epoch, double loss, double items, double seconds) {
+  const bool autoencoder = phase == Phase::kAutoencoder;
+  (autoencoder ? summary_.autoencoder_seconds : summary_.diffusion_seconds) += seconds;
+  (autoencoder ? summary_.autoencoder_loss : summary_.diffusion_loss) = loss;
+  log_.write({{"stage", "I"},
+              {"phase", phase_name(phase)},
+              {"epoch", epoch},
+              {"step", state_.step},
+              {"loss", loss},
+              {autoencoder ? "shapes_per_s" : "codes_per_s", items / seconds},
+              {"seconds", seconds}});
+  if (progress_) progress_->update(epoch, loss, items, seconds);
+  after_epoch(epoch, autoencoder ? config_.autoencoder.epochs : config_.diffusion.epochs);
+}
+
+void Session::on_round_epoch(Phase phase, int epoch, const RoundMeasures& m, double items,
+                             double seconds) {
+  const bool decoder = phase == Phase::kDecoder;
+  nlohmann::json line = {{"stage", decoder ? "II" : "III"},
+                         {"phase", phase_name(phase)},
+                         {"round", state_.round + 1},
+                         {"epoch", epoch},
+                         {"step", state_.step},
+                         {"seconds", seconds}};
+  double loss = 0.0;
+  if (decoder) {
+    summary_.decoder_seconds += seconds;
+    line["reconstruction"] = m.reconstruction;
+    line["l_reg"] = m.l_reg;
+    line["shapes_per_s"] = items / seconds;
+    round_measures_.reconstruction = m.reconstruction;
+    round_measures_.l_reg = m.l_reg;
+    loss = m.reconstruction;
+  } else {
+    summary_.latent_seconds += seconds;
+    line["loss"] = m.data_loss;
+    line["synthetic_loss"] = m.synthetic_loss;
+    line["mean_w"] = m.mean_weight;
+    line["mean_r_deform"] = m.mean_score;
+    line["codes_per_s"] = items / seconds;
+    line["sample_seconds"] = m.sample_seconds;
+    line["score_seconds"] = m.score_seconds;
+    if (m.scored > 0) line["scored_per_s"] = double(m.scored) / m.score_seconds;
+    round_measures_.data_loss = m.data_loss;
+    round_measures_.synthetic_loss = m.synthetic_loss;
+    round_measures_.mean_weight = m.mean_weight;
+    round_measures_.mean_score = m.mean_score;
+    loss = m.data_loss;
+  }
+  log_.write(line);
+  if (progress_) progress_->update(epoch, loss, items, seconds);
+  after_epoch(epoch, decoder ? config_.stages.autoencoder_epochs : config_.stages.diffusion_epochs);
+}
+
+void Session::stage_one(const torch::Tensor& shapes) {
+  const auto callback = [this](Phase phase, int epoch, double loss, double items, double seconds) {
+    on_epoch(phase, epoch, loss, items, seconds);
+  };
+  if (state_.phase == Phase::kAutoencoder) {
+    start_progress("stage I autoencoder", config_.autoencoder.epochs, "shapes");
+    train_autoencoder(state_, shapes, callback);
+    progress_->finish();
+    encode_training_set(state_, shapes);
+    log_.write({{"stage", "I"},
+                {"event", "encoded"},
+                {"codes", state_.codes.size(0)},
+                {"sigma_data", state_.sigma_data}});
+    out_ << "encoded " << state_.codes.size(0)
+         << " training shapes; sigma_data = " << state_.sigma_data << "\n";
+    // The ARAPReg baseline samples its prior: there is no latent model to train.
+    if (config_.diffusion.generator == Generator::kPrior) state_.phase = Phase::kDone;
+    checkpoint("autoencoder done");
+  }
+  const bool ran = state_.phase == Phase::kDiffusion || state_.phase == Phase::kAutoencoder;
+  if (state_.phase == Phase::kDiffusion) {
+    start_progress("stage I diffusion", config_.diffusion.epochs, "codes");
+    train_diffusion(state_, callback);
+    progress_->finish();
+    checkpoint("stage I done");
+  }
+  if (!fs::is_regular_file(run_.stage1()) && state_.phase == Phase::kDone)
+    copy_last_to(run_.stage1());
+  if (ran || state_.phase == Phase::kDone) {
+    summary_.sigma_data = state_.sigma_data;
+    log_.write({{"stage", "I"},
+                {"event", "done"},
+                {"seconds", summary_.autoencoder_seconds + summary_.diffusion_seconds},
+                {"autoencoder_seconds", summary_.autoencoder_seconds},
+                {"diffusion_seconds", summary_.diffusion_seconds}});
+    out_ << "stage I done; checkpoint " << run_.stage1().string() << "\n";
+  }
+}
+
+void Session::rounds(const torch::Tensor& shapes, const geometry::ShapeCollection& data,
+                     const std::string& data_dir, gpu::Backend& backend) {
+  const StagesConfig& st = config_.stages;
+  const AlternationData alternation = make_alternation_data(state_, shapes, backend);
+  if (state_.phase == Phase::kDone) {
+    state_.phase = st.rounds > 0 ? Phase::kDecoder : Phase::kFinished;
+    state_.epoch = 0;
+    state_.round = 0;
+    if (st.rounds == 0) out_ << "stages.rounds = 0: no alternation (NoReg)\n";
+  }
+  while (state_.phase == Phase::kDecoder || state_.phase == Phase::kLatent)
+    round(alternation, shapes, data, data_dir, backend);
+  if (state_.phase == Phase::kFinished) {
+    if (!fs::is_regular_file(run_.final_checkpoint())) copy_last_to(run_.final_checkpoint());
+    out_ << "alternation done (" << st.rounds << " rounds); checkpoint "
+         << run_.final_checkpoint().string() << "\n";
+  }
+}
+
+// One round from wherever the state stands in it: Stage II, the scores of Stage III, Stage III,
+// then round_NN.pt and the round's estimates.
+void Session::round(const AlternationData& alternation, const torch::Tensor& shapes,
+                    const geometry::ShapeCollection& data, const std::string& data_dir,
+                    gpu::Backend& backend) {
+  const StagesConfig& st = config_.stages;
+  const auto callback = [this](Phase phase, int epoch, const RoundMeasures& m, double items,
+                               double seconds) {
+    on_round_epoch(phase, epoch, m, items, seconds);
+  };
+  const std::string round_label =
+      "round " + std::to_string(state_.round + 1) + "/" + std::to_string(st.rounds);
+  if (state_.phase == Phase::kDecoder) {
+    if (st.decoder_regularizer) {
+      start_progress("stage II " + round_label, st.autoencoder_epochs, "shapes");
+      train_decoder_stage(state_, alternation, callback);
+      progress_->finish();
+    }
+    begin_latent_stage(state_, alternation);
+    log_.write({{"stage", "III"},
+                {"event", "scored"},
+                {"round", state_.round + 1},
+                {"eta", state_.eta},
+                {"sigma_0", state_.sigma_0}});
+    checkpoint("stage II done");
+  }
+  if (config_.diffusion.generator != Generator::kPrior) {
+    start_progress("stage III " + round_label, st.diffusion_epochs, "codes");
+    train_latent_stage(state_, alternation, callback);
+    progress_->finish();
+  }
+  ++state_.round;
+  state_.phase = state_.round >= st.rounds ? Phase::kFinished : Phase::kDecoder;
+  state_.epoch = 0;
+  checkpoint("round done");
+  char name[32];
+  std::snprintf(name, sizeof name, "round_%02d.pt", state_.round);
+  copy_last_to(run_.checkpoints() / name);
+  const RoundEstimates estimates = estimate_round(state_, shapes, data, data_dir, backend);
+  log_.write({{"event", "round"},
+              {"round", state_.round},
+              {"d_W", estimates.d_w},
+              {"e_t", estimates.e_t},
+              {"estimate_samples", estimates.samples},
+              {"estimate_fits", estimates.fits},
+              {"estimate_seconds", estimates.seconds},
+              {"l_reg", round_measures_.l_reg},
+              {"reconstruction", round_measures_.reconstruction},
+              {"mean_w", round_measures_.mean_weight},
+              {"mean_r_deform", round_measures_.mean_score},
+              {"eta", state_.eta},
+              {"sigma_0", state_.sigma_0},
+              {"checkpoint", (run_.checkpoints() / name).string()}});
+  out_ << round_label << " done: l_reg " << round_measures_.l_reg << ", mean w "
+       << round_measures_.mean_weight << ", eta " << state_.eta << ", sigma_0 " << state_.sigma_0;
+  if (estimates.samples > 0) out_ << ", d_W ~ " << estimates.d_w;
+  if (estimates.fits > 0) out_ << ", e_t ~ " << estimates.e_t;
+  out_ << "\n";
+  ++summary_.rounds;
+}
+
+void Session::finish(Stage stage, std::chrono::steady_clock::time_point call_start) {
+  const bool prior = config_.diffusion.generator == Generator::kPrior;
+  summary_.autoencoder_epochs =
+      state_.phase == Phase::kAutoencoder ? state_.epoch : config_.autoencoder.epochs;
+  summary_.diffusion_epochs = state_.phase == Phase::kAutoencoder ? 0
+                              : state_.phase == Phase::kDiffusion ? state_.epoch
+                              : prior                             ? 0
+                                                                  : config_.diffusion.epochs;
+  summary_.sigma_data = state_.sigma_data;
+  summary_.completed_rounds = state_.round;
+  summary_.seconds =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - call_start).count();
+  log_.write({{"event", "done"},
+              {"stage", stage == Stage::kAll ? "all" : "I"},
+              {"seconds", summary_.seconds},
+              {"autoencoder_seconds", summary_.autoencoder_seconds},
+              {"diffusion_seconds", summary_.diffusion_seconds},
+              {"decoder_seconds", summary_.decoder_seconds},
+              {"latent_seconds", summary_.latent_seconds}});
+  out_ << "done in " << summary_.seconds << " s\n";
+}
+
+}  // namespace
+
+TrainSummary train(const TrainOptions& options) {
+  const auto call_start = std::chrono::steady_clock::now();
+  std::ostream& out = options.out ? *options.out : std::cout;
+  // Config, data and run folder are all checked before anything is created.
+  const OpenedRun opened = open_run(options);
   // Threads are set before any parallel work (reading, decimation): set later, the single-
   // threaded demo trains ~2x slower here (measured; the OpenMP team is already up by then).
-  const int threads = set_torch_threads(config.run.threads);
-  const geometry::ShapeCollection data = read_mesh_collection(data_dir);
+  const int threads = set_torch_threads(opened.config.run.threads);
+  const geometry::ShapeCollection data = read_mesh_collection(opened.data_dir);
   std::string device_note;
   const torch::Device device = network_device(options.gpu_backend, &device_note);
   // The kernel backend that scores in Stage III: the one named (cuda: the CUDA kernels of
   // gpu/cuda/cuda_backend.h; auto: CUDA, else a Vulkan GPU, else cpu).
   std::unique_ptr<gpu::Backend> backend;
-  if (stage == Stage::kAll) {
+  if (opened.stage == Stage::kAll) {
     const std::string& kernels = options.gpu_backend;
     try {
       backend = gpu::make_backend(gpu::parse_backend_kind(kernels));
@@ -211,261 +551,23 @@ TrainSummary train(const TrainOptions& options) {
   }
 
   TrainSummary summary;
-  StageOneState state;
   const torch::Tensor shapes = training_shapes(data, device);
+  RunState state;
   if (options.resume) {
-    state = load_checkpoint(run.last().string(), config, device);
-    if (state.train_indices != data.split.train)
-      throw InputError("--resume: the data's training split differs from the run's");
-    out << "resuming " << run.root.string() << " at " << phase_name(state.phase) << " epoch "
-        << state.epoch;
-    if (state.phase == Phase::kDecoder || state.phase == Phase::kLatent)
-      out << " of round " << state.round + 1;
-    out << "\n";
-    if (stage == Stage::kAll) {
-      nlohmann::json info = nlohmann::json::parse(read_text(run.info()));
-      if (info.value("stage", "I") != "all") {
-        info["stage"] = "all";
-        geometry::detail::write_atomically(run.info().string(), [&](const std::string& t) {
-          write_text(t, info.dump(2) + "\n");
-          return true;
-        });
-      }
-    }
+    state = resume_run(opened, data, device, out);
   } else {
-    state = make_stage_one(config, data.template_mesh, shapes, data.split.train, device);
-    // The run folder appears complete or not at all: config, run.json and the epoch-0
-    // checkpoint are written into a hidden sibling that is renamed into place, so a run killed
-    // at any moment afterwards can be resumed.
-    const fs::path parent = fs::absolute(run.root).parent_path();
-    fs::create_directories(parent);
-    const RunFolder staging{parent / ("." + run.root.filename().string() + ".tmp-arapd-train")};
-    fs::remove_all(staging.root);
-    try {
-      fs::create_directories(staging.checkpoints());
-      write_text(staging.config(), config_text);
-      nlohmann::json info = {{"data", fs::absolute(data_dir).string()},
-                             {"stage", stage == Stage::kAll ? "all" : "I"},
-                             {"config_source", options.config_path},
-                             {"overrides", options.overrides},
-                             {"gpu_backend", options.gpu_backend}};
-      write_text(staging.info(), info.dump(2) + "\n");
-      save_checkpoint(staging.last().string(), state);
-      if (fs::exists(run.root)) fs::remove(run.root);  // an empty folder (checked above)
-      fs::rename(staging.root, run.root);
-    } catch (...) {
-      fs::remove_all(staging.root);
-      throw;
-    }
+    state = make_stage_one(opened.config, data.template_mesh, shapes, data.split.train, device);
+    create_run_folder(opened, options, state);
   }
   out << device_note << ", " << threads << " thread(s); " << shapes.size(0)
       << " training shapes of " << shapes.size(1) << " vertices\n";
 
-  JsonLog log(run.log().string());
-  int epochs_this_call = 0;
-  std::unique_ptr<Progress> progress;
-  auto checkpoint = [&](const char* why) {
-    save_checkpoint(run.last().string(), state);
-    summary.checkpoint = run.last().string();
-    log.write({{"event", "checkpoint"},
-               {"why", why},
-               {"phase", phase_name(state.phase)},
-               {"round", state.round},
-               {"epoch", state.epoch}});
-  };
-  auto copy_last_to = [&](const fs::path& to) {
-    geometry::detail::write_atomically(to.string(), [&](const std::string& temporary) {
-      return fs::copy_file(run.last(), temporary, fs::copy_options::overwrite_existing);
-    });
-  };
-  // Periodic checkpoints and the test hook, after every epoch of every phase.
-  auto after_epoch = [&](int epoch, int total) {
-    const int every = config.run.checkpoint_every;
-    if (every > 0 && epoch % every == 0 && epoch < total) checkpoint("periodic");
-    ++epochs_this_call;
-    if (options.stop_after_epochs >= 0 && epochs_this_call >= options.stop_after_epochs)
-      throw TrainingStopped("stopped after " + std::to_string(epochs_this_call) +
-                            " epoch(s) as asked");
-  };
-  auto on_epoch = [&](Phase phase, int epoch, double loss, double items, double seconds) {
-    const bool autoencoder = phase == Phase::kAutoencoder;
-    (autoencoder ? summary.autoencoder_seconds : summary.diffusion_seconds) += seconds;
-    (autoencoder ? summary.autoencoder_loss : summary.diffusion_loss) = loss;
-    log.write({{"stage", "I"},
-               {"phase", phase_name(phase)},
-               {"epoch", epoch},
-               {"step", state.step},
-               {"loss", loss},
-               {autoencoder ? "shapes_per_s" : "codes_per_s", items / seconds},
-               {"seconds", seconds}});
-    if (progress) progress->update(epoch, loss, items, seconds);
-    after_epoch(epoch, autoencoder ? config.autoencoder.epochs : config.diffusion.epochs);
-  };
-  RoundMeasures round_measures;  // the last epoch's of each stage, for the round's log line
-  auto on_round_epoch = [&](Phase phase, int epoch, const RoundMeasures& m, double items,
-                            double seconds) {
-    const bool decoder = phase == Phase::kDecoder;
-    nlohmann::json line = {{"stage", decoder ? "II" : "III"},
-                           {"phase", phase_name(phase)},
-                           {"round", state.round + 1},
-                           {"epoch", epoch},
-                           {"step", state.step},
-                           {"seconds", seconds}};
-    double loss = 0.0;
-    if (decoder) {
-      summary.decoder_seconds += seconds;
-      line["reconstruction"] = m.reconstruction;
-      line["l_reg"] = m.l_reg;
-      line["shapes_per_s"] = items / seconds;
-      round_measures.reconstruction = m.reconstruction;
-      round_measures.l_reg = m.l_reg;
-      loss = m.reconstruction;
-    } else {
-      summary.latent_seconds += seconds;
-      line["loss"] = m.data_loss;
-      line["synthetic_loss"] = m.synthetic_loss;
-      line["mean_w"] = m.mean_weight;
-      line["mean_r_deform"] = m.mean_score;
-      line["codes_per_s"] = items / seconds;
-      line["sample_seconds"] = m.sample_seconds;
-      line["score_seconds"] = m.score_seconds;
-      if (m.scored > 0) line["scored_per_s"] = double(m.scored) / m.score_seconds;
-      round_measures.data_loss = m.data_loss;
-      round_measures.synthetic_loss = m.synthetic_loss;
-      round_measures.mean_weight = m.mean_weight;
-      round_measures.mean_score = m.mean_score;
-      loss = m.data_loss;
-    }
-    log.write(line);
-    if (progress) progress->update(epoch, loss, items, seconds);
-    after_epoch(epoch, decoder ? config.stages.autoencoder_epochs : config.stages.diffusion_epochs);
-  };
-
+  Session session(options, opened, state, summary);
   if (options.stop_after_epochs == 0)
     throw TrainingStopped("stopped before the first epoch as asked");
-  if (state.phase == Phase::kAutoencoder) {
-    progress = std::make_unique<Progress>("stage I autoencoder", config.autoencoder.epochs,
-                                          state.epoch, "shapes", out, options.terminal);
-    train_autoencoder(state, shapes, on_epoch);
-    progress->finish();
-    encode_training_set(state, shapes);
-    log.write({{"stage", "I"},
-               {"event", "encoded"},
-               {"codes", state.codes.size(0)},
-               {"sigma_data", state.sigma_data}});
-    out << "encoded " << state.codes.size(0)
-        << " training shapes; sigma_data = " << state.sigma_data << "\n";
-    // The ARAPReg baseline samples its prior: there is no latent model to train.
-    if (prior) state.phase = Phase::kDone;
-    checkpoint("autoencoder done");
-  }
-  const bool stage_one_ran = state.phase == Phase::kDiffusion || state.phase == Phase::kAutoencoder;
-  if (state.phase == Phase::kDiffusion) {
-    progress = std::make_unique<Progress>("stage I diffusion", config.diffusion.epochs, state.epoch,
-                                          "codes", out, options.terminal);
-    train_diffusion(state, on_epoch);
-    progress->finish();
-    checkpoint("stage I done");
-  }
-  if (!fs::is_regular_file(run.stage1()) && state.phase == Phase::kDone) copy_last_to(run.stage1());
-  if (stage_one_ran || state.phase == Phase::kDone) {
-    summary.sigma_data = state.sigma_data;
-    log.write({{"stage", "I"},
-               {"event", "done"},
-               {"seconds", summary.autoencoder_seconds + summary.diffusion_seconds},
-               {"autoencoder_seconds", summary.autoencoder_seconds},
-               {"diffusion_seconds", summary.diffusion_seconds}});
-    out << "stage I done; checkpoint " << run.stage1().string() << "\n";
-  }
-
-  if (stage == Stage::kAll) {
-    const StagesConfig& st = config.stages;
-    const AlternationData alternation = make_alternation_data(state, shapes, *backend);
-    if (state.phase == Phase::kDone) {
-      state.phase = st.rounds > 0 ? Phase::kDecoder : Phase::kFinished;
-      state.epoch = 0;
-      state.round = 0;
-      if (st.rounds == 0) out << "stages.rounds = 0: no alternation (NoReg)\n";
-    }
-    while (state.phase == Phase::kDecoder || state.phase == Phase::kLatent) {
-      const std::string round_label =
-          "round " + std::to_string(state.round + 1) + "/" + std::to_string(st.rounds);
-      if (state.phase == Phase::kDecoder) {
-        if (st.decoder_regularizer) {
-          progress = std::make_unique<Progress>("stage II " + round_label, st.autoencoder_epochs,
-                                                state.epoch, "shapes", out, options.terminal);
-          train_decoder_stage(state, alternation, on_round_epoch);
-          progress->finish();
-        }
-        begin_latent_stage(state, alternation);
-        log.write({{"stage", "III"},
-                   {"event", "scored"},
-                   {"round", state.round + 1},
-                   {"eta", state.eta},
-                   {"sigma_0", state.sigma_0}});
-        checkpoint("stage II done");
-      }
-      if (!prior) {
-        progress = std::make_unique<Progress>("stage III " + round_label, st.diffusion_epochs,
-                                              state.epoch, "codes", out, options.terminal);
-        train_latent_stage(state, alternation, on_round_epoch);
-        progress->finish();
-      }
-      ++state.round;
-      const bool last = state.round >= st.rounds;
-      state.phase = last ? Phase::kFinished : Phase::kDecoder;
-      state.epoch = 0;
-      checkpoint("round done");
-      char name[32];
-      std::snprintf(name, sizeof name, "round_%02d.pt", state.round);
-      copy_last_to(run.checkpoints() / name);
-      const RoundEstimates estimates = estimate_round(state, shapes, data, data_dir, *backend);
-      log.write({{"event", "round"},
-                 {"round", state.round},
-                 {"d_W", estimates.d_w},
-                 {"e_t", estimates.e_t},
-                 {"estimate_samples", estimates.samples},
-                 {"estimate_fits", estimates.fits},
-                 {"estimate_seconds", estimates.seconds},
-                 {"l_reg", round_measures.l_reg},
-                 {"reconstruction", round_measures.reconstruction},
-                 {"mean_w", round_measures.mean_weight},
-                 {"mean_r_deform", round_measures.mean_score},
-                 {"eta", state.eta},
-                 {"sigma_0", state.sigma_0},
-                 {"checkpoint", (run.checkpoints() / name).string()}});
-      out << round_label << " done: l_reg " << round_measures.l_reg << ", mean w "
-          << round_measures.mean_weight << ", eta " << state.eta << ", sigma_0 " << state.sigma_0;
-      if (estimates.samples > 0) out << ", d_W ~ " << estimates.d_w;
-      if (estimates.fits > 0) out << ", e_t ~ " << estimates.e_t;
-      out << "\n";
-      ++summary.rounds;
-    }
-    if (state.phase == Phase::kFinished) {
-      if (!fs::is_regular_file(run.final_checkpoint())) copy_last_to(run.final_checkpoint());
-      out << "alternation done (" << st.rounds << " rounds); checkpoint "
-          << run.final_checkpoint().string() << "\n";
-    }
-  }
-
-  summary.autoencoder_epochs =
-      state.phase == Phase::kAutoencoder ? state.epoch : config.autoencoder.epochs;
-  summary.diffusion_epochs = state.phase == Phase::kAutoencoder ? 0
-                             : state.phase == Phase::kDiffusion ? state.epoch
-                             : prior                            ? 0
-                                                                : config.diffusion.epochs;
-  summary.sigma_data = state.sigma_data;
-  summary.completed_rounds = state.round;
-  summary.seconds =
-      std::chrono::duration<double>(std::chrono::steady_clock::now() - call_start).count();
-  log.write({{"event", "done"},
-             {"stage", stage == Stage::kAll ? "all" : "I"},
-             {"seconds", summary.seconds},
-             {"autoencoder_seconds", summary.autoencoder_seconds},
-             {"diffusion_seconds", summary.diffusion_seconds},
-             {"decoder_seconds", summary.decoder_seconds},
-             {"latent_seconds", summary.latent_seconds}});
-  out << "done in " << summary.seconds << " s\n";
+  session.stage_one(shapes);
+  if (opened.stage == Stage::kAll) session.rounds(shapes, data, opened.data_dir, *backend);
+  session.finish(opened.stage, call_start);
   return summary;
 }
 

@@ -1,6 +1,7 @@
 #pragma once
 // Shared data of the learn/ tests: a small built-in human collection (12 shapes of ~300
-// vertices), made once per test program and written to a temporary folder, and the tiny config.
+// vertices), made once per test program and written to a temporary folder, the tiny config and
+// the collection's training shapes as a tensor.
 
 #include <gtest/gtest.h>
 
@@ -12,6 +13,8 @@
 
 #include "geometry/body/body_family.h"
 #include "geometry/collection/shape_collection.h"
+#include "learn/common/config.h"
+#include "learn/common/tensor_convert.h"
 
 namespace arapd::learn::testing {
 
@@ -42,6 +45,17 @@ inline const geometry::ShapeCollection& small_human() {
 
 inline std::string source_path(const std::string& relative) {
   return std::string(ARAPD_SOURCE_DIR) + "/" + relative;
+}
+
+// configs/tiny.toml.
+inline Config tiny_config() {
+  return read_config(source_path("configs/tiny.toml"));
+}
+
+// The training shapes of small_human() as a (S_train, n, 3) CPU tensor.
+inline torch::Tensor training_shapes() {
+  const geometry::ShapeCollection& data = small_human();
+  return to_tensor(data.shapes, data.split.train, torch::kCPU);
 }
 
 // Whether two lists of tensors (e.g. module parameters) are equal element for element.

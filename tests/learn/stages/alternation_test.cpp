@@ -17,9 +17,13 @@
 #include "geometry/core/error.h"
 #include "gpu/cpu/cpu_backend.h"
 #include "learn/common/tensor_convert.h"
+#include "learn/diffusion/denoising_loss.h"
+#include "learn/diffusion/draw_codes.h"
 #include "learn/learn_fixtures.h"
+#include "learn/stages/checkpoint.h"
 #include "learn/stages/model.h"
 #include "learn/stages/scoring.h"
+#include "learn/stages/stage_one.h"
 #include "learn/stages/train.h"
 
 namespace arapd::learn {
@@ -51,14 +55,10 @@ TEST(Scoring, SigmaZeroMedianAndWeights) {
   EXPECT_NEAR(w[2].item<float>(), std::exp(-2.0), 1e-6);
 }
 
-Config tiny_config() {
-  return read_config(testing::source_path("configs/tiny.toml"));
-}
-
 // A Stage I state trained briefly on the small human collection (tiny config).
 struct TinyRun {
   Config config;
-  StageOneState state;
+  RunState state;
   torch::Tensor shapes;
   gpu::CpuBackend backend;
   AlternationData data;
@@ -66,7 +66,7 @@ struct TinyRun {
   explicit TinyRun(Config c) : config(std::move(c)) {
     torch::set_num_threads(1);
     const geometry::ShapeCollection& collection = testing::small_human();
-    shapes = to_tensor(collection.shapes, collection.split.train, torch::kCPU);
+    shapes = testing::training_shapes();
     state = make_stage_one(config, collection.template_mesh, shapes, collection.split.train,
                            torch::kCPU);
     train_autoencoder(state, shapes, nullptr);
@@ -77,7 +77,7 @@ struct TinyRun {
 };
 
 TEST(StageTwo, RegularizerIsFiniteNonNegativeAndReachesTheDecoder) {
-  TinyRun run(tiny_config());
+  TinyRun run(testing::tiny_config());
   at::Generator g = at::make_generator<at::CPUGeneratorImpl>(4);
   const torch::Tensor codes = draw_codes(run.state, 3, 4, g);
   run.state.autoencoder->zero_grad();
@@ -93,7 +93,7 @@ TEST(StageTwo, RegularizerIsFiniteNonNegativeAndReachesTheDecoder) {
 }
 
 TEST(StageTwo, FineTuningLowersTheRegularizer) {
-  Config config = tiny_config();
+  Config config = testing::tiny_config();
   config.stages.autoencoder_epochs = 12;
   config.regularizer.weight = 10.0;  // the regularizer dominates, so its decrease is clear
   config.regularizer.lr = 1e-3;
@@ -113,7 +113,7 @@ TEST(StageTwo, FineTuningLowersTheRegularizer) {
 }
 
 TEST(StageThree, ScoresWeightsAndBoundsAreMeasured) {
-  TinyRun run(tiny_config());
+  TinyRun run(testing::tiny_config());
   run.state.phase = Phase::kDecoder;
   begin_latent_stage(run.state, run.data);
   EXPECT_EQ(run.state.phase, Phase::kLatent);
@@ -141,7 +141,7 @@ TEST(StageThree, TruncatedNoiseLevelsStayBelowSigmaZero) {
   // entry is lambda c_skip^2 n^2, whose expectation is sd^2 / (sigma^2 + sd^2): at least
   // 1 / (1 + 0.09) = 0.917 when every sigma <= sigma_0 = 0.3 sd, far lower when large sigmas
   // occur (EDM's log-normal has its median at 0.6 sd).
-  TinyRun run(tiny_config());
+  TinyRun run(testing::tiny_config());
   {
     torch::NoGradGuard no_grad;
     for (auto& p : run.state.denoiser->parameters()) p.zero_();
@@ -212,11 +212,10 @@ TEST(StageAll, RoundsCheckpointsLogAndResumeEqualsUninterrupted) {
   resumed.resume = true;
   resumed.out = &out;  // the stage (all) comes from run.json
   train(resumed);
-  const Config config = tiny_config();
-  StageOneState a =
+  const Config config = testing::tiny_config();
+  RunState a =
       load_checkpoint((reference / "checkpoints" / "final.pt").string(), config, torch::kCPU);
-  StageOneState b =
-      load_checkpoint((run / "checkpoints" / "final.pt").string(), config, torch::kCPU);
+  RunState b = load_checkpoint((run / "checkpoints" / "final.pt").string(), config, torch::kCPU);
   EXPECT_TRUE(testing::same_tensors(a.autoencoder->parameters(), b.autoencoder->parameters()));
   EXPECT_TRUE(testing::same_tensors(a.denoiser_ema->parameters(), b.denoiser_ema->parameters()));
   EXPECT_TRUE(torch::equal(a.codes, b.codes));

@@ -10,8 +10,8 @@
 
 #include "geometry/core/error.h"
 #include "learn/learn_fixtures.h"
+#include "learn/stages/checkpoint.h"
 #include "learn/stages/model.h"
-#include "learn/stages/stage_one.h"
 
 namespace arapd::learn {
 namespace {
@@ -28,8 +28,8 @@ TrainOptions tiny_options(const fs::path& run, std::ostream& out) {
 
 void expect_same_checkpoints(const fs::path& a, const fs::path& b) {
   const Config config = read_config(testing::source_path("configs/tiny.toml"));
-  StageOneState x = load_checkpoint(a.string(), config, torch::kCPU);
-  StageOneState y = load_checkpoint(b.string(), config, torch::kCPU);
+  RunState x = load_checkpoint(a.string(), config, torch::kCPU);
+  RunState y = load_checkpoint(b.string(), config, torch::kCPU);
   const auto& same = testing::same_tensors;
   EXPECT_TRUE(same(x.autoencoder->parameters(), y.autoencoder->parameters()));
   EXPECT_TRUE(same(x.denoiser->parameters(), y.denoiser->parameters()));
