@@ -10,6 +10,7 @@
 
 #include <CLI/CLI.hpp>
 
+#include "apps/backend_option.h"
 #include "apps/exit_codes.h"
 
 #include "geometry/core/error.h"
@@ -102,10 +103,8 @@ int main(int argc, char** argv) {
   app.add_option("--threads", o.threads, "e_t: threads fitting shapes in parallel (0: all)")
       ->check(CLI::NonNegativeNumber)
       ->capture_default_str();
-  app.add_option("--gpu-backend", o.gpu_backend,
-                 "cpu | vulkan | cuda | auto (kernels and networks)")
-      ->check(CLI::IsMember({"cpu", "vulkan", "cuda", "auto"}))
-      ->capture_default_str();
+  arapd::apps::add_backend_option(app, o.gpu_backend,
+                                  "cpu | vulkan | cuda | auto (kernels and networks)");
   app.add_option("--compare", args.compare, "other runs evaluated the same way, one row each");
   app.add_option("--json", args.json, "write every number as JSON to this file");
   try {

@@ -16,6 +16,7 @@
 #include <CLI/CLI.hpp>
 
 #include <nlohmann/json.hpp>
+#include "apps/backend_option.h"
 #include "apps/exit_codes.h"
 
 #include "geometry/collection/shape_collection.h"
@@ -31,7 +32,8 @@ using arapd::geometry::InputError;
 using arapd::geometry::MatrixX3d;
 
 struct Args {
-  std::string run, out, data, format = "ply", gpu_backend = "cpu";
+  std::string run, out, data, format = "ply";
+  arapd::gpu::BackendKind gpu_backend = arapd::gpu::BackendKind::kCpu;
   std::int64_t n = 8;
   std::uint64_t seed = 0;
   int sampler_steps = 0;
@@ -191,9 +193,7 @@ int main(int argc, char** argv) {
   app.add_option("--format", args.format, "ply or obj")
       ->check(CLI::IsMember({"ply", "obj"}))
       ->capture_default_str();
-  app.add_option("--gpu-backend", args.gpu_backend, "cpu | vulkan | cuda | auto")
-      ->check(CLI::IsMember({"cpu", "vulkan", "cuda", "auto"}))
-      ->capture_default_str();
+  arapd::apps::add_backend_option(app, args.gpu_backend, "cpu | vulkan | cuda | auto");
   app.add_flag("--overwrite", args.overwrite, "replace an existing non-empty --out");
   try {
     app.parse(argc, argv);

@@ -8,6 +8,7 @@
 
 #include <CLI/CLI.hpp>
 
+#include "apps/backend_option.h"
 #include "apps/exit_codes.h"
 
 #include "geometry/core/error.h"
@@ -50,10 +51,9 @@ int main(int argc, char** argv) {
                  "section.field=value over the config (repeatable), e.g. stages.rounds=2; the "
                  "run's config.toml records the result");
   app.add_flag("--resume", options.resume, "continue the run from checkpoints/last.pt");
-  app.add_option("--gpu-backend", options.gpu_backend,
-                 "cpu | vulkan | cuda | auto: where networks and geometry kernels run")
-      ->check(CLI::IsMember({"cpu", "vulkan", "cuda", "auto"}))
-      ->capture_default_str();
+  arapd::apps::add_backend_option(
+      app, options.gpu_backend,
+      "cpu | vulkan | cuda | auto: where networks and geometry kernels run");
   app.add_flag("--plain", plain, "plain progress lines even on a terminal");
   try {
     app.parse(argc, argv);

@@ -267,9 +267,10 @@ constexpr std::pair<const char*, Generator> kGenerators[] = {
     {"edm", Generator::kEdm},
     {"rectified_flow", Generator::kRectifiedFlow},
     {"prior", Generator::kPrior}};
-constexpr std::pair<const char*, ScoreFit> kScoreFits[] = {{"rigid", ScoreFit::kRigid},
-                                                           {"similarity", ScoreFit::kSimilarity},
-                                                           {"affine", ScoreFit::kAffine}};
+constexpr std::pair<const char*, geometry::FitMode> kScoreFits[] = {
+    {"rigid", geometry::FitMode::kRigid},
+    {"similarity", geometry::FitMode::kSimilarity},
+    {"affine", geometry::FitMode::kAffine}};
 
 template <class Enum, std::size_t N>
 const char* choice_name(const std::pair<const char*, Enum> (&choices)[N], Enum value) {
@@ -354,9 +355,9 @@ void read_regularizer(SectionReader& r, RegularizerConfig& c) {
 }
 
 void read_scoring(SectionReader& r, ScoringConfig& c) {
-  r.real("p_c", c.p_c, {0.0, false, 100.0, false});
-  r.choice("fit", c.fit, kScoreFits);
-  r.integer("top_k", c.top_k, 1);
+  r.real("p_c", c.r_deform.p_c, {0.0, false, 100.0, false});
+  r.choice("fit", c.r_deform.mode, kScoreFits);
+  r.integer("top_k", c.r_deform.top_k, 1);
   r.integer("synthetic_factor", c.synthetic_factor, 0);
   r.real("sigma0_factor", c.sigma0_factor, positive());
   r.integer("sampler_steps", c.sampler_steps, 1);
@@ -423,7 +424,7 @@ const char* name(DenoiserArchitecture a) {
 const char* name(Generator g) {
   return choice_name(kGenerators, g);
 }
-const char* name(ScoreFit f) {
+const char* name(geometry::FitMode f) {
   return choice_name(kScoreFits, f);
 }
 const char* boolean_text(bool b) {
@@ -460,7 +461,8 @@ auto fields(const RegularizerConfig& c) {
                   c.delta, c.lr, c.sampler_steps);
 }
 auto fields(const ScoringConfig& c) {
-  return std::tie(c.p_c, c.fit, c.top_k, c.synthetic_factor, c.sigma0_factor, c.sampler_steps);
+  return std::tie(c.r_deform.p_c, c.r_deform.mode, c.r_deform.top_k, c.synthetic_factor,
+                  c.sigma0_factor, c.sampler_steps);
 }
 
 // Applies one "section.field=value" override to the parsed tree. The value is read as TOML; a
@@ -632,9 +634,9 @@ std::string to_toml(const Config& config) {
       << "sampler_steps = " << rg.sampler_steps << "\n";
   const ScoringConfig& sc = config.scoring;
   out << "\n[scoring]\n"
-      << "p_c = " << format_double(sc.p_c) << "\n"
-      << "fit = " << in_quotes(name(sc.fit)) << "\n"
-      << "top_k = " << sc.top_k << "\n"
+      << "p_c = " << format_double(sc.r_deform.p_c) << "\n"
+      << "fit = " << in_quotes(name(sc.r_deform.mode)) << "\n"
+      << "top_k = " << sc.r_deform.top_k << "\n"
       << "synthetic_factor = " << sc.synthetic_factor << "\n"
       << "sigma0_factor = " << format_double(sc.sigma0_factor) << "\n"
       << "sampler_steps = " << sc.sampler_steps << "\n";

@@ -36,6 +36,8 @@
 #include <string_view>
 #include <vector>
 
+#include "geometry/kernels/r_deform.h"
+
 namespace arapd::learn {
 
 enum class AutoencoderArchitecture {
@@ -151,14 +153,14 @@ struct RegularizerConfig {
   int sampler_steps = 18;         // Heun (or Euler) steps for drawing p_sync (>= 1)
 };
 
-// Which per-vertex map r_deform fits (paper section "Stage III" and its appendix variants).
-enum class ScoreFit { kRigid, kSimilarity, kAffine };
-
 // Stage III: scores, weights and the weighted synthetic term (paper eq. Eq:DM:Loss2).
 struct ScoringConfig {
-  double p_c = 80.0;                // percentile of the per-vertex residuals, in [0, 100]
-  ScoreFit fit = ScoreFit::kRigid;  // "rigid", "similarity" or "affine"
-  int top_k = 1;                    // mean r_deform over the top_k closest training shapes (>= 1)
+  // r_deform's options (geometry/kernels/r_deform.h; paper section "Stage III" and its appendix
+  // variants), read from three fields of [scoring]:
+  //   p_c    r_deform.p_c: percentile of the per-vertex residuals, in [0, 100] (80)
+  //   fit    r_deform.mode: "rigid", "similarity" or "affine" per-vertex map ("rigid")
+  //   top_k  r_deform.top_k: mean r_deform over the top_k closest training shapes (>= 1; 1)
+  geometry::RDeformOptions r_deform;
   int synthetic_factor = 4;  // synthetic p_sync codes per epoch = factor * N training codes (>= 0)
   double sigma0_factor = 0.5;  // sigma_0 = factor * mean nearest-neighbour code distance (> 0)
   int sampler_steps = 18;      // sampler steps for drawing p_sync (>= 1)

@@ -14,6 +14,7 @@
 #include "geometry/core/error.h"
 #include "geometry/mesh/adjacency.h"
 #include "gpu/r_deform.h"
+#include "learn/common/placement.h"
 #include "learn/common/tensor_convert.h"
 #include "learn/evaluation/correlation.h"
 #include "learn/evaluation/metrics.h"
@@ -97,24 +98,15 @@ Evaluation evaluate(const EvaluateOptions& options) {
   ev.samples = options.samples;
   ev.et_samples = options.et_samples < 0 ? std::min<std::int64_t>(options.samples, 200)
                                          : std::min(options.et_samples, options.samples);
-  gpu::BackendKind kind;
-  try {
-    kind = gpu::parse_backend_kind(options.gpu_backend);
-  } catch (const std::invalid_argument& e) {
-    throw InputError(std::string("--gpu-backend: ") + e.what());
-  }
   const std::string tag = "[" + options.run_dir + "] ";
 
   // Load the run, its data and the kernel backend.
   auto phase = Clock::now();
-  std::unique_ptr<gpu::Backend> backend;
-  try {
-    backend = gpu::make_backend(kind);
-  } catch (const std::runtime_error& e) {
-    throw InputError("--gpu-backend " + options.gpu_backend + ": " + e.what());
-  }
+  const Placement placement = decide_placement(options.gpu_backend);
+  say(tag + placement.why);
+  const std::unique_ptr<gpu::Backend> backend = make_kernel_backend(placement);
   ev.backend = backend->name() + " (" + backend->device_name() + ")";
-  TrainedModel model = TrainedModel::load(options.run_dir, options.gpu_backend, options.checkpoint);
+  TrainedModel model = TrainedModel::load(options.run_dir, placement, options.checkpoint);
   ev.checkpoint = options.checkpoint;
   if (ev.checkpoint.empty())
     ev.checkpoint = fs::is_regular_file(fs::path(options.run_dir) / "checkpoints" / "final.pt")
@@ -220,18 +212,20 @@ Evaluation evaluate(const EvaluateOptions& options) {
   say(tag + "d_n: " + std::to_string(ev.samples) + " Hausdorff distances in " +
       fixed(ev.d_n.seconds, 2) + " s");
 
-  // r_deform of the first K shapes against the training shape closest in latent space.
+  // r_deform of the first K shapes as Stage III scores them: the run's scoring options, against
+  // the training shapes closest in latent space.
   const std::int64_t K = ev.et_samples;
   const std::vector<MatrixX3d> first(generated.begin(), generated.begin() + K);
   if (K > 0) {
     phase = Clock::now();
     const geometry::ShapeStack first_stack = to_shape_stack(first);
+    const geometry::RDeformOptions& scoring = model.config().scoring.r_deform;
     const std::vector<float> r = gpu::r_deform(
         *backend, first_stack.view(), training.view(),
         latent_neighbours(matrix_to_tensor(codes.topRows(K), torch::kCPU),
-                          matrix_to_tensor(model.training_codes(), torch::kCPU), /*k=*/1,
+                          matrix_to_tensor(model.training_codes(), torch::kCPU), scoring.top_k,
                           /*exclude_self=*/false),
-        geometry::adjacency(model.template_mesh().F, static_cast<Index>(ev.vertices)));
+        geometry::adjacency(model.template_mesh().F, static_cast<Index>(ev.vertices)), scoring);
     ev.r_deform.assign(r.begin(), r.end());
     ev.r_deform_seconds = seconds_since(phase);
   }

@@ -17,8 +17,9 @@
 //   e_t      mean over the first K generated shapes of the symmetric Hausdorff distance between
 //            the shape and the family's body model fitted to it from the closest training shape's
 //            parameters (paper appendix "Parametric Fitting", geometry/body/fit_body_model.h);
-//   corr     Pearson and Spearman correlation of r_deform(z) (closest training shape in latent
-//            space, rigid fits, 80th percentile; paper section "Stage III") with e_t over the
+//   corr     Pearson and Spearman correlation of r_deform(z) (the run's scoring.p_c, fit and
+//            top_k, as Stage III scores: closest training shapes in latent space, by default
+//            rigid fits and the 80th percentile; paper section "Stage III") with e_t over the
 //            same K shapes (paper Fig. 4).
 // docs/evaluation.md explains each choice. The metric math is learn/evaluation/metrics.h and
 // correlation.h; the table and JSON, learn/evaluation/report.h.
@@ -35,16 +36,17 @@
 namespace arapd::learn {
 
 struct EvaluateOptions {
-  std::string run_dir;              // run folder written by arapd-train
-  std::string data_dir;             // dataset; "" = the run's (run.json)
-  std::string checkpoint;           // RUN/checkpoints/<name>.pt; "" = TrainedModel::load's default
-  std::string gpu_backend = "cpu";  // cpu | vulkan | auto: kernels (gpu/backend.h) and networks
-  std::int64_t samples = 2000;      // N generated shapes for d_W and d_n (the paper's 2000)
-  std::int64_t et_samples = -1;     // K: e_t and corr on the first K samples; < 0 = min(N, 200)
-  std::uint64_t seed = 0;           // sampler seed of the N codes
-  int sampler_steps = 0;            // Heun steps; 0 = the run's config
-  int optimize_iterations = 200;    // e_r opt: Adam steps per test shape (0: skip e_r opt)
-  double optimize_lr = 0.05;        // e_r opt: Adam rate in units of the training codes' std
+  std::string run_dir;     // run folder written by arapd-train
+  std::string data_dir;    // dataset; "" = the run's (run.json)
+  std::string checkpoint;  // RUN/checkpoints/<name>.pt; "" = TrainedModel::load's default
+  // Where kernels (gpu/backend.h) and networks run (learn/common/placement.h decides).
+  gpu::BackendKind gpu_backend = gpu::BackendKind::kCpu;
+  std::int64_t samples = 2000;    // N generated shapes for d_W and d_n (the paper's 2000)
+  std::int64_t et_samples = -1;   // K: e_t and corr on the first K samples; < 0 = min(N, 200)
+  std::uint64_t seed = 0;         // sampler seed of the N codes
+  int sampler_steps = 0;          // Heun steps; 0 = the run's config
+  int optimize_iterations = 200;  // e_r opt: Adam steps per test shape (0: skip e_r opt)
+  double optimize_lr = 0.05;      // e_r opt: Adam rate in units of the training codes' std
   // e_t: fit_body_model options. lambda: the regularizer's weight in squared data units per
   // squared parameter unit; the default 1e-4 (m^2 per rad^2) only keeps the fit from drifting
   // along directions the shape does not constrain, so a shape of the body model is fitted to

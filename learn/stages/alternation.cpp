@@ -128,9 +128,9 @@ std::vector<float> score_codes(RunState& state, const AlternationData& data,
                                const torch::Tensor& codes, bool exclude_self) {
   const torch::Tensor shapes = decode_codes(state, codes);
   const auto closest =
-      latent_neighbours(codes, state.codes, state.config.scoring.top_k, exclude_self);
+      latent_neighbours(codes, state.codes, state.config.scoring.r_deform.top_k, exclude_self);
   return deformation_scores(*data.backend, shapes, data.training_shapes, closest, data.adjacency,
-                            state.config.scoring);
+                            state.config.scoring.r_deform);
 }
 
 void begin_latent_stage(RunState& state, const AlternationData& data) {

@@ -9,8 +9,9 @@
 #include <nlohmann/json.hpp>
 
 #include "geometry/core/error.h"
-#include "learn/common/device.h"
+#include "learn/common/placement.h"
 #include "learn/common/tensor_convert.h"
+#include "learn/common/torch_threads.h"
 #include "learn/diffusion/draw_codes.h"
 #include "learn/stages/checkpoint.h"
 
@@ -27,7 +28,12 @@ TrainedModel::TrainedModel(TrainedModel&&) noexcept = default;
 TrainedModel& TrainedModel::operator=(TrainedModel&&) noexcept = default;
 TrainedModel::~TrainedModel() = default;
 
-TrainedModel TrainedModel::load(const std::string& run_dir, const std::string& gpu_backend,
+TrainedModel TrainedModel::load(const std::string& run_dir, gpu::BackendKind gpu_backend,
+                                const std::string& checkpoint_name) {
+  return load(run_dir, decide_placement(gpu_backend), checkpoint_name);
+}
+
+TrainedModel TrainedModel::load(const std::string& run_dir, const Placement& placement,
                                 const std::string& checkpoint_name) {
   const fs::path root(run_dir);
   const fs::path config_path = root / "config.toml";
@@ -45,7 +51,7 @@ TrainedModel TrainedModel::load(const std::string& run_dir, const std::string& g
              ? " (Stage I has not finished; resume it with arapd-train --resume)"
              : " (no checkpoint of that name)"));
   const Config config = read_config(config_path.string());
-  const torch::Device device = network_device(gpu_backend);
+  const torch::Device& device = placement.network;
   set_torch_threads(config.run.threads);
   auto state = std::make_unique<State>();
   state->stage = load_checkpoint(checkpoint.string(), config, device);
@@ -111,6 +117,10 @@ Eigen::MatrixXd TrainedModel::encode(const std::vector<geometry::MatrixX3d>& sha
 
 Eigen::MatrixXd TrainedModel::training_codes() const {
   return to_eigen(state_->stage.codes);
+}
+
+const Config& TrainedModel::config() const {
+  return state_->stage.config;
 }
 
 const std::vector<std::int64_t>& TrainedModel::train_indices() const {

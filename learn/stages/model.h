@@ -10,17 +10,25 @@
 #include <Eigen/Core>
 
 #include "geometry/core/types.h"
+#include "gpu/backend.h"
+#include "learn/common/config.h"
 
 namespace arapd::learn {
+
+struct Placement;  // learn/common/placement.h
 
 class TrainedModel {
  public:
   // Loads RUN (config.toml and a checkpoint). checkpoint: "" = the run's result
   // (checkpoints/final.pt of a finished `--stage all` run, else checkpoints/stage1.pt), or the
-  // name of a file in RUN/checkpoints without ".pt" ("stage1", "round_03", ...). gpu_backend as
-  // in learn/common/device.h. Throws geometry::InputError naming the file when the run is
-  // incomplete or unreadable.
-  static TrainedModel load(const std::string& run_dir, const std::string& gpu_backend = "cpu",
+  // name of a file in RUN/checkpoints without ".pt" ("stage1", "round_03", ...). The networks
+  // run where decide_placement(gpu_backend) puts them (learn/common/placement.h). Throws
+  // geometry::InputError naming the file when the run is incomplete or unreadable.
+  static TrainedModel load(const std::string& run_dir,
+                           gpu::BackendKind gpu_backend = gpu::BackendKind::kCpu,
+                           const std::string& checkpoint = "");
+  // The same with the placement already decided (its network device is used).
+  static TrainedModel load(const std::string& run_dir, const Placement& placement,
                            const std::string& checkpoint = "");
 
   TrainedModel(TrainedModel&&) noexcept;
@@ -45,6 +53,8 @@ class TrainedModel {
   Eigen::MatrixXd encode(const std::vector<geometry::MatrixX3d>& shapes);
   // The training codes p_data (S_train by d) stored in the checkpoint.
   Eigen::MatrixXd training_codes() const;
+  // The run's config (config.toml): e.g. scoring.r_deform, the r_deform options of Stage III.
+  const Config& config() const;
   // The dataset indices of the training shapes (split.json "train" at training time), in the
   // order of training_codes' rows.
   const std::vector<std::int64_t>& train_indices() const;

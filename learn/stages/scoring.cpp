@@ -47,15 +47,9 @@ std::vector<float> deformation_scores(gpu::Backend& backend, const torch::Tensor
                                       const torch::Tensor& training_shapes,
                                       const std::vector<std::vector<geometry::Index>>& closest,
                                       const geometry::Adjacency& adjacency,
-                                      const ScoringConfig& config) {
+                                      const geometry::RDeformOptions& options) {
   const torch::Tensor P = shapes.to(torch::kCPU, torch::kFloat).contiguous();
   const torch::Tensor Q = training_shapes.to(torch::kCPU, torch::kFloat).contiguous();
-  geometry::RDeformOptions options;
-  options.p_c = config.p_c;
-  options.top_k = config.top_k;
-  options.mode = config.fit == ScoreFit::kAffine       ? geometry::FitMode::kAffine
-                 : config.fit == ScoreFit::kSimilarity ? geometry::FitMode::kSimilarity
-                                                       : geometry::FitMode::kRigid;
   return gpu::r_deform(backend, {P.data_ptr<float>(), P.size(0), P.size(1)},
                        {Q.data_ptr<float>(), Q.size(0), Q.size(1)}, closest, adjacency, options);
 }

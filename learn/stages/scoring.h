@@ -15,9 +15,9 @@
 #include <torch/torch.h>
 
 #include "geometry/core/types.h"
+#include "geometry/kernels/r_deform.h"
 #include "geometry/mesh/adjacency.h"
 #include "gpu/backend.h"
-#include "learn/common/config.h"
 
 namespace arapd::learn {
 
@@ -31,13 +31,14 @@ std::vector<std::vector<geometry::Index>> latent_neighbours(const torch::Tensor&
 // factor * the mean over training codes (T >= 2) of the distance to the nearest other code.
 double sigma_zero(const torch::Tensor& training_codes, double factor);
 
-// r_deform of shapes (M, n, 3) against the training shapes (T, n, 3) (float CPU tensors; the
-// data's units), comparing shape b with reference shapes closest[b][0 .. top_k).
+// r_deform of shapes (M, n, 3) against the training shapes (T, n, 3) (float tensors, moved to
+// the CPU; the data's units), comparing shape b with reference shapes
+// closest[b][0 .. options.top_k) (the run's scoring.r_deform).
 std::vector<float> deformation_scores(gpu::Backend& backend, const torch::Tensor& shapes,
                                       const torch::Tensor& training_shapes,
                                       const std::vector<std::vector<geometry::Index>>& closest,
                                       const geometry::Adjacency& adjacency,
-                                      const ScoringConfig& config);
+                                      const geometry::RDeformOptions& options);
 
 // The median of the values (the mean of the middle two for an even count); throws
 // std::invalid_argument when empty.

@@ -15,10 +15,11 @@
 #include "geometry/core/error.h"
 #include "geometry/core/file_util.h"
 #include "gpu/backend.h"
-#include "learn/common/device.h"
 #include "learn/common/json_log.h"
+#include "learn/common/placement.h"
 #include "learn/common/progress.h"
 #include "learn/common/tensor_convert.h"
+#include "learn/common/torch_threads.h"
 #include "learn/diffusion/draw_codes.h"
 #include "learn/evaluation/evaluate.h"
 #include "learn/evaluation/metrics.h"
@@ -244,7 +245,7 @@ void create_run_folder(const OpenedRun& opened, const TrainOptions& options, Run
                            {"stage", opened.stage == Stage::kAll ? "all" : "I"},
                            {"config_source", options.config_path},
                            {"overrides", options.overrides},
-                           {"gpu_backend", options.gpu_backend}};
+                           {"gpu_backend", gpu::backend_kind_name(options.gpu_backend)}};
     write_text(staging.info(), info.dump(2) + "\n");
     save_checkpoint(staging.last().string(), state);
     if (fs::exists(run.root)) fs::remove(run.root);  // an empty folder (checked above)
@@ -536,19 +537,11 @@ TrainSummary train(const TrainOptions& options) {
   // threaded demo trains ~2x slower here (measured; the OpenMP team is already up by then).
   const int threads = set_torch_threads(opened.config.run.threads);
   const geometry::ShapeCollection data = read_mesh_collection(opened.data_dir);
-  std::string device_note;
-  const torch::Device device = network_device(options.gpu_backend, &device_note);
-  // The kernel backend that scores in Stage III: the one named (cuda: the CUDA kernels of
-  // gpu/cuda/cuda_backend.h; auto: CUDA, else a Vulkan GPU, else cpu).
+  const Placement placement = decide_placement(options.gpu_backend);
+  const torch::Device& device = placement.network;
+  // The kernel backend that scores in Stage III and estimates the rounds' d_W and e_t.
   std::unique_ptr<gpu::Backend> backend;
-  if (opened.stage == Stage::kAll) {
-    const std::string& kernels = options.gpu_backend;
-    try {
-      backend = gpu::make_backend(gpu::parse_backend_kind(kernels));
-    } catch (const std::runtime_error& e) {
-      throw InputError(std::string("--gpu-backend ") + kernels + ": " + e.what());
-    }
-  }
+  if (opened.stage == Stage::kAll) backend = make_kernel_backend(placement);
 
   TrainSummary summary;
   const torch::Tensor shapes = training_shapes(data, device);
@@ -559,7 +552,7 @@ TrainSummary train(const TrainOptions& options) {
     state = make_stage_one(opened.config, data.template_mesh, shapes, data.split.train, device);
     create_run_folder(opened, options, state);
   }
-  out << device_note << ", " << threads << " thread(s); " << shapes.size(0)
+  out << placement.why << "; " << threads << " thread(s); " << shapes.size(0)
       << " training shapes of " << shapes.size(1) << " vertices\n";
 
   Session session(options, opened, state, summary);

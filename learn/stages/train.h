@@ -19,6 +19,8 @@
 #include <string>
 #include <vector>
 
+#include "gpu/backend.h"
+
 namespace arapd::learn {
 
 enum class Stage {
@@ -35,10 +37,11 @@ struct TrainOptions {
   // "section.field=value" assignments over the config (learn/common/config.h parse_config); a new
   // run's RUN/config.toml holds the merged result. Not allowed with resume.
   std::vector<std::string> overrides;
-  bool resume = false;              // continue from RUN/checkpoints/last.pt
-  std::string gpu_backend = "cpu";  // "cpu", "vulkan", "cuda" or "auto": where networks run
-  std::ostream* out = nullptr;      // progress and messages (nullptr: std::cout)
-  bool terminal = false;            // redraw a progress bar (true) or print plain lines
+  bool resume = false;  // continue from RUN/checkpoints/last.pt
+  // Where networks and kernels run (learn/common/placement.h decides; run.json records it).
+  gpu::BackendKind gpu_backend = gpu::BackendKind::kCpu;
+  std::ostream* out = nullptr;  // progress and messages (nullptr: std::cout)
+  bool terminal = false;        // redraw a progress bar (true) or print plain lines
   // Tests: stop as if killed after this many epochs have run in this call (no checkpoint is
   // written at the stop beyond the periodic ones). < 0: never.
   int stop_after_epochs = -1;

@@ -235,6 +235,11 @@ arapd_data_test(bad_set PREFIX train_ PROGRAM arapd-train REQUIRES train_data
                 ARGS --config "${tiny}" --data "${work}/train-data" --out "${work}/train-bad"
                      --set stages.roundz=1
                 EXPECT 2 REGEX "unknown field stages.roundz" ABSENT "${work}/train-bad")
+# --gpu-backend is parsed once, by the program: an unknown name is a usage error.
+arapd_data_test(bad_backend PREFIX train_ PROGRAM arapd-train REQUIRES train_data
+                ARGS --config "${tiny}" --data "${work}/train-data" --out "${work}/train-bad"
+                     --gpu-backend metal
+                EXPECT 2 REGEX "unknown GPU backend 'metal'" ABSENT "${work}/train-bad")
 # Only against a CPU-only LibTorch (Debian's): with the CUDA LibTorch of a GPU machine
 # (scripts/gpu-build.sh) --gpu-backend cuda trains.
 if(NOT TARGET torch_cuda AND NOT TARGET c10_cuda)

@@ -5,12 +5,16 @@
 #include <algorithm>
 #include <cmath>
 #include <filesystem>
+#include <fstream>
 #include <numeric>
 #include <sstream>
 
 #include <nlohmann/json.hpp>
 
 #include "geometry/core/error.h"
+#include "geometry/mesh/adjacency.h"
+#include "gpu/r_deform.h"
+#include "learn/common/config.h"
 #include "learn/evaluation/metrics.h"
 #include "learn/evaluation/report.h"
 #include "learn/learn_fixtures.h"
@@ -143,7 +147,7 @@ TEST(Evaluate, EvaluatesATinyRunWithTheExpectedCounts) {
   EXPECT_NE(format_table({no_model}).find("n/a"), std::string::npos);
   fs::remove_all(imported);
 
-  // Bad input: not a run, an unknown checkpoint, an unknown backend.
+  // Bad input: not a run, an unknown checkpoint, cuda without a CUDA LibTorch.
   EvaluateOptions bad;
   bad.run_dir = (fs::path(tiny_run()) / "nowhere").string();
   EXPECT_THROW(evaluate(bad), geometry::InputError);
@@ -151,8 +155,66 @@ TEST(Evaluate, EvaluatesATinyRunWithTheExpectedCounts) {
   bad.checkpoint = "round_99";
   EXPECT_THROW(evaluate(bad), geometry::InputError);
   bad.checkpoint.clear();
-  bad.gpu_backend = "metal";
-  EXPECT_THROW(evaluate(bad), geometry::InputError);
+  if (!torch::cuda::is_available()) {
+    bad.gpu_backend = gpu::BackendKind::kCuda;
+    EXPECT_THROW(evaluate(bad), geometry::InputError);
+  }
+}
+
+// corr's r_deform is scored as Stage III scores: with the run's scoring.p_c, fit and top_k
+// (here 50, affine, 2), not the defaults (80, rigid, 1).
+TEST(Evaluate, RDeformUsesTheRunsScoringOptions) {
+  const fs::path run = testing::fresh_folder();
+  fs::copy(tiny_run(), run, fs::copy_options::recursive);
+  Config config = read_config((run / "config.toml").string());
+  geometry::RDeformOptions& scoring = config.scoring.r_deform;
+  scoring.p_c = 50.0;
+  scoring.mode = geometry::FitMode::kAffine;
+  scoring.top_k = 2;
+  std::ofstream(run / "config.toml") << to_toml(config);
+  EvaluateOptions options;
+  options.run_dir = run.string();
+  options.samples = 6;
+  options.et_samples = 6;
+  options.seed = 11;
+  options.optimize_iterations = 0;
+  const Evaluation ev = evaluate(options);
+  ASSERT_EQ(ev.r_deform.size(), 6u);
+
+  // The same scores directly: the sampled shapes against the training shapes closest to their
+  // codes (brute force here), by the cpu backend.
+  TrainedModel model = TrainedModel::load(run.string());
+  const Eigen::MatrixXd codes = model.sample_codes(6, 11);
+  const geometry::ShapeStack shapes = to_shape_stack(model.decode(codes));
+  const auto& data = testing::small_human();
+  const std::vector<std::int64_t>& train = model.train_indices();
+  geometry::ShapeStack training(static_cast<std::int64_t>(train.size()), shapes.num_points);
+  for (std::size_t j = 0; j < train.size(); ++j)
+    training.shape(static_cast<std::int64_t>(j)) = data.shapes.shape(train[j]);
+  const Eigen::MatrixXd reference = model.training_codes();
+  std::vector<std::vector<Index>> closest, nearest;
+  for (Eigen::Index s = 0; s < codes.rows(); ++s) {
+    const Eigen::VectorXd d = (reference.rowwise() - codes.row(s)).rowwise().squaredNorm();
+    std::vector<Index> order(static_cast<std::size_t>(d.size()));
+    std::iota(order.begin(), order.end(), 0);
+    std::sort(order.begin(), order.end(), [&d](Index a, Index b) { return d(a) < d(b); });
+    closest.push_back({order[0], order[1]});
+    nearest.push_back({order[0]});
+  }
+  const geometry::Adjacency adjacency =
+      geometry::adjacency(model.template_mesh().F, static_cast<Index>(shapes.num_points));
+  const auto backend = gpu::make_backend(gpu::BackendKind::kCpu);
+  const std::vector<float> expected =
+      gpu::r_deform(*backend, shapes.view(), training.view(), closest, adjacency, scoring);
+  const std::vector<float> defaults =
+      gpu::r_deform(*backend, shapes.view(), training.view(), nearest, adjacency, {});
+  double largest_difference = 0.0;
+  for (std::size_t s = 0; s < 6; ++s) {
+    EXPECT_EQ(ev.r_deform[s], static_cast<double>(expected[s])) << s;
+    largest_difference = std::max(largest_difference, std::abs(ev.r_deform[s] - defaults[s]));
+  }
+  EXPECT_GT(largest_difference, 1e-6);
+  fs::remove_all(run);
 }
 
 }  // namespace

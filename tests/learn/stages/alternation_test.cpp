@@ -226,8 +226,9 @@ TEST(StageAll, RoundsCheckpointsLogAndResumeEqualsUninterrupted) {
   // The final model is what TrainedModel loads by default; a round by name.
   TrainedModel model = TrainedModel::load(reference.string());
   EXPECT_TRUE(model.sample_codes(4, 1).allFinite());
-  EXPECT_NO_THROW(TrainedModel::load(reference.string(), "cpu", "round_01"));
-  EXPECT_THROW(TrainedModel::load(reference.string(), "cpu", "round_09"), geometry::InputError);
+  EXPECT_NO_THROW(TrainedModel::load(reference.string(), gpu::BackendKind::kCpu, "round_01"));
+  EXPECT_THROW(TrainedModel::load(reference.string(), gpu::BackendKind::kCpu, "round_09"),
+               geometry::InputError);
   fs::remove_all(reference);
   fs::remove_all(run);
 }

@@ -120,10 +120,14 @@ TEST(Train, RefusesBadRunsBeforeCreatingAnything) {
   no_data.data_dir = (run / "nowhere").string();
   EXPECT_THROW(train(no_data), geometry::InputError);
   EXPECT_FALSE(fs::exists(run));
-  TrainOptions bad_backend = tiny_options(run, out);
-  bad_backend.gpu_backend = "metal";
-  EXPECT_THROW(train(bad_backend), geometry::InputError);
-  EXPECT_FALSE(fs::exists(run));
+  // (An unknown backend name never gets here: the programs reject it; tests/apps.) cuda
+  // against a CPU-only LibTorch has no device for the networks.
+  if (!torch::cuda::is_available()) {
+    TrainOptions no_cuda = tiny_options(run, out);
+    no_cuda.gpu_backend = gpu::BackendKind::kCuda;
+    EXPECT_THROW(train(no_cuda), geometry::InputError);
+    EXPECT_FALSE(fs::exists(run));
+  }
   // Resume of something that is not a run.
   TrainOptions resume = tiny_options(run, out);
   resume.resume = true;
