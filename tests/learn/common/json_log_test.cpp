@@ -19,7 +19,7 @@ namespace {
 
 namespace fs = std::filesystem;
 
-class JsonLogTest : public ::testing::Test {
+class JsonLogFile : public ::testing::Test {
  protected:
   void SetUp() override {
     dir_ = fs::temp_directory_path() /
@@ -40,7 +40,7 @@ class JsonLogTest : public ::testing::Test {
   fs::path dir_;
 };
 
-TEST_F(JsonLogTest, TwoWritesGiveTwoParseableLines) {
+TEST_F(JsonLogFile, TwoWritesGiveTwoParseableLines) {
   const fs::path path = dir_ / "log.jsonl";
   JsonLog log(path.string());
   log.write({{"stage", "autoencoder"}, {"epoch", 1}, {"loss", 0.5}});
@@ -56,7 +56,7 @@ TEST_F(JsonLogTest, TwoWritesGiveTwoParseableLines) {
   EXPECT_EQ(second.at("stage"), "autoencoder");
 }
 
-TEST_F(JsonLogTest, ReopeningAppends) {
+TEST_F(JsonLogFile, ReopeningAppends) {
   const fs::path path = dir_ / "log.jsonl";
   { JsonLog(path.string()).write({{"epoch", 1}}); }
   { JsonLog(path.string()).write({{"epoch", 2}}); }
@@ -66,7 +66,7 @@ TEST_F(JsonLogTest, ReopeningAppends) {
   EXPECT_EQ(nlohmann::json::parse(read[1]).at("epoch"), 2);
 }
 
-TEST_F(JsonLogTest, LineCutShortByAKilledRunIsEndedBeforeAppending) {
+TEST_F(JsonLogFile, LineCutShortByAKilledRunIsEndedBeforeAppending) {
   const fs::path path = dir_ / "log.jsonl";
   {
     std::ofstream out(path);
@@ -79,7 +79,7 @@ TEST_F(JsonLogTest, LineCutShortByAKilledRunIsEndedBeforeAppending) {
   EXPECT_EQ(nlohmann::json::parse(read[2]).at("epoch"), 2);
 }
 
-TEST_F(JsonLogTest, NonFiniteDoublesAreWrittenAsNull) {
+TEST_F(JsonLogFile, NonFiniteDoublesAreWrittenAsNull) {
   const fs::path path = dir_ / "log.jsonl";
   JsonLog log(path.string());
   log.write({{"loss", std::nan("")}, {"grad", INFINITY}});
@@ -88,20 +88,20 @@ TEST_F(JsonLogTest, NonFiniteDoublesAreWrittenAsNull) {
   EXPECT_TRUE(record.at("grad").is_null());
 }
 
-TEST_F(JsonLogTest, InvalidUtf8IsReplacedNotThrown) {
+TEST_F(JsonLogFile, InvalidUtf8IsReplacedNotThrown) {
   const fs::path path = dir_ / "log.jsonl";
   JsonLog log(path.string());
   log.write({{"name", std::string("bad\xff")}});
   EXPECT_NO_THROW(nlohmann::json::parse(lines(path).at(0)));
 }
 
-TEST_F(JsonLogTest, RecordMustBeAnObject) {
+TEST_F(JsonLogFile, RecordMustBeAnObject) {
   JsonLog log((dir_ / "log.jsonl").string());
   EXPECT_THROW(log.write(nlohmann::json::array({1, 2})), std::invalid_argument);
   EXPECT_TRUE(lines(dir_ / "log.jsonl").empty());
 }
 
-TEST_F(JsonLogTest, UnopenablePathNamesIt) {
+TEST_F(JsonLogFile, UnopenablePathNamesIt) {
   const std::string path = (dir_ / "no_such_dir" / "log.jsonl").string();
   try {
     JsonLog log(path);

@@ -52,7 +52,7 @@ TEST(EdmSigmaSteps, KarrasScheduleEndpointsAndMonotone) {
 
 // Preconditioning (EDM Table 1): D(x; sigma) -> x as sigma -> 0 whatever the backbone says,
 // and D(x; sigma) -> c_out F for large sigma, with c_skip, c_out, c_in as the formulas.
-TEST(EDMPrecond, IdentityAsSigmaGoesToZeroAndCoefficients) {
+TEST(EdmPrecond, IdentityAsSigmaGoesToZeroAndCoefficients) {
   torch::manual_seed(3);
   DiffusionConfig c = mlp_config(32, 2);
   EDMPrecond net(LatentDenoiser(c, 6), 0.7);
