@@ -5,9 +5,12 @@
 #include <cmath>
 #include <filesystem>
 #include <limits>
+#include <memory>
 #include <numeric>
 #include <ostream>
 #include <stdexcept>
+#include <string>
+#include <vector>
 
 #include "geometry/body/body_family.h"
 #include "geometry/collection/shape_collection.h"
@@ -80,31 +83,26 @@ Eigen::MatrixXd encode_in_chunks(TrainedModel& model, const std::vector<MatrixX3
   return codes;
 }
 
-}  // namespace
+// A progress line, behind the run's name.
+void say(const EvaluateOptions& options, const std::string& line) {
+  if (options.progress) *options.progress << "[" + options.run_dir + "] " + line << std::endl;
+}
 
-Evaluation evaluate(const EvaluateOptions& options) {
-  const auto start = Clock::now();
-  auto say = [&options](const std::string& line) {
-    if (options.progress) *options.progress << line << std::endl;
-  };
-  if (options.samples < 1)
-    throw InputError("--samples is " + std::to_string(options.samples) + ", expected >= 1");
-  if (options.optimize_iterations < 0 || !(options.optimize_lr > 0))
-    throw InputError("latent optimization: iterations must be >= 0 and the rate > 0");
+// What the metrics of one evaluation read: the run, its data and the kernel backend.
+struct EvaluatedRun {
+  std::unique_ptr<gpu::Backend> backend;
+  TrainedModel model;
+  geometry::ShapeCollection data;
+  geometry::ShapeStack training;  // the run's training shapes, in training_codes' order
+};
 
-  Evaluation ev;
-  ev.run_dir = options.run_dir;
-  ev.seed = options.seed;
-  ev.samples = options.samples;
-  ev.et_samples = options.et_samples < 0 ? std::min<std::int64_t>(options.samples, 200)
-                                         : std::min(options.et_samples, options.samples);
-  const std::string tag = "[" + options.run_dir + "] ";
-
-  // Load the run, its data and the kernel backend.
-  auto phase = Clock::now();
+// Loads the run, its data and the kernel backend where options.gpu_backend places them, checks
+// that they belong together, and fills ev's run fields.
+EvaluatedRun open_run(const EvaluateOptions& options, Evaluation& ev) {
+  const auto phase = Clock::now();
   const Placement placement = decide_placement(options.gpu_backend);
-  say(tag + placement.why);
-  const std::unique_ptr<gpu::Backend> backend = make_kernel_backend(placement);
+  say(options, placement.why);
+  std::unique_ptr<gpu::Backend> backend = make_kernel_backend(placement);
   ev.backend = backend->name() + " (" + backend->device_name() + ")";
   TrainedModel model = TrainedModel::load(options.run_dir, placement, options.checkpoint);
   ev.checkpoint = options.checkpoint;
@@ -116,7 +114,7 @@ Evaluation evaluate(const EvaluateOptions& options) {
   if (ev.data_dir.empty())
     throw InputError("--run '" + options.run_dir +
                      "': run.json records no data folder; pass --data DIR");
-  const geometry::ShapeCollection data = geometry::read_shape_collection(ev.data_dir);
+  geometry::ShapeCollection data = geometry::read_shape_collection(ev.data_dir);
   if (data.manifest.kind != geometry::CollectionKind::kMesh)
     throw InputError("--data '" + ev.data_dir +
                      "': manifest.json kind is \"points\"; arapd-eval evaluates mesh runs "
@@ -140,151 +138,170 @@ Evaluation evaluate(const EvaluateOptions& options) {
   for (std::int64_t j = 0; j < ev.train_shapes; ++j)
     training.shape(j) = data.shapes.shape(train_indices[static_cast<std::size_t>(j)]);
   ev.load_seconds = seconds_since(phase);
-  say(tag + "loaded checkpoint " + ev.checkpoint + ", data " + ev.data_dir + " (" +
-      std::to_string(ev.train_shapes) + " train, " + std::to_string(ev.test_shapes) +
-      " test shapes of " + std::to_string(ev.vertices) + " vertices, units " + ev.units +
-      "), kernels on " + ev.backend + " in " + fixed(ev.load_seconds, 2) + " s");
+  say(options, "loaded checkpoint " + ev.checkpoint + ", data " + ev.data_dir + " (" +
+                   std::to_string(ev.train_shapes) + " train, " + std::to_string(ev.test_shapes) +
+                   " test shapes of " + std::to_string(ev.vertices) + " vertices, units " +
+                   ev.units + "), kernels on " + ev.backend + " in " + fixed(ev.load_seconds, 2) +
+                   " s");
 
   for (std::int64_t i : data.split.test)
     if (std::find(train_indices.begin(), train_indices.end(), i) != train_indices.end()) {
-      say(tag + "warning: test shape " + std::to_string(i) +
-          " was trained on (split.json differs from the run's training split)");
+      say(options, "warning: test shape " + std::to_string(i) +
+                       " was trained on (split.json differs from the run's training split)");
       break;
     }
+  return EvaluatedRun{std::move(backend), std::move(model), std::move(data), std::move(training)};
+}
 
-  // e_r: test shapes through the encoder and decoder, then with latent optimization.
+// e_r: test shapes through the encoder and decoder, then with latent optimization.
+void measure_reconstruction(const EvaluateOptions& options, EvaluatedRun& run, Evaluation& ev) {
+  const geometry::ShapeCollection& data = run.data;
   if (data.split.test.empty()) {
     ev.e_r = unavailable("split.json of '" + ev.data_dir + "' has no test shapes");
     ev.e_r_opt = ev.e_r;
-  } else {
-    std::vector<MatrixX3d> test;
-    for (std::int64_t i : data.split.test) test.push_back(data.shapes.shape(i).cast<double>());
-    phase = Clock::now();
-    const Eigen::MatrixXd codes = encode_in_chunks(model, test);
-    ev.e_r = available(mean_vertex_error(decode_in_chunks(model, codes), test), ev.test_shapes,
-                       seconds_since(phase));
-    say(tag + "e_r: " + std::to_string(ev.test_shapes) + " test shapes in " +
-        fixed(ev.e_r.seconds, 2) + " s");
-    if (options.optimize_iterations == 0) {
-      ev.e_r_opt = unavailable("latent optimization off (0 iterations)");
-    } else {
-      // The rate is relative to the spread of the training codes, so one default serves every
-      // latent scale.
-      const Eigen::MatrixXd train_codes = model.training_codes();
-      const Eigen::MatrixXd centred = train_codes.rowwise() - train_codes.colwise().mean();
-      const double spread =
-          centred.size() > 0 ? std::sqrt(centred.squaredNorm() / double(centred.size())) : 0.0;
-      ev.optimize_lr = options.optimize_lr * (spread > 0 ? spread : 1.0);
-      phase = Clock::now();
-      const Eigen::MatrixXd optimized =
-          model.optimize_codes(test, options.optimize_iterations, ev.optimize_lr);
-      ev.e_r_opt = available(mean_vertex_error(decode_in_chunks(model, optimized), test),
-                             ev.test_shapes, seconds_since(phase));
-      say(tag + "e_r opt: " + std::to_string(options.optimize_iterations) +
-          " Adam steps on the test codes in " + fixed(ev.e_r_opt.seconds, 2) + " s");
-    }
+    return;
   }
-
-  // Generated shapes.
+  std::vector<MatrixX3d> test;
+  for (std::int64_t i : data.split.test) test.push_back(data.shapes.shape(i).cast<double>());
+  auto phase = Clock::now();
+  const Eigen::MatrixXd codes = encode_in_chunks(run.model, test);
+  ev.e_r = available(mean_vertex_error(decode_in_chunks(run.model, codes), test), ev.test_shapes,
+                     seconds_since(phase));
+  say(options, "e_r: " + std::to_string(ev.test_shapes) + " test shapes in " +
+                   fixed(ev.e_r.seconds, 2) + " s");
+  if (options.optimize_iterations == 0) {
+    ev.e_r_opt = unavailable("latent optimization off (0 iterations)");
+    return;
+  }
+  // The rate is relative to the spread of the training codes, so one default serves every
+  // latent scale.
+  const Eigen::MatrixXd train_codes = run.model.training_codes();
+  const Eigen::MatrixXd centred = train_codes.rowwise() - train_codes.colwise().mean();
+  const double spread =
+      centred.size() > 0 ? std::sqrt(centred.squaredNorm() / double(centred.size())) : 0.0;
+  ev.optimize_lr = options.optimize_lr * (spread > 0 ? spread : 1.0);
   phase = Clock::now();
-  const Eigen::MatrixXd codes = model.sample_codes(ev.samples, ev.seed, options.sampler_steps);
-  const std::vector<MatrixX3d> generated = decode_in_chunks(model, codes);
-  const geometry::ShapeStack generated_stack = to_shape_stack(generated);
-  ev.sample_seconds = seconds_since(phase);
-  say(tag + "sampled and decoded " + std::to_string(ev.samples) + " shapes in " +
-      fixed(ev.sample_seconds, 2) + " s");
+  const Eigen::MatrixXd optimized =
+      run.model.optimize_codes(test, options.optimize_iterations, ev.optimize_lr);
+  ev.e_r_opt = available(mean_vertex_error(decode_in_chunks(run.model, optimized), test),
+                         ev.test_shapes, seconds_since(phase));
+  say(options, "e_r opt: " + std::to_string(options.optimize_iterations) +
+                   " Adam steps on the test codes in " + fixed(ev.e_r_opt.seconds, 2) + " s");
+}
 
-  // d_W and the closest training shapes (by Chamfer) of d_n and e_t.
-  phase = Clock::now();
+// d_W, and d_n against the closest training shapes (by Chamfer) of d_W's cost matrix; returns
+// those closest shapes (indices into run.training), which e_t starts from.
+std::vector<Index> measure_distribution(const EvaluateOptions& options, EvaluatedRun& run,
+                                        const geometry::ShapeStack& generated, Evaluation& ev) {
+  auto phase = Clock::now();
   const WassersteinResult w =
-      wasserstein_distance(*backend, generated_stack.view(), training.view());
+      wasserstein_distance(*run.backend, generated.view(), run.training.view());
   ev.d_w = available(w.distance, ev.samples, seconds_since(phase));
   ev.cost_matrix_seconds = w.cost_seconds;
   ev.ot_seconds = w.ot_seconds;
-  say(tag + "d_W: " + std::to_string(ev.samples) + " x " + std::to_string(ev.train_shapes) +
-      " Chamfer costs in " + fixed(w.cost_seconds, 2) + " s, exact OT in " +
-      fixed(w.ot_seconds, 2) + " s");
+  say(options, "d_W: " + std::to_string(ev.samples) + " x " + std::to_string(ev.train_shapes) +
+                   " Chamfer costs in " + fixed(w.cost_seconds, 2) + " s, exact OT in " +
+                   fixed(w.ot_seconds, 2) + " s");
 
   phase = Clock::now();
   ev.d_n_per_shape =
-      nearest_shape_hausdorff(*backend, generated_stack.view(), training.view(), w.closest);
+      nearest_shape_hausdorff(*run.backend, generated.view(), run.training.view(), w.closest);
   ev.d_n = available(mean(ev.d_n_per_shape), ev.samples, seconds_since(phase));
-  say(tag + "d_n: " + std::to_string(ev.samples) + " Hausdorff distances in " +
-      fixed(ev.d_n.seconds, 2) + " s");
+  say(options, "d_n: " + std::to_string(ev.samples) + " Hausdorff distances in " +
+                   fixed(ev.d_n.seconds, 2) + " s");
+  return w.closest;
+}
 
-  // r_deform of the first K shapes as Stage III scores them: the run's scoring options, against
-  // the training shapes closest in latent space.
-  const std::int64_t K = ev.et_samples;
-  const std::vector<MatrixX3d> first(generated.begin(), generated.begin() + K);
-  if (K > 0) {
-    phase = Clock::now();
-    const geometry::ShapeStack first_stack = to_shape_stack(first);
-    const geometry::RDeformOptions& scoring = model.config().scoring.r_deform;
-    const std::vector<float> r = gpu::r_deform(
-        *backend, first_stack.view(), training.view(),
-        latent_neighbours(matrix_to_tensor(codes.topRows(K), torch::kCPU),
-                          matrix_to_tensor(model.training_codes(), torch::kCPU), scoring.top_k,
-                          /*exclude_self=*/false),
-        geometry::adjacency(model.template_mesh().F, static_cast<Index>(ev.vertices)), scoring);
-    ev.r_deform.assign(r.begin(), r.end());
-    ev.r_deform_seconds = seconds_since(phase);
+// r_deform of the shapes (decoded from codes, K by d) as Stage III scores them: the run's
+// scoring options, against the training shapes closest in latent space.
+void score_deformations(EvaluatedRun& run, const Eigen::MatrixXd& codes,
+                        const std::vector<MatrixX3d>& shapes, Evaluation& ev) {
+  if (shapes.empty()) return;
+  const auto phase = Clock::now();
+  const geometry::ShapeStack stack = to_shape_stack(shapes);
+  const geometry::RDeformOptions& scoring = run.model.config().scoring.r_deform;
+  const std::vector<float> r = gpu::r_deform(
+      *run.backend, stack.view(), run.training.view(),
+      latent_neighbours(matrix_to_tensor(codes, torch::kCPU),
+                        matrix_to_tensor(run.model.training_codes(), torch::kCPU), scoring.top_k,
+                        /*exclude_self=*/false),
+      geometry::adjacency(run.model.template_mesh().F, static_cast<Index>(ev.vertices)), scoring);
+  ev.r_deform.assign(r.begin(), r.end());
+  ev.r_deform_seconds = seconds_since(phase);
+}
+
+// e_t of the real test shapes, fitted as the generated ones: what e_t is for shapes the body
+// model made.
+Metric test_shape_fit_error(const EvaluateOptions& options, EvaluatedRun& run,
+                            const geometry::BodyModel& body) {
+  const geometry::ShapeCollection& data = run.data;
+  if (data.split.test.empty()) return unavailable("no test shapes");
+  const auto phase = Clock::now();
+  geometry::ShapeStack test(static_cast<std::int64_t>(data.split.test.size()),
+                            data.shapes.num_points);
+  std::vector<geometry::MatrixX3d> test_shapes;
+  for (std::size_t t = 0; t < data.split.test.size(); ++t) {
+    test.shape(static_cast<std::int64_t>(t)) = data.shapes.shape(data.split.test[t]);
+    test_shapes.push_back(data.shapes.shape(data.split.test[t]).cast<double>());
   }
+  const std::vector<Index> nearest = closest_columns(run.backend->chamfer_hausdorff(
+      test.view(), run.training.view(), geometry::ChamferMeasure::kChamfer));
+  const std::vector<std::int64_t>& train_indices = run.model.train_indices();
+  std::vector<Eigen::VectorXd> test_init;
+  for (const Index j : nearest)
+    test_init.push_back(
+        data.params.row(train_indices[static_cast<std::size_t>(j)]).transpose().cast<double>());
+  const std::vector<double> errors =
+      template_fit_errors(*run.backend, body, test_shapes, test_init, options.fit, options.threads);
+  return available(mean(errors), static_cast<std::int64_t>(errors.size()), seconds_since(phase));
+}
 
-  // e_t: fit the body model from the closest training shape's parameters.
+// e_t: fit the body model to the shapes from the parameters of their closest training shapes
+// (closest[s], indices into run.training).
+void measure_template_fits(const EvaluateOptions& options, EvaluatedRun& run,
+                           const std::vector<MatrixX3d>& shapes, const std::vector<Index>& closest,
+                           Evaluation& ev) {
+  const geometry::ShapeCollection& data = run.data;
+  const std::int64_t K = static_cast<std::int64_t>(shapes.size());
   const fs::path model_file = fs::path(ev.data_dir) / "body_model.json";
   if (K == 0) {
     ev.e_t = unavailable("--et-samples is 0");
-  } else if (!fs::is_regular_file(model_file)) {
+    return;
+  }
+  if (!fs::is_regular_file(model_file)) {
     ev.e_t = unavailable("the dataset has no body model (no " + model_file.string() +
                          "; family \"" + data.manifest.family + "\")");
-  } else {
-    const geometry::BodyModel body = geometry::read_body_model(ev.data_dir);
-    const Index P = geometry::num_body_params(body);
-    if (data.params.cols() != P || data.params.rows() != data.shapes.num_shapes)
-      throw InputError("--data '" + ev.data_dir + "': params.npy is " +
-                       std::to_string(data.params.rows()) + " by " +
-                       std::to_string(data.params.cols()) + ", the body model needs " +
-                       std::to_string(data.shapes.num_shapes) + " by " + std::to_string(P));
-    std::vector<Eigen::VectorXd> init;
-    for (std::int64_t s = 0; s < K; ++s) {
-      const std::int64_t shape = train_indices[static_cast<std::size_t>(w.closest[s])];
-      init.push_back(data.params.row(shape).transpose().cast<double>());
-    }
-    say(tag + "e_t: fitting the body model to " + std::to_string(K) + " shapes ...");
-    phase = Clock::now();
-    std::vector<geometry::BodyFit> fits;
-    ev.e_t_per_shape =
-        template_fit_errors(*backend, body, first, init, options.fit, options.threads, &fits);
-    ev.e_t = available(mean(ev.e_t_per_shape), K, seconds_since(phase));
-    ev.seconds_per_fit = ev.e_t.seconds / static_cast<double>(K);
-    for (const auto& fit : fits) ev.fit_iterations.push_back(fit.iterations);
-    say(tag + "e_t: " + std::to_string(K) + " fits in " + fixed(ev.e_t.seconds, 2) + " s (" +
-        fixed(ev.seconds_per_fit, 3) + " s per shape)");
-    // The same protocol on the real test shapes: what e_t is for shapes the model made.
-    if (!data.split.test.empty()) {
-      phase = Clock::now();
-      geometry::ShapeStack test(static_cast<std::int64_t>(data.split.test.size()), ev.vertices);
-      std::vector<geometry::MatrixX3d> test_shapes;
-      for (std::size_t t = 0; t < data.split.test.size(); ++t) {
-        test.shape(static_cast<std::int64_t>(t)) = data.shapes.shape(data.split.test[t]);
-        test_shapes.push_back(data.shapes.shape(data.split.test[t]).cast<double>());
-      }
-      const std::vector<Index> nearest = closest_columns(backend->chamfer_hausdorff(
-          test.view(), training.view(), geometry::ChamferMeasure::kChamfer));
-      std::vector<Eigen::VectorXd> test_init;
-      for (const Index j : nearest)
-        test_init.push_back(
-            data.params.row(train_indices[static_cast<std::size_t>(j)]).transpose().cast<double>());
-      const std::vector<double> errors =
-          template_fit_errors(*backend, body, test_shapes, test_init, options.fit, options.threads);
-      ev.e_t_test =
-          available(mean(errors), static_cast<std::int64_t>(errors.size()), seconds_since(phase));
-    } else {
-      ev.e_t_test = unavailable("no test shapes");
-    }
+    return;
   }
+  const geometry::BodyModel body = geometry::read_body_model(ev.data_dir);
+  const Index P = geometry::num_body_params(body);
+  if (data.params.cols() != P || data.params.rows() != data.shapes.num_shapes)
+    throw InputError("--data '" + ev.data_dir + "': params.npy is " +
+                     std::to_string(data.params.rows()) + " by " +
+                     std::to_string(data.params.cols()) + ", the body model needs " +
+                     std::to_string(data.shapes.num_shapes) + " by " + std::to_string(P));
+  const std::vector<std::int64_t>& train_indices = run.model.train_indices();
+  std::vector<Eigen::VectorXd> init;
+  for (std::int64_t s = 0; s < K; ++s) {
+    const std::int64_t shape = train_indices[static_cast<std::size_t>(closest[s])];
+    init.push_back(data.params.row(shape).transpose().cast<double>());
+  }
+  say(options, "e_t: fitting the body model to " + std::to_string(K) + " shapes ...");
+  const auto phase = Clock::now();
+  std::vector<geometry::BodyFit> fits;
+  ev.e_t_per_shape =
+      template_fit_errors(*run.backend, body, shapes, init, options.fit, options.threads, &fits);
+  ev.e_t = available(mean(ev.e_t_per_shape), K, seconds_since(phase));
+  ev.seconds_per_fit = ev.e_t.seconds / static_cast<double>(K);
+  for (const auto& fit : fits) ev.fit_iterations.push_back(fit.iterations);
+  say(options, "e_t: " + std::to_string(K) + " fits in " + fixed(ev.e_t.seconds, 2) + " s (" +
+                   fixed(ev.seconds_per_fit, 3) + " s per shape)");
+  ev.e_t_test = test_shape_fit_error(options, run, body);
+}
 
-  // corr: r_deform against e_t (paper Fig. 4).
+// corr: r_deform against e_t (paper Fig. 4).
+void measure_correlation(Evaluation& ev) {
+  const std::int64_t K = ev.et_samples;
   if (!ev.e_t.available) {
     ev.pearson = unavailable("needs e_t (" + ev.e_t.reason + ")");
   } else if (K < 3) {
@@ -300,8 +317,44 @@ Evaluation evaluate(const EvaluateOptions& options) {
     }
   }
   if (!ev.pearson.available) ev.spearman = ev.pearson;
+}
+
+}  // namespace
+
+Evaluation evaluate(const EvaluateOptions& options) {
+  const auto start = Clock::now();
+  if (options.samples < 1)
+    throw InputError("--samples is " + std::to_string(options.samples) + ", expected >= 1");
+  if (options.optimize_iterations < 0 || !(options.optimize_lr > 0))
+    throw InputError("latent optimization: iterations must be >= 0 and the rate > 0");
+
+  Evaluation ev;
+  ev.run_dir = options.run_dir;
+  ev.seed = options.seed;
+  ev.samples = options.samples;
+  ev.et_samples = options.et_samples < 0 ? std::min<std::int64_t>(options.samples, 200)
+                                         : std::min(options.et_samples, options.samples);
+  EvaluatedRun run = open_run(options, ev);
+  measure_reconstruction(options, run, ev);
+
+  // Generated shapes.
+  const auto phase = Clock::now();
+  const Eigen::MatrixXd codes = run.model.sample_codes(ev.samples, ev.seed, options.sampler_steps);
+  const std::vector<MatrixX3d> generated = decode_in_chunks(run.model, codes);
+  ev.sample_seconds = seconds_since(phase);
+  say(options, "sampled and decoded " + std::to_string(ev.samples) + " shapes in " +
+                   fixed(ev.sample_seconds, 2) + " s");
+  const std::vector<Index> closest =
+      measure_distribution(options, run, to_shape_stack(generated), ev);
+
+  // r_deform, e_t and corr on the first K.
+  const std::int64_t K = ev.et_samples;
+  const std::vector<MatrixX3d> first(generated.begin(), generated.begin() + K);
+  score_deformations(run, codes.topRows(K), first, ev);
+  measure_template_fits(options, run, first, closest, ev);
+  measure_correlation(ev);
   ev.seconds = seconds_since(start);
-  say(tag + "done in " + fixed(ev.seconds, 2) + " s");
+  say(options, "done in " + fixed(ev.seconds, 2) + " s");
   return ev;
 }
 
