@@ -9,33 +9,31 @@
 #include <nlohmann/json.hpp>
 
 #include "geometry/core/error.h"
-#include "learn/common/device.h"
+#include "learn/common/placement.h"
 #include "learn/common/tensor_convert.h"
-#include "learn/stages/stage_one.h"
+#include "learn/common/torch_threads.h"
+#include "learn/diffusion/draw_codes.h"
+#include "learn/stages/checkpoint.h"
 
 namespace arapd::learn {
 namespace fs = std::filesystem;
 
 struct TrainedModel::State {
-  StageOneState stage;
+  RunState stage;
   std::string data_dir;
 };
-
-namespace {
-
-torch::Tensor to_torch(const Eigen::MatrixXd& m, const torch::Device& device) {
-  Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> f = m.cast<float>();
-  return torch::from_blob(f.data(), {f.rows(), f.cols()}, torch::kFloat).clone().to(device);
-}
-
-}  // namespace
 
 TrainedModel::TrainedModel(std::unique_ptr<State> state) : state_(std::move(state)) {}
 TrainedModel::TrainedModel(TrainedModel&&) noexcept = default;
 TrainedModel& TrainedModel::operator=(TrainedModel&&) noexcept = default;
 TrainedModel::~TrainedModel() = default;
 
-TrainedModel TrainedModel::load(const std::string& run_dir, const std::string& gpu_backend,
+TrainedModel TrainedModel::load(const std::string& run_dir, gpu::BackendKind gpu_backend,
+                                const std::string& checkpoint_name) {
+  return load(run_dir, decide_placement(gpu_backend), checkpoint_name);
+}
+
+TrainedModel TrainedModel::load(const std::string& run_dir, const Placement& placement,
                                 const std::string& checkpoint_name) {
   const fs::path root(run_dir);
   const fs::path config_path = root / "config.toml";
@@ -53,7 +51,7 @@ TrainedModel TrainedModel::load(const std::string& run_dir, const std::string& g
              ? " (Stage I has not finished; resume it with arapd-train --resume)"
              : " (no checkpoint of that name)"));
   const Config config = read_config(config_path.string());
-  const torch::Device device = network_device(gpu_backend);
+  const torch::Device& device = placement.network;
   set_torch_threads(config.run.threads);
   auto state = std::make_unique<State>();
   state->stage = load_checkpoint(checkpoint.string(), config, device);
@@ -97,7 +95,7 @@ std::vector<geometry::MatrixX3d> TrainedModel::decode(const Eigen::MatrixXd& cod
                                std::to_string(latent_dim()));
   torch::NoGradGuard no_grad;
   const torch::Tensor shapes =
-      state_->stage.autoencoder->decode(to_torch(codes, state_->stage.device));
+      state_->stage.autoencoder->decode(matrix_to_tensor(codes, state_->stage.device));
   std::vector<geometry::MatrixX3d> out;
   for (std::int64_t b = 0; b < shapes.size(0); ++b) out.push_back(to_matrix(shapes, b));
   return out;
@@ -119,6 +117,10 @@ Eigen::MatrixXd TrainedModel::encode(const std::vector<geometry::MatrixX3d>& sha
 
 Eigen::MatrixXd TrainedModel::training_codes() const {
   return to_eigen(state_->stage.codes);
+}
+
+const Config& TrainedModel::config() const {
+  return state_->stage.config;
 }
 
 const std::vector<std::int64_t>& TrainedModel::train_indices() const {
@@ -159,7 +161,7 @@ Eigen::MatrixXd TrainedModel::optimize_codes(const std::vector<geometry::MatrixX
                                ", expected iterations >= 0 and rate > 0");
   const Eigen::MatrixXd init = encode(shapes);
   if (iterations == 0 || shapes.empty()) return init;
-  StageOneState& s = state_->stage;
+  RunState& s = state_->stage;
   torch::AutoGradMode grad_mode(true);
   Eigen::MatrixXd result = init;
   constexpr std::size_t kChunk = 64;  // shapes per batch: bounds the decoder's activations
@@ -169,8 +171,9 @@ Eigen::MatrixXd TrainedModel::optimize_codes(const std::vector<geometry::MatrixX
     std::vector<torch::Tensor> parts;
     for (std::size_t i = begin; i < end; ++i) parts.push_back(to_tensor(shapes[i], s.device));
     const torch::Tensor target = torch::cat(parts);
-    torch::Tensor z = to_torch(init.middleRows(static_cast<Eigen::Index>(begin), rows), s.device)
-                          .requires_grad_(true);
+    torch::Tensor z =
+        matrix_to_tensor(init.middleRows(static_cast<Eigen::Index>(begin), rows), s.device)
+            .requires_grad_(true);
     torch::optim::Adam optimizer({z}, torch::optim::AdamOptions(lr));
     torch::Tensor best = z.detach().clone();
     torch::Tensor best_loss = torch::full({rows}, std::numeric_limits<float>::infinity(),

@@ -10,8 +10,8 @@
 
 #include "geometry/core/error.h"
 #include "learn/learn_fixtures.h"
+#include "learn/stages/checkpoint.h"
 #include "learn/stages/model.h"
-#include "learn/stages/stage_one.h"
 
 namespace arapd::learn {
 namespace {
@@ -28,8 +28,8 @@ TrainOptions tiny_options(const fs::path& run, std::ostream& out) {
 
 void expect_same_checkpoints(const fs::path& a, const fs::path& b) {
   const Config config = read_config(testing::source_path("configs/tiny.toml"));
-  StageOneState x = load_checkpoint(a.string(), config, torch::kCPU);
-  StageOneState y = load_checkpoint(b.string(), config, torch::kCPU);
+  RunState x = load_checkpoint(a.string(), config, torch::kCPU);
+  RunState y = load_checkpoint(b.string(), config, torch::kCPU);
   const auto& same = testing::same_tensors;
   EXPECT_TRUE(same(x.autoencoder->parameters(), y.autoencoder->parameters()));
   EXPECT_TRUE(same(x.denoiser->parameters(), y.denoiser->parameters()));
@@ -120,10 +120,14 @@ TEST(Train, RefusesBadRunsBeforeCreatingAnything) {
   no_data.data_dir = (run / "nowhere").string();
   EXPECT_THROW(train(no_data), geometry::InputError);
   EXPECT_FALSE(fs::exists(run));
-  TrainOptions bad_backend = tiny_options(run, out);
-  bad_backend.gpu_backend = "metal";
-  EXPECT_THROW(train(bad_backend), geometry::InputError);
-  EXPECT_FALSE(fs::exists(run));
+  // (An unknown backend name never gets here: the programs reject it; tests/apps.) cuda
+  // against a CPU-only LibTorch has no device for the networks.
+  if (!torch::cuda::is_available()) {
+    TrainOptions no_cuda = tiny_options(run, out);
+    no_cuda.gpu_backend = gpu::BackendKind::kCuda;
+    EXPECT_THROW(train(no_cuda), geometry::InputError);
+    EXPECT_FALSE(fs::exists(run));
+  }
   // Resume of something that is not a run.
   TrainOptions resume = tiny_options(run, out);
   resume.resume = true;
