@@ -1,0 +1,66 @@
+#pragma once
+// The float kernels under the fused Chebyshev convolution and mesh pooling (cheb_conv.h,
+// mesh_pool.h): plain loops over GCC vectors of 8 floats, compiled once per instruction set and
+// chosen at run time by geometry's SIMD levels (geometry/kernels/svd3x3.h). No LibTorch here.
+//
+// Layout: batch-major, x (B, n, C) row-major, one shape after the other. The batch is split in
+// contiguous ranges over OpenMP threads; each shape is computed by one thread in a fixed order,
+// and the weight gradients are summed shape by shape in batch order, so every result is the same
+// bit for bit whatever the thread count.
+//
+// Chebyshev convolution (Defferrard et al. 2016, eq. 4-5): y = sum_{k<K} T_k(L) x W_k + b with
+// T_0 = I, T_1 = L, T_k = 2 L T_{k-1} - T_{k-2}, L symmetric (chebyshev_laplacian). The sparse
+// products run on min(C_in, C_out) channels:
+//  - C_in <= C_out: X_k = T_k(L) x by the recursion, then y = [X_0 .. X_{K-1}] [W_0; ..; W_{K-1}];
+//  - C_in > C_out: U_k = x W_k, then y = sum_k T_k(L) U_k by Clenshaw's recurrence
+//    b_k = U_k + 2 L b_{k+1} - b_{k+2}, y = U_0 + L b_1 - b_2.
+// Backward (L symmetric, so T_k(L)^T = T_k(L)), with g the output gradient:
+//  - G_k = T_k(L) g (C_out channels): dW_k = x^T G_k, dx = sum_k G_k W_k^T; or
+//  - X_k recomputed (C_in channels): dW_k = X_k^T g, dx = sum_k T_k(L) (g W_k^T) by Clenshaw;
+// whichever runs fewer sparse channels.
+
+#include <cstdint>
+
+#include "geometry/kernels/svd3x3.h"
+
+namespace arapd::learn {
+
+// A compressed-row view of a float sparse matrix (Eigen's row-major storage): row i holds the
+// entries outer[i] .. outer[i + 1] - 1, at columns inner[p] with values values[p].
+struct CsrView {
+  std::int64_t rows = 0;
+  std::int64_t cols = 0;
+  const int* outer = nullptr;  // rows + 1 offsets
+  const int* inner = nullptr;  // column of each entry
+  const float* values = nullptr;
+};
+
+// Sizes of one Chebyshev convolution call.
+struct ChebConvDims {
+  std::int64_t batch = 0;  // B, shapes
+  std::int64_t n = 0;      // vertices of the level (L is n by n)
+  std::int64_t c_in = 0;   // input channels
+  std::int64_t c_out = 0;  // output channels
+  int K = 1;               // Chebyshev terms (>= 1)
+};
+
+// y (B, n, C_out) = act(s), s = sum_k T_k(L) x W_k + b, act = ELU (alpha 1) when `elu`, else
+// identity. x (B, n, C_in), weight (K, C_in, C_out) and bias (C_out), all contiguous. With ELU,
+// `pre` (B, n, C_out; may be null) receives s for the backward. y must not alias x.
+void cheb_conv_forward(const ChebConvDims& d, const CsrView& L, const float* x, const float* weight,
+                       const float* bias, bool elu, float* y, float* pre, geometry::SimdLevel simd);
+
+// Gradients of the forward above for the output gradient dy (B, n, C_out); with ELU, `pre` is
+// the forward's s (ELU'(s) = 1 for s > 0, exp(s) otherwise: from s rather than from y = e^s - 1,
+// which has lost the digits of e^s where s << 0). dx (B, n, C_in) may be null (not needed);
+// dweight (K, C_in, C_out) and dbias (C_out) are overwritten.
+void cheb_conv_backward(const ChebConvDims& d, const CsrView& L, const float* x,
+                        const float* weight, const float* pre, bool elu, const float* dy, float* dx,
+                        float* dweight, float* dbias, geometry::SimdLevel simd);
+
+// y (B, M.rows, C) = M x per shape for x (B, M.cols, C): the mesh pooling of COMA (down- or
+// up-sampling). The backward is the same product with M^T.
+void sparse_pool(const CsrView& M, std::int64_t batch, std::int64_t channels, const float* x,
+                 float* y, geometry::SimdLevel simd);
+
+}  // namespace arapd::learn
