@@ -301,6 +301,8 @@ void read_autoencoder(SectionReader& r, AutoencoderConfig& c) {
   r.real("weight_decay", c.weight_decay, non_negative());
   r.boolean("variational", c.variational);
   r.real("kl_weight", c.kl_weight, non_negative());
+  r.choice("kernel", c.kernel,
+           {{"fused", AutoencoderKernel::kFused}, {"reference", AutoencoderKernel::kReference}});
 }
 
 void read_diffusion(SectionReader& r, DiffusionConfig& c) {
@@ -414,6 +416,9 @@ void check_cross_fields(const Config& c, const std::string& source) {
 const char* name(AutoencoderArchitecture a) {
   return a == AutoencoderArchitecture::kMlp ? "mlp" : "chebyshev";
 }
+const char* name(AutoencoderKernel k) {
+  return k == AutoencoderKernel::kReference ? "reference" : "fused";
+}
 const char* name(ReconstructionLoss l) {
   return l == ReconstructionLoss::kL2 ? "l2" : "l1";
 }
@@ -443,7 +448,7 @@ auto fields(const RunConfig& c) {
 auto fields(const AutoencoderConfig& c) {
   return std::tie(c.architecture, c.latent_dim, c.channels, c.pooling, c.cheb_k, c.mlp_hidden,
                   c.loss, c.epochs, c.batch_size, c.lr, c.lr_decay, c.lr_decay_every,
-                  c.weight_decay, c.variational, c.kl_weight);
+                  c.weight_decay, c.variational, c.kl_weight, c.kernel);
 }
 auto fields(const DiffusionConfig& c) {
   return std::tie(c.generator, c.architecture, c.tokens, c.width, c.depth, c.heads, c.ff_width,
@@ -586,6 +591,7 @@ std::string to_toml(const Config& config) {
       << "weight_decay = " << format_double(ae.weight_decay) << "\n"
       << "variational = " << boolean_text(ae.variational) << "\n"
       << "kl_weight = " << format_double(ae.kl_weight) << "\n"
+      << "kernel = " << in_quotes(name(ae.kernel)) << "\n"
       << "\n[diffusion]\n"
       << "generator = " << in_quotes(name(dm.generator)) << "\n"
       << "architecture = " << in_quotes(name(dm.architecture)) << "\n"

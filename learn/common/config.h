@@ -9,7 +9,7 @@
 //   [run]          seed, checkpoint_every, threads
 //   [autoencoder]  architecture, latent_dim, channels, pooling, cheb_k, mlp_hidden, loss,
 //                  epochs, batch_size, lr, lr_decay, lr_decay_every, weight_decay
-//   [autoencoder]  ... variational, kl_weight
+//   [autoencoder]  ... variational, kl_weight, kernel
 //   [diffusion]    generator, architecture, tokens, width, depth, heads, ff_width, mlp_hidden,
 //                  mlp_layers, epochs, repeats, batch_size, lr, ema_decay, p_mean, p_std,
 //                  sigma_min, sigma_max, rho, steps, s_churn, s_tmin, s_tmax, s_noise
@@ -41,6 +41,14 @@ namespace arapd::learn {
 enum class AutoencoderArchitecture {
   kChebyshev,  // "chebyshev": ARAPReg/COMA Chebyshev convolutions with mesh pooling
   kMlp,        // "mlp": fully connected encoder/decoder on the flattened vertices (tests)
+};
+
+// How the Chebyshev architecture's convolutions and poolings run (same parameters, same
+// checkpoints; results agree to float rounding, tests/learn/mesh/cheb_conv_test.cpp).
+enum class AutoencoderKernel {
+  kFused,  // "fused": hand-written forward and backward per convolution (learn/mesh/cheb_conv.h),
+           // CPU only (other devices run the reference)
+  kReference,  // "reference": LibTorch ops (ChebConvImpl::forward, SparseOperator products)
 };
 
 enum class ReconstructionLoss {
@@ -81,6 +89,7 @@ struct AutoencoderConfig {
   // left the codes far from N(0, I), so prior samples decoded to garbage (e_t ~1 m); 1e-3 gives
   // plausible prior samples (docs/results.md).
   double kl_weight = 1e-3;
+  AutoencoderKernel kernel = AutoencoderKernel::kFused;  // convolution implementation (above)
 };
 
 // What generates latent codes.

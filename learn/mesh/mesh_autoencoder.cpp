@@ -3,6 +3,8 @@
 #include <cmath>
 
 #include "learn/common/tensor_convert.h"
+#include "learn/mesh/cheb_conv.h"
+#include "learn/mesh/mesh_pool.h"
 
 namespace arapd::learn {
 
@@ -61,6 +63,7 @@ MeshAutoencoderImpl::MeshAutoencoderImpl(const AutoencoderConfig& config,
                               torch::nn::ELU(), torch::nn::Linear(h, flat)));
   } else {
     const int levels = static_cast<int>(config.channels.size());
+    fused_ = config.kernel == AutoencoderKernel::kFused && device.is_cpu();
     TORCH_CHECK(hierarchy.num_levels() == levels, "mesh autoencoder: hierarchy has ",
                 hierarchy.num_levels(), " levels, the config's channels ", levels);
     for (int l = 0; l <= levels; ++l) {
@@ -101,6 +104,16 @@ torch::Tensor MeshAutoencoderImpl::features(const torch::Tensor& vertices) {
   const auto batch = vertices.size(0);
   torch::Tensor x = (vertices - mean_) / std_;
   if (mlp_encoder_) return x.reshape({batch, -1});
+  if (fused_) {
+    for (std::size_t l = 0; l < encoder_convs_.size(); ++l) {
+      // The network's input is checked once for finite values; inner features are not (a
+      // diverged weight is reported by the training loop's loss check, naming step and term).
+      x = cheb_conv(x, encoder_convs_[l]->weight, encoder_convs_[l]->bias, laplacians_[l],
+                    ChebActivation::kElu, /*check_finite=*/l == 0);
+      x = mesh_pool(x, down_[l]);
+    }
+    return x.reshape({batch, -1});
+  }
   x = x.permute({1, 0, 2});  // node-major (n, B, C)
   for (std::size_t l = 0; l < encoder_convs_.size(); ++l) {
     x = torch::elu(encoder_convs_[l]->forward(x, laplacians_[l]));
@@ -131,6 +144,17 @@ torch::Tensor MeshAutoencoderImpl::decode(const torch::Tensor& z) {
   torch::Tensor x;
   if (mlp_decoder_) {
     x = mlp_decoder_->forward(z).view({batch, num_vertices_, 3});
+  } else if (fused_) {
+    const int levels = static_cast<int>(down_.size());
+    x = decoder_fc_->forward(z).view({batch, level_sizes_[levels], -1});
+    for (int i = 0; i < levels; ++i) {
+      const int l = levels - 1 - i;  // up-sample from level l + 1 to level l
+      x = mesh_pool(x, up_[l]);
+      x = cheb_conv(x, decoder_convs_[i]->weight, decoder_convs_[i]->bias, laplacians_[l],
+                    ChebActivation::kElu, /*check_finite=*/false);
+    }
+    x = cheb_conv(x, decoder_convs_[levels]->weight, decoder_convs_[levels]->bias, laplacians_[0],
+                  ChebActivation::kNone, /*check_finite=*/false);
   } else {
     const int levels = static_cast<int>(down_.size());
     x = decoder_fc_->forward(z)

@@ -9,6 +9,11 @@
 // Inputs and outputs are raw vertex positions (B, n, 3) in the data's units; the per-vertex
 // mean/std normalization of the training set is applied inside (buffers "mean" and "std", saved
 // with the module) so a checkpoint is self-contained.
+//
+// config.kernel picks how the Chebyshev architecture runs: "fused" (on the CPU) keeps features
+// batch-major (B, n, C) through one hand-written autograd node per convolution (with its ELU)
+// and per pooling (cheb_conv.h, mesh_pool.h); "reference" runs ChebConvImpl::forward's LibTorch
+// ops node-major. Both read the same parameters.
 
 #include <vector>
 
@@ -68,6 +73,7 @@ class MeshAutoencoderImpl : public torch::nn::Module {
   std::vector<SparseOperator> laplacians_, down_, up_;
   std::vector<std::int64_t> level_sizes_;
   std::vector<ChebConv> encoder_convs_, decoder_convs_;
+  bool fused_ = false;  // config.kernel == kFused on a CPU device
   torch::nn::Linear encoder_fc_{nullptr}, decoder_fc_{nullptr};
   torch::nn::Linear logvar_fc_{nullptr};  // variational only: features -> log-variance
   torch::Tensor features(const torch::Tensor& vertices);  // what the mean head reads

@@ -122,6 +122,43 @@ INSTANTIATE_TEST_SUITE_P(Architectures, MeshAutoencoderOverfit,
                                                                                     : "mlp";
                          });
 
+// The two kernels (autoencoder.kernel) read the same parameters and agree to float rounding:
+// codes, decodings and every parameter's gradient of the training loss.
+TEST(MeshAutoencoder, FusedKernelMatchesReference) {
+  const geometry::ShapeCollection& data = testing::small_human();
+  const torch::Tensor shapes = to_tensor(data.shapes, {0, 1, 2, 3, 4}, torch::kCPU);
+  AutoencoderConfig config;
+  config.latent_dim = 8;
+  config.channels = {16, 16, 32};
+  config.pooling = {4, 4, 2};
+  config.cheb_k = 6;
+  const MeshHierarchy hierarchy = build_mesh_hierarchy(data.template_mesh, config.pooling);
+  auto [mean, std] = vertex_statistics(shapes);
+  std::vector<std::vector<torch::Tensor>> grads;
+  std::vector<torch::Tensor> outputs;
+  for (AutoencoderKernel kernel : {AutoencoderKernel::kReference, AutoencoderKernel::kFused}) {
+    config.kernel = kernel;
+    torch::manual_seed(2);
+    MeshAutoencoder ae(config, hierarchy, mean, std, torch::kCPU);
+    const torch::Tensor z = ae->encode(shapes);
+    const torch::Tensor y = ae->decode(z);
+    reconstruction_loss(y, shapes, ReconstructionLoss::kL1).mean().backward();
+    outputs.push_back(z.detach());
+    outputs.push_back(y.detach());
+    grads.emplace_back();
+    for (const auto& p : ae->parameters()) grads.back().push_back(p.grad().clone());
+  }
+  for (int i = 0; i < 2; ++i) {
+    const double scale = outputs[i].abs().max().item<double>();
+    EXPECT_LT((outputs[i + 2] - outputs[i]).abs().max().item<double>(), 1e-5 * scale) << i;
+  }
+  for (std::size_t p = 0; p < grads[0].size(); ++p) {
+    const double scale = grads[0][p].abs().max().item<double>();
+    EXPECT_LT((grads[1][p] - grads[0][p]).abs().max().item<double>(), 1e-4 * scale)
+        << "parameter " << p;
+  }
+}
+
 TEST(MeshAutoencoder, RejectsWrongVertexCount) {
   const geometry::ShapeCollection& data = testing::small_human();
   AutoencoderConfig config;
