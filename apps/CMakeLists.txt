@@ -2,8 +2,9 @@
 file(GLOB ARAPD_BENCH_SOURCES CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/arapd-bench/*.cpp")
 add_executable(arapd-bench ${ARAPD_BENCH_SOURCES})
 arapd_target_defaults(arapd-bench)
-target_link_libraries(arapd-bench PRIVATE arapd::geometry arapd::gpu CLI11::CLI11 nlohmann_json::nlohmann_json
-                                          OpenMP::OpenMP_CXX)
+# arapd::learn for the mesh autoencoder family (bench_mesh_ae.cpp).
+target_link_libraries(arapd-bench PRIVATE arapd::geometry arapd::gpu arapd::learn CLI11::CLI11
+                                          nlohmann_json::nlohmann_json OpenMP::OpenMP_CXX)
 
 add_executable(arapd-demo arapd-demo/main.cpp)
 arapd_target_defaults(arapd-demo)

@@ -84,9 +84,18 @@ void print_ratio_table(const nlohmann::json& rows) {
 namespace {
 
 const std::map<std::string, double> kTolerances = {
-    {"chamfer+hausdorff", 1e-5},    {"chamfer_costmatrix", 1e-5}, {"marching_cubes", 1e-5},
-    {"marching_cubes_batch", 1e-5}, {"exact_ot", 1e-9},           {"percentile", 0.0},
-    {"rotation_fit_3x3", 1e-5},     {"rotation_fit_mesh", 1e-5},
+    {"chamfer+hausdorff", 1e-5},
+    {"chamfer_costmatrix", 1e-5},
+    {"marching_cubes", 1e-5},
+    {"marching_cubes_batch", 1e-5},
+    {"exact_ot", 1e-9},
+    {"percentile", 0.0},
+    {"rotation_fit_3x3", 1e-5},
+    {"rotation_fit_mesh", 1e-5},
+    // mesh_ae: the fused kernel against the reference (gradients relative to their largest
+    // entry; decoded vertices in metres), float32 sums in another order.
+    {"mesh_ae_train", 1e-4},
+    {"mesh_ae_decode", 1e-5},
 };
 
 // Prints one line per row over its tolerance (or without one) and a summary; returns the count.

@@ -147,6 +147,7 @@ TEST(Config, EqualityComparesEveryField) {
       [](Config& c) { c.diffusion.s_noise = 1.003; },
       [](Config& c) { c.autoencoder.variational = true; },
       [](Config& c) { c.autoencoder.kl_weight = 1e-2; },
+      [](Config& c) { c.autoencoder.kernel = AutoencoderKernel::kReference; },
       [](Config& c) { c.diffusion.generator = Generator::kRectifiedFlow; },
       [](Config& c) { c.stages.rounds = 3; },
       [](Config& c) { c.stages.autoencoder_epochs = 5; },
