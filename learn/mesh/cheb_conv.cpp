@@ -8,10 +8,6 @@
 namespace arapd::learn {
 namespace {
 
-CsrView csr(const SparseOperator::Matrix& m) {
-  return {m.rows(), m.cols(), m.outerIndexPtr(), m.innerIndexPtr(), m.valuePtr()};
-}
-
 // The index of the first non-finite value of p[0 .. count), or -1: exponent bits all set. An
 // integer test, so the loop vectorizes without -ffast-math.
 std::int64_t first_non_finite(const float* p, std::int64_t count) {
@@ -46,7 +42,7 @@ struct ChebConvFunction : public torch::autograd::Function<ChebConvFunction> {
     const ChebConvDims d = dims(xc, wc);
     torch::Tensor y = torch::empty({d.batch, d.n, d.c_out}, xc.options());
     torch::Tensor pre = elu ? torch::empty_like(y) : torch::Tensor();
-    cheb_conv_forward(d, csr(laplacian->matrix()), xc.data_ptr<float>(), wc.data_ptr<float>(),
+    cheb_conv_forward(d, csr_view(laplacian->matrix()), xc.data_ptr<float>(), wc.data_ptr<float>(),
                       bc.data_ptr<float>(), elu, y.data_ptr<float>(),
                       elu ? pre.data_ptr<float>() : nullptr, geometry::best_simd_level());
     ctx->save_for_backward({xc, wc, pre});
@@ -65,10 +61,11 @@ struct ChebConvFunction : public torch::autograd::Function<ChebConvFunction> {
     const ChebConvDims d = dims(x, weight);
     torch::Tensor dx = ctx->needs_input_grad(0) ? torch::empty_like(x) : torch::Tensor();
     torch::Tensor dweight = torch::empty_like(weight), dbias = torch::empty({d.c_out}, x.options());
-    cheb_conv_backward(d, csr(laplacian->matrix()), x.data_ptr<float>(), weight.data_ptr<float>(),
-                       elu ? pre.data_ptr<float>() : nullptr, elu, dy.data_ptr<float>(),
-                       dx.defined() ? dx.data_ptr<float>() : nullptr, dweight.data_ptr<float>(),
-                       dbias.data_ptr<float>(), geometry::best_simd_level());
+    cheb_conv_backward(d, csr_view(laplacian->matrix()), x.data_ptr<float>(),
+                       weight.data_ptr<float>(), elu ? pre.data_ptr<float>() : nullptr, elu,
+                       dy.data_ptr<float>(), dx.defined() ? dx.data_ptr<float>() : nullptr,
+                       dweight.data_ptr<float>(), dbias.data_ptr<float>(),
+                       geometry::best_simd_level());
     return {dx, dweight, dbias, torch::Tensor(), torch::Tensor()};
   }
 };
@@ -112,7 +109,7 @@ torch::Tensor cheb_conv(const torch::Tensor& x, const torch::Tensor& weight,
   const torch::Tensor xc = x.contiguous(), wc = weight.contiguous(), bc = bias.contiguous();
   const ChebConvDims d = dims(xc, wc);
   torch::Tensor y = torch::empty({d.batch, d.n, d.c_out}, xc.options());
-  cheb_conv_forward(d, csr(laplacian.matrix()), xc.data_ptr<float>(), wc.data_ptr<float>(),
+  cheb_conv_forward(d, csr_view(laplacian.matrix()), xc.data_ptr<float>(), wc.data_ptr<float>(),
                     bc.data_ptr<float>(), elu, y.data_ptr<float>(), nullptr,
                     geometry::best_simd_level());
   return y;

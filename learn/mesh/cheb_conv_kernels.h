@@ -21,6 +21,8 @@
 
 #include <cstdint>
 
+#include <Eigen/SparseCore>
+
 #include "geometry/kernels/svd3x3.h"
 
 namespace arapd::learn {
@@ -34,6 +36,11 @@ struct CsrView {
   const int* inner = nullptr;  // column of each entry
   const float* values = nullptr;
 };
+
+// The view of a compressed row-major float matrix (SparseOperator::Matrix).
+inline CsrView csr_view(const Eigen::SparseMatrix<float, Eigen::RowMajor>& m) {
+  return {m.rows(), m.cols(), m.outerIndexPtr(), m.innerIndexPtr(), m.valuePtr()};
+}
 
 // Sizes of one Chebyshev convolution call.
 struct ChebConvDims {

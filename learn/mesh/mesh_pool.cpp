@@ -6,14 +6,10 @@
 namespace arapd::learn {
 namespace {
 
-CsrView csr(const SparseOperator::Matrix& m) {
-  return {m.rows(), m.cols(), m.outerIndexPtr(), m.innerIndexPtr(), m.valuePtr()};
-}
-
 torch::Tensor pool(const SparseOperator::Matrix& m, const torch::Tensor& x) {
   const torch::Tensor xc = x.contiguous();
   torch::Tensor y = torch::empty({xc.size(0), m.rows(), xc.size(2)}, xc.options());
-  sparse_pool(csr(m), xc.size(0), xc.size(2), xc.data_ptr<float>(), y.data_ptr<float>(),
+  sparse_pool(csr_view(m), xc.size(0), xc.size(2), xc.data_ptr<float>(), y.data_ptr<float>(),
               geometry::best_simd_level());
   return y;
 }
