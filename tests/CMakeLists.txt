@@ -83,4 +83,6 @@ if(ARAPD_BUILD_APPS)
                    --json "${CMAKE_CURRENT_BINARY_DIR}/bench-smoke.json")
   set_tests_properties(apps.bench_quick_json PROPERTIES PASS_REGULAR_EXPRESSION "wrote [1-9][0-9]* rows")
   add_subdirectory(apps)
+  # arapd-report: its reports of the tiny runs above, loaded in headless Chromium.
+  include("${CMAKE_CURRENT_SOURCE_DIR}/apps/report.cmake")
 endif()
