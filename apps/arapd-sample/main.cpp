@@ -5,6 +5,7 @@
 // partial output. Exit codes: 0 success, 2 bad input or usage, 1 other failures.
 #include <algorithm>
 #include <cctype>
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <iomanip>
@@ -39,6 +40,7 @@ struct Args {
   int steps = 5;
   std::string reconstruct;
   bool overwrite = false;
+  bool report = false;  // --report: run arapd-report on the output folder (write_report)
 };
 
 bool is_index(const std::string& text) {
@@ -156,6 +158,30 @@ int run(const Args& args) {
   return 0;
 }
 
+// --report: arapd-report (the program beside this one) on the folder just written, into
+// OUT/report. A separate program, so sampling keeps no dependency on the report's code.
+int write_report(const Args& args) {
+  auto quote = [](const std::string& text) {
+    std::string q = "'";
+    for (char c : text) q += c == '\'' ? std::string("'\\''") : std::string(1, c);
+    return q + "'";
+  };
+  std::error_code error;
+  const fs::path self = fs::read_symlink("/proc/self/exe", error);
+  const std::string program =
+      error ? "arapd-report" : (self.parent_path() / "arapd-report").string();
+  const std::string command = quote(program) + " --run " + quote(args.run) + " --samples " +
+                              quote(args.out) + " --out " +
+                              quote((fs::path(args.out) / "report").string()) + " --overwrite";
+  std::cout << std::flush;  // our lines before the child's
+  const int status = std::system(command.c_str());
+  if (status != 0) {
+    std::cerr << "arapd-sample: the samples are written; arapd-report failed: " << command << "\n";
+    return 1;
+  }
+  return 0;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -195,11 +221,14 @@ int main(int argc, char** argv) {
       ->check(CLI::IsMember({"cpu", "vulkan", "cuda", "auto"}))
       ->capture_default_str();
   app.add_flag("--overwrite", args.overwrite, "replace an existing non-empty --out");
+  app.add_flag("--report", args.report,
+               "also write an HTML report of the shapes into OUT/report (runs arapd-report)");
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
     const int code = app.exit(e);
     return code == 0 ? 0 : 2;
   }
-  return arapd::apps::run_with_exit_codes("arapd-sample: ", [&] { return run(args); });
+  const int code = arapd::apps::run_with_exit_codes("arapd-sample: ", [&] { return run(args); });
+  return code == 0 && args.report ? write_report(args) : code;
 }
