@@ -10,13 +10,15 @@
 #      reconstructs a test shape with its per-vertex error;
 #   4. arapd-eval measures the run: e_r on the test shapes, e_t, d_W, d_n and the r_deform
 #      correlation on 200 generated shapes (the paper's Table 1 metrics; table + JSON);
-#   5. arapd-demo runs every geometry kernel on a shape and two deformations of it.
-# Then it prints where the results are.
+#   5. arapd-demo runs every geometry kernel on a shape and two deformations of it;
+#   6. arapd-report writes an HTML report of all of it (3-D galleries, training curves, the
+#      eval table; docs/report.md), with PNG renders when Chromium is installed.
+# Then it prints where the results are and the path of the report's index.html.
 set -euo pipefail
 root=$(cd "$(dirname "$0")/.." && pwd)
 out="${1:-$root/out/demo}"
 "$root/scripts/install-deps.sh"
-"$root/scripts/build.sh" arapd-demo arapd-data arapd-train arapd-sample arapd-eval
+"$root/scripts/build.sh" arapd-demo arapd-data arapd-train arapd-sample arapd-eval arapd-report
 bin="${ARAPD_BUILD_DIR:-$root/build}/apps"
 mkdir -p "$out"
 for family in human animal; do
@@ -42,6 +44,10 @@ test_shape=$(python3 -c "import json,sys;print(json.load(open(sys.argv[1]))['tes
 "$bin/arapd-sample" --run "$run" --reconstruct "$test_shape" --out "$out/reconstruction" --overwrite
 "$bin/arapd-eval" --run "$run" --samples 200 --et-samples 50 --seed 1 --json "$out/eval.json"
 "$bin/arapd-demo" --out "$out/kernels"
+png=()
+if command -v chromium >/dev/null 2>&1; then png=(--png); fi
+"$bin/arapd-report" --run "$run" --samples "$out/samples" "$out/interpolation" "$out/reconstruction" \
+  --eval "$out/eval.json" --out "$out/report" --overwrite "${png[@]}"
 echo
 echo "results in $out/:"
 echo "  human/, animal/               dataset folders (manifest.json, template.ply, vertices.npy, params.npy, split.json, body model)"
@@ -53,3 +59,6 @@ echo "  interpolation/                6 shapes from training shape 0 to 50 throu
 echo "  reconstruction/               test shape $test_shape, its reconstruction and vertex_error.npy"
 echo "  eval.json                     arapd-eval's metrics (the table above), per-shape values"
 echo "  kernels/                      arapd-demo meshes and summary.json"
+echo "  report/                       the HTML report (open index.html from disk; png/ holds renders when Chromium is installed)"
+echo
+echo "report: $out/report/index.html"

@@ -28,6 +28,9 @@ packages=(
                      # reference BLAS makes a 128-wide MLP step ~5x slower); the OpenMP build
                      # shares LibTorch's thread pool instead of oversubscribing the cores
   libtomlplusplus-dev # learn: TOML training configs
+  libjs-three        # apps: arapd-report's 3-D viewer (three.js r111, classic scripts, copied into reports)
+  libjs-chart.js     # apps: arapd-report's training curves (Chart.js 3)
+  chromium           # apps: arapd-report --png renders and the headless-browser tests of the report
 )
 peers=(python3 python3-scipy python3-skimage python3-pot python3-torch)
 
