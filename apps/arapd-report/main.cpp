@@ -225,6 +225,10 @@ int run(const Args& args) {
   for (const auto& g : galleries)
     for (const auto& c : g["cells"]) shapes += static_cast<int>(c["views"].size());
   for (const std::string& note : notes) std::cerr << "arapd-report: note: " << note << "\n";
+  for (const auto& r : runs)
+    for (const auto& note : r["log_notes"])
+      std::cerr << "arapd-report: note: " << r["path"].get<std::string>() << ": "
+                << note.get<std::string>() << "\n";
   std::cout << "wrote " << (fs::absolute(out) / "index.html").lexically_normal().string() << " ("
             << galleries.size() << " galleries, " << shapes << " shapes, " << payload.bytes() / 1024
             << " KiB of mesh data, " << evals.size() << " eval files, " << doc["missing"].size()

@@ -269,6 +269,21 @@
         ctx.fillStyle = '#666666';
         cell.views.forEach(function (v, k) {
           ctx.fillText(v.spec.label, k * size + 6, size + font * 2.4, size - 12);
+          if (v.spec.error === undefined || !g.spec.colorbar) return;
+          // The colour bar of the error colours, inside the view's own square.
+          var w = Math.round(size * 0.5), h = Math.max(6, Math.round(font * 0.7));
+          var x0 = k * size + size - w - 8, y0 = size - h - 8;
+          var gradient = ctx.createLinearGradient(x0, 0, x0 + w, 0);
+          RAMP.forEach(function (stop) {
+            gradient.addColorStop(stop[0], 'rgb(' + stop[1].map(function (c) { return Math.round(255 * c); }).join(',') + ')');
+          });
+          ctx.fillStyle = gradient;
+          ctx.fillRect(x0, y0, w, h);
+          ctx.fillStyle = '#444444';
+          ctx.fillText('0', x0, y0 - 4);
+          var top = fmt(g.spec.colorbar.max, 1) + ' ' + g.spec.colorbar.unit;
+          ctx.fillText(top, x0 + w - ctx.measureText(top).width, y0 - 4);
+          ctx.fillStyle = '#666666';
         });
         lines.push(g.id + '_' + pad3(i) + '.png ' + canvas.toDataURL('image/png'));
         thumbs.push({ gallery: g, canvas: canvas });
