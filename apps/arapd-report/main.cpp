@@ -171,7 +171,10 @@ int run(const Args& args) {
         report::read_sample_gallery(folder, dataset, payload, args.gallery, notes);
     const std::string summary_run = gallery["summary"].value("run", "");
     std::error_code error;
-    if (!summary_run.empty() && !fs::equivalent(summary_run, args.run, error))
+    // A relative path in summary.json is relative to where arapd-sample ran: compare only
+    // when it resolves here.
+    if (!summary_run.empty() && fs::exists(summary_run, error) &&
+        !fs::equivalent(summary_run, args.run, error))
       notes.push_back("'" + folder + "' was sampled from the run '" + summary_run + "', not --run");
     galleries.push_back(std::move(gallery));
   }

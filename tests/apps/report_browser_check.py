@@ -47,8 +47,9 @@ class Browser:
                 "--enable-unsafe-swiftshader", "--remote-debugging-pipe", "--no-first-run",
                 "--no-default-browser-check", "--disable-extensions", "--mute-audio",
                 "--hide-scrollbars", "--user-data-dir=" + self.profile, "about:blank"]
-        if os.geteuid() == 0:
-            args.insert(1, "--no-sandbox")  # Chromium refuses its sandbox as root
+        # Chromium refuses its sandbox as root, and containers often lack the user namespaces it
+        # needs; the page loaded is the test's own report.
+        args.insert(1, "--no-sandbox")
         self.proc = subprocess.Popen(args, preexec_fn=wire, close_fds=False,
                                      stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
         os.close(to_child)

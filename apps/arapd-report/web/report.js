@@ -625,6 +625,10 @@
     var foot = document.getElementById('status');
     foot.textContent = status.galleries + ' galleries, ' + status.views + ' shapes, ' + status.charts + ' charts, ' +
       status.missing + ' sections missing · three.js r' + THREE.REVISION + ', Chart.js ' + Chart.version;
+    if (status.errors.length) {
+      foot.textContent += ' · errors: ' + status.errors.join('; ');
+      foot.className = 'bad';
+    }
     status.ready = true;
     frame();
   }
