@@ -14,6 +14,7 @@
 #include <CLI/CLI.hpp>
 
 #include "apps/exit_codes.h"
+#include "apps/number_checks.h"
 
 #include "commands.h"
 #include "geometry/core/error.h"
@@ -44,10 +45,10 @@ int main(int argc, char** argv) {
       ->required()
       ->check(CLI::IsMember({"human", "animal"}));
   make_cmd->add_option("--count", make.count, "number of shapes")
-      ->check(CLI::PositiveNumber)
+      ->check(arapd::apps::kPositive)
       ->capture_default_str();
   make_cmd->add_option("--vertices", make.vertices, "template vertex count (6890: SMPL scale)")
-      ->check(CLI::PositiveNumber)
+      ->check(arapd::apps::kPositive)
       ->capture_default_str();
   make_cmd->add_option("--seed", make.seed, "seed of every random choice")->capture_default_str();
   make_cmd->add_option("--out", make.out, "dataset folder to write")->required();
@@ -61,12 +62,12 @@ int main(int argc, char** argv) {
                        "human only: BVH clip giving the skeleton and the frames (default: CMU "
                        "01_01.bvh from assimp-testmodels)");
   make_cmd->add_option("--height", make.height, "standing height of the template, metres")
-      ->check(CLI::PositiveNumber)
+      ->check(arapd::apps::kPositive)
       ->capture_default_str();
   make_cmd
       ->add_option("--shape-sigma", make.shape_sigma,
                    "std-dev of the shape parameters (clipped at 3 sigma)")
-      ->check(CLI::NonNegativeNumber)
+      ->check(arapd::apps::kNonNegative)
       ->capture_default_str();
   make_cmd->add_option("--test-fraction", make.test_fraction, "share of test shapes, [0, 1)")
       ->check(CLI::Range(0.0, 1.0))
@@ -95,7 +96,7 @@ int main(int argc, char** argv) {
       "--normalize-height", normalize_height,
       "scale so the mean height along --up-axis is this (units become m); default: keep the "
       "source units");
-  normalize_opt->check(CLI::PositiveNumber);
+  normalize_opt->check(arapd::apps::kPositive);
   import_cmd->add_option("--up-axis", import.up_axis, "axis of the height: x, y or z")
       ->check(CLI::IsMember({"x", "y", "z"}))
       ->capture_default_str();
@@ -110,13 +111,13 @@ int main(int argc, char** argv) {
   import_cmd
       ->add_option("--weld-tolerance", import.weld_tolerance,
                    "md2: weld corners equal to this cell size in every frame (0: exactly equal)")
-      ->check(CLI::NonNegativeNumber)
+      ->check(arapd::apps::kNonNegative)
       ->capture_default_str();
   import_cmd
       ->add_option("--points", import.points,
                    "points: keep a seeded subset of this many points per cloud (0: every cloud "
                    "must have the same count)")
-      ->check(CLI::NonNegativeNumber)
+      ->check(arapd::apps::kNonNegative)
       ->capture_default_str();
   import_cmd->add_flag("--overwrite", import.overwrite, "replace an existing non-empty --out");
 
@@ -129,12 +130,12 @@ int main(int argc, char** argv) {
   points_cmd->add_option("--in", points.in, "mesh dataset folder")->required();
   points_cmd->add_option("--out", points.out, "points dataset folder to write")->required();
   points_cmd->add_option("--points", points.points, "samples per shape")
-      ->check(CLI::PositiveNumber)
+      ->check(arapd::apps::kPositive)
       ->capture_default_str();
   points_cmd
       ->add_option("--noise", points.noise,
                    "std-dev of Gaussian noise per axis, in the data's units")
-      ->check(CLI::NonNegativeNumber)
+      ->check(arapd::apps::kNonNegative)
       ->capture_default_str();
   points_cmd->add_flag("--partial", points.partial,
                        "keep only the side visible from a random viewpoint per shape");

@@ -21,6 +21,7 @@
 #include <Eigen/Geometry>
 
 #include "geometry/core/error.h"
+#include "geometry/core/file_util.h"
 #include "geometry/io/write_mesh.h"
 #include "geometry/kernels/arap_energy.h"
 #include "geometry/kernels/arap_hessian.h"
@@ -131,13 +132,7 @@ g::ScalarGrid torus_grid(int res, double R, double r) {
 }
 
 void write_text_atomically(const fs::path& path, const std::string& text) {
-  const fs::path tmp = path.string() + ".tmp";
-  {
-    std::ofstream out(tmp);
-    out << text;
-    if (!out) throw std::runtime_error("cannot write '" + tmp.string() + "'");
-  }
-  fs::rename(tmp, path);
+  arapd::geometry::write_file_atomically(path.string(), text);
 }
 
 }  // namespace

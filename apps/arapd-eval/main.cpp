@@ -3,7 +3,11 @@
 // with e_t. A thin layer over arapd::learn::evaluate (learn/evaluation/evaluate.h;
 // docs/evaluation.md). The table goes to stdout, progress lines to stderr, --json is written to a
 // temporary name and renamed. Exit codes: 0 success, 2 bad input or usage, 1 other failures.
-#include <fstream>
+#include <unistd.h>
+
+#include <cerrno>
+#include <cstring>
+#include <filesystem>
 #include <iostream>
 #include <string>
 #include <vector>
@@ -12,13 +16,16 @@
 
 #include "apps/backend_option.h"
 #include "apps/exit_codes.h"
+#include "apps/number_checks.h"
 
 #include "geometry/core/error.h"
 #include "geometry/core/file_util.h"
 #include "learn/evaluation/evaluate.h"
 #include "learn/evaluation/report.h"
+#include "learn/stages/model.h"
 
 namespace {
+namespace fs = std::filesystem;
 using arapd::geometry::InputError;
 
 struct Args {
@@ -27,7 +34,30 @@ struct Args {
   std::string json;
 };
 
+// Everything the evaluation needs that can be checked cheaply, before minutes of work: every
+// run folder and its checkpoint, the --data folder, and that the --json target can be written.
+void check_before_work(const Args& args) {
+  arapd::learn::TrainedModel::check_run(args.options.run_dir, args.options.checkpoint);
+  for (const std::string& other : args.compare)
+    arapd::learn::TrainedModel::check_run(other, args.options.checkpoint);
+  const std::string& data = args.options.data_dir;
+  if (!data.empty() && !fs::is_regular_file(fs::path(data) / "manifest.json"))
+    throw InputError("--data '" + data + "': not a dataset folder (no manifest.json)");
+  if (!args.json.empty()) {
+    const fs::path target(args.json);
+    if (fs::is_directory(target)) throw InputError("--json '" + args.json + "' is a folder");
+    const fs::path folder = target.has_parent_path() ? target.parent_path() : fs::path(".");
+    if (!fs::is_directory(folder))
+      throw InputError("--json '" + args.json + "': the folder '" + folder.string() +
+                       "' does not exist");
+    if (::access(folder.c_str(), W_OK) != 0)
+      throw InputError("--json '" + args.json + "': cannot write in '" + folder.string() +
+                       "': " + std::strerror(errno));
+  }
+}
+
 int run(Args& args) {
+  check_before_work(args);
   args.options.progress = &std::cerr;
   std::vector<arapd::learn::Evaluation> evaluations;
   evaluations.push_back(arapd::learn::evaluate(args.options));
@@ -39,11 +69,7 @@ int run(Args& args) {
   std::cout << arapd::learn::format_table(evaluations);
   if (!args.json.empty()) {
     const std::string text = arapd::learn::evaluation_json(evaluations, args.options);
-    arapd::geometry::detail::write_atomically(args.json, [&text](const std::string& path) {
-      std::ofstream out(path);
-      out << text;
-      return static_cast<bool>(out);
-    });
+    arapd::geometry::write_file_atomically(args.json, text);
     std::cout << "wrote " << args.json << "\n";
   }
   return 0;
@@ -73,26 +99,26 @@ int main(int argc, char** argv) {
   app.add_option("--run", o.run_dir, "run folder written by arapd-train")->required();
   app.add_option("--data", o.data_dir, "dataset folder (default: the run's, from run.json)");
   app.add_option("--samples", o.samples, "N generated shapes for d_W and d_n")
-      ->check(CLI::PositiveNumber)
+      ->check(arapd::apps::kPositive)
       ->capture_default_str();
   app.add_option("--et-samples", o.et_samples,
                  "K: e_t and corr on the first K samples (default min(N, 200): fits are "
                  "CPU-heavy)")
-      ->check(CLI::NonNegativeNumber);
+      ->check(arapd::apps::kNonNegative);
   app.add_option("--seed", o.seed, "sampler seed")->capture_default_str();
   app.add_option("--checkpoint", o.checkpoint,
                  "checkpoint name in RUN/checkpoints without .pt (default: final, else stage1)");
   app.add_option("--sampler-steps", o.sampler_steps,
                  "Heun steps of the EDM sampler (0: the run's config)")
-      ->check(CLI::NonNegativeNumber)
+      ->check(arapd::apps::kNonNegative)
       ->capture_default_str();
   app.add_option("--opt-iterations", o.optimize_iterations,
                  "e_r opt: Adam steps per test code (0: skip)")
-      ->check(CLI::NonNegativeNumber)
+      ->check(arapd::apps::kNonNegative)
       ->capture_default_str();
   app.add_option("--opt-lr", o.optimize_lr,
                  "e_r opt: Adam rate in units of the training codes' standard deviation")
-      ->check(CLI::PositiveNumber)
+      ->check(arapd::apps::kPositive)
       ->capture_default_str();
   std::string et_lambda = "1e-4";
   app.add_option("--et-lambda", et_lambda,
@@ -101,7 +127,7 @@ int main(int argc, char** argv) {
                  "regularizer at the solution; stops half-way, docs/evaluation.md)")
       ->capture_default_str();
   app.add_option("--threads", o.threads, "e_t: threads fitting shapes in parallel (0: all)")
-      ->check(CLI::NonNegativeNumber)
+      ->check(arapd::apps::kNonNegative)
       ->capture_default_str();
   arapd::apps::add_backend_option(app, o.gpu_backend,
                                   "cpu | vulkan | cuda | auto (kernels and networks)");

@@ -25,7 +25,9 @@
 #include "apps/arapd-report/png_render.h"
 #include "apps/arapd-report/web_assets.h"
 #include "apps/exit_codes.h"
+#include "apps/number_checks.h"
 #include "geometry/core/error.h"
+#include "geometry/core/file_util.h"
 
 namespace {
 namespace fs = std::filesystem;
@@ -114,9 +116,7 @@ std::string now_text() {
 }
 
 void write_file(const fs::path& path, const std::string& text) {
-  std::ofstream out(path, std::ios::binary);
-  out << text;
-  if (!out) throw std::runtime_error("cannot write " + path.string());
+  arapd::geometry::write_file_atomically(path.string(), text);
 }
 
 void copy_vendored(const Args& args, const fs::path& into) {
@@ -126,14 +126,14 @@ void copy_vendored(const Args& args, const fs::path& into) {
     if (!fs::is_regular_file(from))
       throw std::runtime_error(from.string() + " is missing: install Debian's " + v.package +
                                " (scripts/install-deps.sh) or name its folder with --js-dir");
-    fs::copy_file(from, into / v.to, fs::copy_options::overwrite_existing);
+    write_file(into / v.to, arapd::geometry::read_file_bytes(from.string()));
   }
   // The licences travel with the copies.
   for (const char* package : {"libjs-three", "libjs-chart.js"}) {
     const fs::path copyright = fs::path("/usr/share/doc") / package / "copyright";
     if (fs::is_regular_file(copyright))
-      fs::copy_file(copyright, into / "vendor" / (std::string(package) + ".copyright"),
-                    fs::copy_options::overwrite_existing);
+      write_file(into / "vendor" / (std::string(package) + ".copyright"),
+                 arapd::geometry::read_file_bytes(copyright.string()));
   }
 }
 
@@ -221,7 +221,8 @@ int run(const Args& args) {
     if (fs::exists(out)) fs::remove_all(out);
     fs::rename(temporary, out);
   } catch (...) {
-    fs::remove_all(temporary);
+    std::error_code ignored;
+    fs::remove_all(temporary, ignored);
     throw;
   }
   int shapes = 0;
@@ -265,7 +266,7 @@ int main(int argc, char** argv) {
   app.add_option("--title", args.title, "page title (default: arapd report: <run name>)");
   app.add_option("--max-items", args.gallery.max_items,
                  "shapes read per sample folder, the first by name (0: all)")
-      ->check(CLI::NonNegativeNumber)
+      ->check(arapd::apps::kNonNegative)
       ->capture_default_str();
   app.add_flag("--png", args.png,
                "also render every gallery item, a contact sheet and the curves as PNG (png/), "

@@ -9,7 +9,10 @@
 #include <fstream>
 #include <sstream>
 #include <stdexcept>
+#include <string_view>
 #include <vector>
+
+#include "geometry/core/file_util.h"
 
 namespace arapd::apps::report {
 namespace fs = std::filesystem;
@@ -157,9 +160,9 @@ int render_pngs(const fs::path& dir, const PngOptions& options) {
     if (!safe_name(name) || data.rfind(prefix, 0) != 0)
       throw std::runtime_error("the report page listed an unexpected PNG entry '" + name + "'");
     const std::vector<unsigned char> bytes = decode_base64(data.substr(prefix.size()));
-    std::ofstream out(dir / "png" / name, std::ios::binary);
-    out.write(reinterpret_cast<const char*>(bytes.data()), std::streamsize(bytes.size()));
-    if (!out) throw std::runtime_error("cannot write " + (dir / "png" / name).string());
+    geometry::write_file_atomically(
+        (dir / "png" / name).string(),
+        std::string_view(reinterpret_cast<const char*>(bytes.data()), bytes.size()));
     ++written;
   }
   if (written == 0) throw std::runtime_error(browser + " rendered the report but listed no PNG");

@@ -7,7 +7,6 @@
 #include <cctype>
 #include <cstdlib>
 #include <filesystem>
-#include <fstream>
 #include <iomanip>
 #include <iostream>
 #include <sstream>
@@ -19,9 +18,11 @@
 #include <nlohmann/json.hpp>
 #include "apps/backend_option.h"
 #include "apps/exit_codes.h"
+#include "apps/number_checks.h"
 
 #include "geometry/collection/shape_collection.h"
 #include "geometry/core/error.h"
+#include "geometry/core/file_util.h"
 #include "geometry/io/npy.h"
 #include "geometry/io/read_mesh.h"
 #include "geometry/io/write_mesh.h"
@@ -50,10 +51,19 @@ bool is_index(const std::string& text) {
                                       [](unsigned char c) { return std::isdigit(c) != 0; });
 }
 
+// "-1", "+3": meant as an index, not a file name.
+bool is_signed_index(const std::string& text) {
+  return text.size() > 1 && (text[0] == '-' || text[0] == '+') && is_index(text.substr(1));
+}
+
 // A shape by index into the run's dataset (or --data), or a mesh file with the template's
 // vertex count.
 MatrixX3d load_shape(const std::string& which, const Args& args, arapd::learn::TrainedModel& model,
                      const arapd::geometry::ShapeCollection* data) {
+  if (is_signed_index(which))
+    throw InputError("shape index " + which +
+                     ": expected an index 0, 1, ... into the dataset or a "
+                     "mesh file");
   if (is_index(which)) {
     if (!data)
       throw InputError("shape " + which +
@@ -92,6 +102,9 @@ int run(const Args& args) {
   if (fs::exists(out) && !args.overwrite && !(fs::is_directory(out) && fs::is_empty(out)))
     throw InputError("--out '" + args.out + "' exists and is not empty (use --overwrite)");
   arapd::learn::TrainedModel model = arapd::learn::TrainedModel::load(args.run, args.gpu_backend);
+  std::cout << "model: " << model.checkpoint_path();
+  if (!model.checkpoint_note().empty()) std::cout << " (" << model.checkpoint_note() << ")";
+  std::cout << "\n";
   std::unique_ptr<arapd::geometry::ShapeCollection> data;
   const std::string data_dir = !args.data.empty() ? args.data : model.data_dir();
   const bool needs_data = (args.interpolate.size() == 2 &&
@@ -106,7 +119,7 @@ int run(const Args& args) {
   const fs::path temporary = parent / ("." + out.filename().string() + ".tmp-arapd-sample");
   fs::remove_all(temporary);
   fs::create_directories(temporary);
-  nlohmann::json summary = {{"run", args.run}};
+  nlohmann::json summary = {{"run", args.run}, {"checkpoint", model.checkpoint_path()}};
   try {
     const arapd::geometry::TriMesh& tmpl = model.template_mesh();
     if (!args.interpolate.empty()) {
@@ -149,11 +162,13 @@ int run(const Args& args) {
       summary["seed"] = args.seed;
       std::cout << "wrote " << args.n << " random shapes";
     }
-    std::ofstream(temporary / "summary.json") << summary.dump(2) << "\n";
+    arapd::geometry::write_file_atomically((temporary / "summary.json").string(),
+                                           summary.dump(2) + "\n");
     if (fs::exists(out)) fs::remove_all(out);
     fs::rename(temporary, out);
   } catch (...) {
-    fs::remove_all(temporary);
+    std::error_code ignored;
+    fs::remove_all(temporary, ignored);
     throw;
   }
   std::cout << " to " << out.string() << "\n";
@@ -200,12 +215,12 @@ int main(int argc, char** argv) {
       ->required();
   app.add_option("--out", args.out, "output folder")->required();
   app.add_option("--n", args.n, "random mode: number of shapes")
-      ->check(CLI::PositiveNumber)
+      ->check(arapd::apps::kPositive)
       ->capture_default_str();
   app.add_option("--seed", args.seed, "random mode: sampler seed")->capture_default_str();
   app.add_option("--sampler-steps", args.sampler_steps,
                  "Heun steps of the EDM sampler (0: the run's config)")
-      ->check(CLI::NonNegativeNumber)
+      ->check(arapd::apps::kNonNegative)
       ->capture_default_str();
   auto* interpolate = app.add_option("--interpolate", args.interpolate,
                                      "two shapes A B (index or mesh file) to interpolate")

@@ -14,6 +14,7 @@
 
 #include "geometry/body/body_family_internal.h"
 #include "geometry/core/error.h"
+#include "geometry/core/file_util.h"
 #include "geometry/io/npy.h"
 #include "geometry/io/read_mesh.h"
 
@@ -219,14 +220,7 @@ void write_body_family(const std::string& dir, const ShapeCollection& collection
   w.overwrite = overwrite;
   w.write_extra_files = [&](const std::string& temp) {
     const std::filesystem::path d(temp);
-    {
-      std::ofstream out(d / kBodyModelFile, std::ios::binary);
-      out << text;
-      if (!out.flush()) {
-        throw std::runtime_error("write_body_family: cannot write " +
-                                 (d / kBodyModelFile).string());
-      }
-    }
+    write_file_atomically((d / kBodyModelFile).string(), text);
     write_npy((d / kSkinJointsFile).string(), make_npy_array<std::int32_t>({V, 4}, joints.data()));
     write_npy((d / kSkinWeightsFile).string(),
               make_npy_array<double>({V, 4}, model.weights.weight.data()));

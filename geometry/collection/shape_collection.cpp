@@ -23,6 +23,7 @@
 #include "geometry/io/npy.h"
 #include "geometry/io/read_mesh.h"
 #include "geometry/io/write_mesh.h"
+#include "geometry/mesh/validate_mesh.h"
 
 namespace arapd::geometry {
 namespace {
@@ -234,10 +235,7 @@ json parse_json_file(const std::string& path) {
 }
 
 void write_text_file(const std::string& path, const std::string& text) {
-  std::ofstream out(path, std::ios::binary | std::ios::trunc);
-  out << text;
-  out.close();
-  if (!out) throw std::runtime_error("write_shape_collection: cannot write '" + path + "'");
+  write_file_atomically(path, text);
 }
 
 // An (S, n, 3) float32 array of a dataset folder (no silent conversion from other dtypes: the
@@ -378,6 +376,10 @@ void validate_shape_collection(const ShapeCollection& c, const std::string& cont
       throw InputError(ctx + "normals are only stored for kind 'points' (" + kNormals +
                        "); mesh normals follow from template.ply");
     }
+    // The one mesh validation (validate_mesh's defaults) for every path into and out of a
+    // collection: import, arapd-data validate and training refuse the same templates (zero-area
+    // or repeated-vertex faces, non-manifold edges).
+    validate_mesh(t).throw_if_errors(ctx + kTemplate);
   } else {
     if (c.template_mesh.V.rows() != 0 || c.template_mesh.F.rows() != 0) {
       throw InputError(ctx + "kind 'points' has no template mesh; template_mesh must be empty");

@@ -1,5 +1,6 @@
 #pragma once
-// Errors raised on bad input. Messages name the file, field or shape and what was expected.
+// Errors raised on bad input and failed output. Messages name the file, field or shape and what
+// was expected (or, for output, the system's reason).
 
 #include <stdexcept>
 #include <string>
@@ -10,6 +11,14 @@ namespace arapd::geometry {
 class InputError : public std::runtime_error {
  public:
   explicit InputError(const std::string& what) : std::runtime_error(what) {}
+};
+
+// An output that could not be written whole: a full disk, a read-only folder, no permission.
+// The message names the file and the system's reason ("No space left on device"). Programs exit
+// 1 on it (DESIGN.md section 6) and leave no partial file behind.
+class OutputError : public std::runtime_error {
+ public:
+  explicit OutputError(const std::string& what) : std::runtime_error(what) {}
 };
 
 }  // namespace arapd::geometry

@@ -391,13 +391,9 @@ void write_npy(const std::string& path, const NpyArray& array) {
     head.push_back(static_cast<char>((length >> (8 * i)) & 0xff));
   }
   head += header;
-  detail::write_atomically(path, [&](const std::string& tmp) {
-    std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
-    if (!out) return false;
+  write_file_atomically(path, [&](std::ostream& out) {
     out.write(head.data(), static_cast<std::streamsize>(head.size()));
     out.write(array.bytes.data(), static_cast<std::streamsize>(array.bytes.size()));
-    out.close();
-    return static_cast<bool>(out);
   });
 }
 

@@ -62,8 +62,8 @@ NpyArray make_npy_array(std::vector<std::int64_t> shape, const T* values);
 NpyArray read_npy(const std::string& path);
 
 // Writes array to path atomically (temporary file + rename). Throws InputError when
-// array.bytes does not match shape and dtype, std::runtime_error when the file cannot be
-// written.
+// array.bytes does not match shape and dtype, OutputError (naming the reason) when the file cannot
+// be written.
 void write_npy(const std::string& path, const NpyArray& array);
 
 // Reads an (S, n, 3) stack of points. float32 is taken as is, float64 is rounded to float32;

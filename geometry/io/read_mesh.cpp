@@ -18,10 +18,11 @@ namespace {
 struct DeclaredCounts {
   long vertices = -1;
   long faces = -1;
+  bool from_header = true;  // false for OBJ: counted from its "v" and "f" lines
 };
 
-// Element counts an OFF or PLY header declares, to detect truncated files (OpenMesh reads what
-// is there and may not complain).
+// Element counts an OFF or PLY header declares, or OBJ's "v" and "f" lines count, to detect
+// truncated files and faces OpenMesh drops without a word (a face repeating a vertex index).
 std::optional<DeclaredCounts> declared_counts(const std::string& path, const std::string& ext) {
   std::ifstream in(path, std::ios::binary);
   std::string line;
@@ -56,6 +57,16 @@ std::optional<DeclaredCounts> declared_counts(const std::string& path, const std
       }
     }
     return std::nullopt;
+  }
+  if (ext == ".obj") {
+    c.vertices = c.faces = 0;
+    c.from_header = false;
+    while (std::getline(in, line)) {
+      if (line.empty() || (line.size() > 1 && line[1] != ' ' && line[1] != '\t')) continue;
+      if (line[0] == 'v') ++c.vertices;
+      if (line[0] == 'f') ++c.faces;  // a polygon becomes at least one triangle
+    }
+    return c;
   }
   return std::nullopt;
 }
@@ -118,7 +129,7 @@ TriMesh read_mesh(const std::string& path) {
   }
   detail::require_nonempty_file("read_mesh", path);
   const std::optional<DeclaredCounts> declared = declared_counts(path, ext);
-  if (declared) reject_implausible_counts(path, *declared);
+  if (declared && declared->from_header) reject_implausible_counts(path, *declared);
   reject_non_finite_tokens(path, ext);
   detail::OmMesh om;
   OpenMesh::IO::Options opt;
@@ -143,18 +154,24 @@ TriMesh read_mesh(const std::string& path) {
   }
   if (!errors.empty()) {
     // The importer drops faces with invalid or repeated indices and reports it here.
-    throw InputError("read_mesh: '" + path + "' has faces that could not be read: " + errors);
+    throw InputError("read_mesh: '" + path +
+                     "' has faces that could not be read (a face repeating a vertex index, or an "
+                     "index out of range): " +
+                     errors);
   }
   if (declared) {
     if (declared->vertices >= 0 && declared->vertices != static_cast<long>(om.n_vertices())) {
-      throw InputError("read_mesh: '" + path + "' declares " + std::to_string(declared->vertices) +
-                       " vertices but " + std::to_string(om.n_vertices()) +
-                       " were read (truncated file?)");
+      throw InputError("read_mesh: '" + path + "' " +
+                       (declared->from_header ? "declares " : "has ") +
+                       std::to_string(declared->vertices) + " vertices but " +
+                       std::to_string(om.n_vertices()) + " were read (truncated file?)");
     }
     if (declared->faces >= 0 && static_cast<long>(om.n_faces()) < declared->faces) {
-      throw InputError("read_mesh: '" + path + "' declares " + std::to_string(declared->faces) +
-                       " faces but " + std::to_string(om.n_faces()) +
-                       " were read (truncated file?)");
+      throw InputError(
+          "read_mesh: '" + path + "' " + (declared->from_header ? "declares " : "has ") +
+          std::to_string(declared->faces) + " faces but " + std::to_string(om.n_faces()) +
+          " could be read: a face repeating a vertex index, or a truncated file; "
+          "expected triangles of three distinct vertices");
     }
   }
   TriMesh mesh;

@@ -1,5 +1,6 @@
 #include "geometry/io/write_mesh.h"
 
+#include <ostream>
 #include <string>
 
 #include "geometry/core/error.h"
@@ -42,9 +43,10 @@ void write_mesh(const std::string& path, const TriMesh& mesh, const WriteMeshOpt
   }
   OpenMesh::IO::Options opt;
   if (options.binary && ext == ".ply") opt += OpenMesh::IO::Options::Binary;
-  detail::write_atomically(path, [&](const std::string& tmp) {
+  write_file_atomically(path, [&](std::ostream& out) {
     detail::OpenMeshErrorCapture capture;
-    return OpenMesh::IO::write_mesh(om, tmp, opt, options.precision);
+    if (!OpenMesh::IO::write_mesh(om, out, ext, opt, options.precision))
+      throw OutputError("write_mesh: OpenMesh could not write '" + path + "'");
   });
 }
 

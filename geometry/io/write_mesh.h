@@ -16,7 +16,7 @@ struct WriteMeshOptions {
 // Writes mesh to path; the format comes from the extension (.obj, .ply, .off). The file is
 // written under a temporary name in the same folder and renamed, so a failure leaves no partial
 // file. Throws InputError for NaN/Inf coordinates or out-of-range indices (nothing is written),
-// std::runtime_error when the file cannot be written.
+// OutputError naming the reason (a full disk, a read-only folder) when the file cannot be written.
 void write_mesh(const std::string& path, const TriMesh& mesh, const WriteMeshOptions& options = {});
 
 }  // namespace arapd::geometry

@@ -24,15 +24,13 @@ void write_point_set(const std::string& path, const PointSet& points, int precis
     throw InputError("write_point_set: '" + path + "': NaN/Inf values; nothing written");
   }
   if (ext == ".xyz") {
-    detail::write_atomically(path, [&](const std::string& tmp) {
-      std::ofstream out(tmp);
+    write_file_atomically(path, [&](std::ostream& out) {
       out << std::setprecision(precision);
       for (Eigen::Index i = 0; i < points.P.rows(); ++i) {
         out << points.P(i, 0) << ' ' << points.P(i, 1) << ' ' << points.P(i, 2);
         if (normals) out << ' ' << points.N(i, 0) << ' ' << points.N(i, 1) << ' ' << points.N(i, 2);
         out << '\n';
       }
-      return static_cast<bool>(out);
     });
     return;
   }
@@ -47,9 +45,10 @@ void write_point_set(const std::string& path, const PointSet& points, int precis
   }
   OpenMesh::IO::Options opt;
   if (normals) opt += OpenMesh::IO::Options::VertexNormal;
-  detail::write_atomically(path, [&](const std::string& tmp) {
+  write_file_atomically(path, [&](std::ostream& out) {
     detail::OpenMeshErrorCapture capture;
-    return OpenMesh::IO::write_mesh(om, tmp, opt, precision);
+    if (!OpenMesh::IO::write_mesh(om, out, ext, opt, precision))
+      throw OutputError("write_point_set: OpenMesh could not write '" + path + "'");
   });
 }
 

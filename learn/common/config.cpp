@@ -46,6 +46,10 @@ std::string in_quotes(std::string_view s) {
 // reported at its name, not its value); just the source where toml++ has no position.
 template <class Located>
 std::string where(const std::string& source, const Located& located) {
+  // A value given by --set carries the override as its source ("override 'a.b=c'"): blame that,
+  // not the config file.
+  const auto& origin = located.source().path;
+  if (origin && origin->rfind("override '", 0) == 0) return *origin;
   const toml::source_position& p = located.source().begin;
   if (!p) return source;
   return source + ":" + std::to_string(p.line) + ":" + std::to_string(p.column);
@@ -498,7 +502,8 @@ void apply_override(toml::table& root, const std::string& override_text) {
     throw InputError(label + ": " + section + " is not a section");
   }
   if (!existing) root.insert(section, toml::table{});
-  root[section].as_table()->insert_or_assign(field, *parsed.get("v"));
+  // Moved, not copied: toml++ keeps a node's source (the override's label) only on a move.
+  root[section].as_table()->insert_or_assign(field, std::move(*parsed.get("v")));
 }
 
 }  // namespace

@@ -39,9 +39,13 @@ void JsonLog::write(const nlohmann::json& record) {
     throw std::invalid_argument("JsonLog::write: a log record must be a JSON object, got " +
                                 std::string(record.type_name()));
   }
+  errno = 0;
   out_ << record.dump(-1, ' ', false, nlohmann::json::error_handler_t::replace) << '\n'
        << std::flush;
-  if (!out_) throw std::runtime_error(path_ + ": cannot write to the log file");
+  if (!out_) {
+    const std::string reason = errno != 0 ? std::strerror(errno) : "unknown error";
+    throw geometry::OutputError("cannot write '" + path_ + "' (the log file): " + reason);
+  }
 }
 
 }  // namespace arapd::learn

@@ -23,7 +23,7 @@ class JsonLog {
 
   // Appends `record` (a JSON object) as one line and flushes it. Strings that are not valid
   // UTF-8 are written with U+FFFD in place of the bad bytes rather than losing the record.
-  // Throws std::invalid_argument for a non-object and std::runtime_error naming the file when
+  // Throws std::invalid_argument for a non-object and geometry::OutputError naming the file when
   // the write fails (a full disk).
   void write(const nlohmann::json& record);
 

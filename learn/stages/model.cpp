@@ -3,12 +3,11 @@
 #include <ATen/CPUGeneratorImpl.h>
 
 #include <filesystem>
-#include <fstream>
-#include <sstream>
 
 #include <nlohmann/json.hpp>
 
 #include "geometry/core/error.h"
+#include "geometry/core/file_util.h"
 #include "learn/common/placement.h"
 #include "learn/common/tensor_convert.h"
 #include "learn/common/torch_threads.h"
@@ -21,6 +20,7 @@ namespace fs = std::filesystem;
 struct TrainedModel::State {
   RunState stage;
   std::string data_dir;
+  std::string checkpoint_path, checkpoint_note;
 };
 
 TrainedModel::TrainedModel(std::unique_ptr<State> state) : state_(std::move(state)) {}
@@ -33,11 +33,10 @@ TrainedModel TrainedModel::load(const std::string& run_dir, gpu::BackendKind gpu
   return load(run_dir, decide_placement(gpu_backend), checkpoint_name);
 }
 
-TrainedModel TrainedModel::load(const std::string& run_dir, const Placement& placement,
-                                const std::string& checkpoint_name) {
+std::string TrainedModel::check_run(const std::string& run_dir,
+                                    const std::string& checkpoint_name) {
   const fs::path root(run_dir);
-  const fs::path config_path = root / "config.toml";
-  if (!fs::is_regular_file(config_path))
+  if (!fs::is_regular_file(root / "config.toml"))
     throw geometry::InputError("--run '" + run_dir + "': no config.toml (not a run folder)");
   fs::path checkpoint = root / "checkpoints" / (checkpoint_name + ".pt");
   if (checkpoint_name.empty()) {
@@ -50,6 +49,17 @@ TrainedModel TrainedModel::load(const std::string& run_dir, const Placement& pla
         (checkpoint_name.empty() || checkpoint_name == "stage1"
              ? " (Stage I has not finished; resume it with arapd-train --resume)"
              : " (no checkpoint of that name)"));
+  return checkpoint.string();
+}
+
+TrainedModel TrainedModel::load(const std::string& run_dir, const Placement& placement,
+                                const std::string& checkpoint_name) {
+  const fs::path root(run_dir);
+  const fs::path config_path = root / "config.toml";
+  const fs::path checkpoint = check_run(run_dir, checkpoint_name);
+  const std::string note = checkpoint_name.empty() && checkpoint.filename() == "stage1.pt"
+                               ? "final.pt absent (no finished --stage all): the Stage I model"
+                               : "";
   const Config config = read_config(config_path.string());
   const torch::Device& device = placement.network;
   set_torch_threads(config.run.threads);
@@ -57,11 +67,17 @@ TrainedModel TrainedModel::load(const std::string& run_dir, const Placement& pla
   state->stage = load_checkpoint(checkpoint.string(), config, device);
   state->stage.autoencoder->eval();
   state->stage.denoiser_ema->eval();
-  std::ifstream info_file(root / "run.json");
-  if (info_file) {
-    std::stringstream text;
-    text << info_file.rdbuf();
-    state->data_dir = nlohmann::json::parse(text.str()).value("data", "");
+  state->checkpoint_path = checkpoint.string();
+  state->checkpoint_note = note;
+  const fs::path info_path = root / "run.json";
+  if (fs::is_regular_file(info_path)) {
+    try {
+      const nlohmann::json info = nlohmann::json::parse(geometry::read_file_bytes(info_path));
+      state->data_dir = info.value("data", "");
+    } catch (const nlohmann::json::exception& e) {
+      throw geometry::InputError("'" + info_path.string() + "' is not a valid run.json (" +
+                                 e.what() + ")");
+    }
   }
   return TrainedModel(std::move(state));
 }
@@ -80,6 +96,14 @@ std::int64_t TrainedModel::num_vertices() const {
 
 const std::string& TrainedModel::data_dir() const {
   return state_->data_dir;
+}
+
+const std::string& TrainedModel::checkpoint_path() const {
+  return state_->checkpoint_path;
+}
+
+const std::string& TrainedModel::checkpoint_note() const {
+  return state_->checkpoint_note;
 }
 
 Eigen::MatrixXd TrainedModel::sample_codes(std::int64_t count, std::uint64_t seed,

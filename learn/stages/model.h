@@ -27,6 +27,9 @@ class TrainedModel {
   static TrainedModel load(const std::string& run_dir,
                            gpu::BackendKind gpu_backend = gpu::BackendKind::kCpu,
                            const std::string& checkpoint = "");
+  // What load() checks before reading anything: RUN/config.toml exists and the checkpoint
+  // (chosen as load() does) exists. Returns the checkpoint's path; throws InputError as load().
+  static std::string check_run(const std::string& run_dir, const std::string& checkpoint = "");
   // The same with the placement already decided (its network device is used).
   static TrainedModel load(const std::string& run_dir, const Placement& placement,
                            const std::string& checkpoint = "");
@@ -41,6 +44,10 @@ class TrainedModel {
   std::int64_t num_vertices() const;
   // The data folder the run trained on (run.json).
   const std::string& data_dir() const;
+  // The checkpoint file loaded, and why when it is not the one asked for (the run's result is
+  // stage1.pt when final.pt is absent: "final.pt absent: Stage I only"); "" otherwise.
+  const std::string& checkpoint_path() const;
+  const std::string& checkpoint_note() const;
 
   // `count` latent codes (count by d) from the run's generator, seeded: the EMA denoiser through
   // EDM's Heun sampler (or rectified flow's Euler steps), or N(0, I) for the ARAPReg baseline's

@@ -254,6 +254,18 @@ TEST_F(ShapeCollectionFolder, ValidationNamesTheProblem) {
     expect_input_error([&] { validate_shape_collection(c); }, "template.ply", "face 4");
   }
   {
+    // A zero-area template face: import, validate and training all refuse it (one validation,
+    // validate_mesh, issue 22 item 5), instead of import accepting what validate rejects.
+    ShapeCollection c = mesh_collection();
+    const Index a = c.template_mesh.F(2, 0), b = c.template_mesh.F(2, 1);
+    c.template_mesh.V.row(c.template_mesh.F(2, 2)) =
+        0.5 * (c.template_mesh.V.row(a) + c.template_mesh.V.row(b));
+    expect_input_error([&] { validate_shape_collection(c); }, "template.ply", "degenerate");
+    expect_input_error([&] { write_shape_collection((dir_ / "zero-area").string(), c); },
+                       "degenerate");
+    EXPECT_FALSE(fs::exists(dir_ / "zero-area"));
+  }
+  {
     ShapeCollection c = mesh_collection();
     c.manifest.units.clear();
     expect_input_error([&] { validate_shape_collection(c); }, "'units'");

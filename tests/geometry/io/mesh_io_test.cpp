@@ -81,6 +81,14 @@ TEST_F(MeshIo, OutOfRangeAndRepeatedIndicesAreRejected) {
   expect_input_error([&] { read_mesh(path("bad.obj")); }, "bad.obj");
   write_text("rep.off", "OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 1\n");
   expect_input_error([&] { read_mesh(path("rep.off")); }, "rep.off");
+  // OBJ declares no counts; OpenMesh dropped such a face without a word (issue 22 item 5).
+  write_text("rep.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 1 1 0\nf 1 2 3\nf 2 4 4\n");
+  expect_input_error([&] { read_mesh(path("rep.obj")); }, "rep.obj", "repeating a vertex index");
+  write_text("rep.ply",
+             "ply\nformat ascii 1.0\nelement vertex 4\nproperty float x\nproperty float y\n"
+             "property float z\nelement face 2\nproperty list uchar int vertex_indices\n"
+             "end_header\n0 0 0\n1 0 0\n0 1 0\n1 1 0\n3 0 1 2\n3 1 3 3\n");
+  expect_input_error([&] { read_mesh(path("rep.ply")); }, "rep.ply", "repeating a vertex index");
 }
 
 TEST_F(MeshIo, NonManifoldEdgeIsRejected) {
