@@ -7,6 +7,7 @@
 //
 // No LibTorch here: the matrices are Eigen sparse (double), converted to tensors by the modules.
 
+#include <string>
 #include <vector>
 
 #include <Eigen/SparseCore>
@@ -41,5 +42,17 @@ SparseMatrixd chebyshev_laplacian(const geometry::TriMesh& mesh);
 // Throws InputError when a level would fall below 4 vertices or decimation fails (the message
 // names the level and the vertex counts).
 MeshHierarchy build_mesh_hierarchy(const geometry::TriMesh& mesh, const std::vector<int>& factors);
+
+// The hierarchy a template allows: levels are added as build_mesh_hierarchy adds them until one
+// cannot be built (it would fall below 4 vertices, or decimation finds no legal collapse, as on
+// small templates with boundaries); the levels before it are kept and `stopped` says why ("" when
+// every factor was used). Throws InputError when not even the first level can be built, naming
+// autoencoder.pooling and the vertex counts.
+struct AdaptedHierarchy {
+  MeshHierarchy hierarchy;
+  std::string stopped;
+};
+AdaptedHierarchy build_mesh_hierarchy_adapted(const geometry::TriMesh& mesh,
+                                              const std::vector<int>& factors);
 
 }  // namespace arapd::learn

@@ -45,18 +45,32 @@ EDMPrecond make_denoiser(const Config& config, double sigma_data, const torch::D
 
 RunState make_stage_one(const Config& config, const geometry::TriMesh& template_mesh,
                         const torch::Tensor& training_shapes,
-                        std::vector<std::int64_t> train_indices, const torch::Device& device) {
+                        std::vector<std::int64_t> train_indices, const torch::Device& device,
+                        std::string* hierarchy_note) {
   RunState state;
   state.config = config;
   state.device = device;
   state.train_indices = std::move(train_indices);
-  state.hierarchy = config.autoencoder.architecture == AutoencoderArchitecture::kChebyshev
-                        ? build_mesh_hierarchy(template_mesh, config.autoencoder.pooling)
-                        : build_mesh_hierarchy(template_mesh, {});
+  if (config.autoencoder.architecture == AutoencoderArchitecture::kChebyshev) {
+    // Small templates allow fewer levels than a config asks for: the run keeps the levels that
+    // can be built, and its config says so (the channels and pooling of those levels).
+    AdaptedHierarchy adapted =
+        build_mesh_hierarchy_adapted(template_mesh, config.autoencoder.pooling);
+    state.hierarchy = std::move(adapted.hierarchy);
+    const std::size_t levels = static_cast<std::size_t>(state.hierarchy.num_levels());
+    if (levels < config.autoencoder.pooling.size()) {
+      state.config.autoencoder.pooling.resize(levels);
+      state.config.autoencoder.channels.resize(levels);
+      if (hierarchy_note) *hierarchy_note = adapted.stopped;
+    }
+  } else {
+    state.hierarchy = build_mesh_hierarchy(template_mesh, {});
+  }
+  const Config& used = state.config;
   // All weights are drawn here, from the seed, so a resumed run never re-draws any.
   torch::manual_seed(config.run.seed);
   auto [mean, std] = vertex_statistics(training_shapes.to(torch::kCPU));
-  state.autoencoder = MeshAutoencoder(config.autoencoder, state.hierarchy, mean, std, device);
+  state.autoencoder = MeshAutoencoder(used.autoencoder, state.hierarchy, mean, std, device);
   state.denoiser = make_denoiser(config, 0.5, device);
   state.denoiser_ema = make_denoiser(config, 0.5, device);
   copy_weights(state.denoiser_ema, state.denoiser);

@@ -17,10 +17,14 @@
 namespace arapd::learn {
 
 // A fresh state: hierarchy from the template, per-vertex statistics from the training shapes
-// (S_train, n, 3), weights initialized from config.run.seed.
+// (S_train, n, 3), weights initialized from config.run.seed. A template too small for every
+// pooling level of the config gets the levels it allows (build_mesh_hierarchy_adapted):
+// state.config then holds the shortened autoencoder.channels and pooling, and *hierarchy_note
+// (when given) says why.
 RunState make_stage_one(const Config& config, const geometry::TriMesh& template_mesh,
                         const torch::Tensor& training_shapes,
-                        std::vector<std::int64_t> train_indices, const torch::Device& device);
+                        std::vector<std::int64_t> train_indices, const torch::Device& device,
+                        std::string* hierarchy_note = nullptr);
 
 // Called after every epoch: (phase, epochs completed, mean loss, items processed, seconds).
 // May throw to stop training (TrainingStopped); state is then as after that epoch.

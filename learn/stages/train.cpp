@@ -3,8 +3,8 @@
 #include <chrono>
 #include <cstdio>
 #include <filesystem>
-#include <fstream>
 #include <iostream>
+#include <optional>
 #include <sstream>
 
 #include <ATen/CPUGeneratorImpl.h>
@@ -13,6 +13,7 @@
 #include "geometry/body/body_family.h"
 #include "geometry/collection/shape_collection.h"
 #include "geometry/core/error.h"
+#include "geometry/core/file_lock.h"
 #include "geometry/core/file_util.h"
 #include "gpu/backend.h"
 #include "learn/common/json_log.h"
@@ -34,18 +35,20 @@ namespace {
 using geometry::InputError;
 
 std::string read_text(const fs::path& path) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) throw InputError("cannot read '" + path.string() + "'");
-  std::ostringstream text;
-  text << in.rdbuf();
-  return text.str();
+  return geometry::read_file_bytes(path.string());
 }
 
-// Files of the staging folder: its rename into place makes them appear atomically.
 void write_text(const fs::path& path, const std::string& text) {
-  std::ofstream out(path, std::ios::binary | std::ios::trunc);
-  if (!out || !(out << text) || !out.flush())
-    throw std::runtime_error("cannot write '" + path.string() + "'");
+  geometry::write_file_atomically(path.string(), text);
+}
+
+// run.json as an object; a file that is not JSON is an InputError naming it.
+nlohmann::json read_run_info(const fs::path& path) {
+  try {
+    return nlohmann::json::parse(read_text(path));
+  } catch (const nlohmann::json::exception& e) {
+    throw InputError("'" + path.string() + "' is not valid JSON (" + e.what() + ")");
+  }
 }
 
 struct RunFolder {
@@ -57,7 +60,37 @@ struct RunFolder {
   fs::path last() const { return checkpoints() / "last.pt"; }
   fs::path stage1() const { return checkpoints() / "stage1.pt"; }
   fs::path final_checkpoint() const { return checkpoints() / "final.pt"; }
+  // Held (flock) by the arapd-train process working on the run, for its whole life: a second
+  // process on the same folder is refused, naming the holder's PID.
+  fs::path lock() const { return root / ".lock"; }
 };
+
+// Temporary files of writes a killed process never finished (geometry::write_file_atomically
+// names them ".<name>.tmp<pid>_<n><ext>"); called with the run's lock held, so none is in use.
+void remove_stale_temporaries(const RunFolder& run) {
+  for (const fs::path& folder : {run.root, run.checkpoints()}) {
+    std::error_code ec;
+    for (const auto& entry : fs::directory_iterator(folder, ec)) {
+      const std::string name = entry.path().filename().string();
+      if (name.size() > 1 && name[0] == '.' && name.find(".tmp") != std::string::npos &&
+          entry.is_regular_file(ec))
+        fs::remove(entry.path(), ec);
+    }
+  }
+}
+
+// The refusal of a fresh run into a folder that is not empty, naming the process that trains it
+// when one does.
+InputError occupied(const RunFolder& run) {
+  const long pid = geometry::FileLock::holder(run.lock().string());
+  if (pid >= 0)
+    return InputError("--out: '" + run.root.string() + "' is being trained by process " +
+                      (pid > 0 ? std::to_string(pid) : std::string("(unknown PID)")) +
+                      "; wait for it, or pick another folder");
+  return InputError("--out: '" + run.root.string() +
+                    "' exists and is not empty; use --resume to continue it or pick another "
+                    "folder");
+}
 
 const char* phase_name(Phase phase) {
   switch (phase) {
@@ -151,9 +184,12 @@ RoundEstimates estimate_round(RunState& state, const torch::Tensor& training,
 // RUN/config.toml gets), the data folder and the stage.
 struct OpenedRun {
   RunFolder run;
+  std::optional<geometry::FileLock> lock;  // of a resumed run from the start; of a new one from
+                                           // create_run_folder on
   Config config;
   std::string config_text;
   std::string data_dir;
+  std::string hierarchy_note;  // why a new run has fewer pooling levels than its config asked
   Stage stage = Stage::kI;
 };
 
@@ -171,6 +207,8 @@ OpenedRun open_run(const TrainOptions& options) {
       throw InputError("--resume: '" + run.root.string() +
                        "' is not a run folder with a checkpoint (expected config.toml and "
                        "checkpoints/last.pt)");
+    r.lock.emplace(run.lock().string(), "run folder '" + run.root.string() + "'");
+    remove_stale_temporaries(run);
     if (!options.overrides.empty())
       throw InputError("--resume: --set cannot change a run's config (" + run.config().string() +
                        "); start a new run");
@@ -179,8 +217,10 @@ OpenedRun open_run(const TrainOptions& options) {
     if (!options.config_path.empty() && read_config(options.config_path) != r.config)
       throw InputError("--resume: --config '" + options.config_path + "' differs from the run's '" +
                        run.config().string() + "'; resume without --config or start a new run");
-    const nlohmann::json info = nlohmann::json::parse(read_text(run.info()));
-    const std::string recorded = info.at("data").get<std::string>();
+    const nlohmann::json info = read_run_info(run.info());
+    if (!info.is_object() || !info.contains("data") || !info["data"].is_string())
+      throw InputError("'" + run.info().string() + "': expected a string field \"data\"");
+    const std::string recorded = info["data"].get<std::string>();
     if (r.data_dir.empty()) r.data_dir = recorded;
     if (fs::weakly_canonical(r.data_dir) != fs::weakly_canonical(recorded))
       throw InputError("--resume: --data '" + r.data_dir + "' differs from the run's data '" +
@@ -196,9 +236,7 @@ OpenedRun open_run(const TrainOptions& options) {
     // The run's config.toml is the merged result, so the run records what it trained with.
     r.config_text = options.overrides.empty() ? read_text(options.config_path) : to_toml(r.config);
     if (fs::exists(run.root) && !(fs::is_directory(run.root) && fs::is_empty(run.root)))
-      throw InputError("--out: '" + run.root.string() +
-                       "' exists and is not empty; use --resume to continue it or pick another "
-                       "folder");
+      throw occupied(run);
   }
   return r;
 }
@@ -217,13 +255,10 @@ RunState resume_run(const OpenedRun& opened, const geometry::ShapeCollection& da
     out << " of round " << state.round + 1;
   out << "\n";
   if (opened.stage == Stage::kAll) {
-    nlohmann::json info = nlohmann::json::parse(read_text(run.info()));
+    nlohmann::json info = read_run_info(run.info());
     if (info.value("stage", "I") != "all") {
       info["stage"] = "all";
-      geometry::detail::write_atomically(run.info().string(), [&](const std::string& t) {
-        write_text(t, info.dump(2) + "\n");
-        return true;
-      });
+      write_text(run.info(), info.dump(2) + "\n");
     }
   }
   return state;
@@ -231,27 +266,40 @@ RunState resume_run(const OpenedRun& opened, const geometry::ShapeCollection& da
 
 // The run folder appears complete or not at all: config, run.json and the epoch-0 checkpoint
 // of `state` are written into a hidden sibling that is renamed into place, so a run killed at
-// any moment afterwards can be resumed.
-void create_run_folder(const OpenedRun& opened, const TrainOptions& options, RunState& state) {
+// any moment afterwards can be resumed. Creations in one parent folder take turns (a lock on the
+// parent for the moment of creation), so of two new runs into one --out exactly one is created
+// and the other is refused naming it; the new run's lock is taken before it appears.
+void create_run_folder(OpenedRun& opened, const TrainOptions& options, RunState& state) {
   const RunFolder& run = opened.run;
   const fs::path parent = fs::absolute(run.root).parent_path();
   fs::create_directories(parent);
+  const geometry::FileLock creating(parent.string(), "folder '" + parent.string() + "'",
+                                    geometry::FileLock::Wait::kYes);
+  if (fs::exists(run.root) && !(fs::is_directory(run.root) && fs::is_empty(run.root)))
+    throw occupied(run);
   const RunFolder staging{parent / ("." + run.root.filename().string() + ".tmp-arapd-train")};
   fs::remove_all(staging.root);
   try {
     fs::create_directories(staging.checkpoints());
+    opened.lock.emplace(staging.lock().string(), "run folder '" + run.root.string() + "'");
     write_text(staging.config(), opened.config_text);
     nlohmann::json info = {{"data", fs::absolute(opened.data_dir).string()},
                            {"stage", opened.stage == Stage::kAll ? "all" : "I"},
                            {"config_source", options.config_path},
                            {"overrides", options.overrides},
                            {"gpu_backend", gpu::backend_kind_name(options.gpu_backend)}};
+    if (!opened.hierarchy_note.empty()) info["hierarchy"] = opened.hierarchy_note;
     write_text(staging.info(), info.dump(2) + "\n");
+    if (!opened.hierarchy_note.empty())
+      JsonLog(staging.log().string())
+          .write({{"event", "hierarchy"}, {"note", opened.hierarchy_note}});
     save_checkpoint(staging.last().string(), state);
     if (fs::exists(run.root)) fs::remove(run.root);  // an empty folder (checked above)
     fs::rename(staging.root, run.root);
   } catch (...) {
-    fs::remove_all(staging.root);
+    opened.lock.reset();
+    std::error_code ignored;
+    fs::remove_all(staging.root, ignored);
     throw;
   }
 }
@@ -316,9 +364,7 @@ void Session::checkpoint(const char* why) {
 }
 
 void Session::copy_last_to(const fs::path& to) {
-  geometry::detail::write_atomically(to.string(), [&](const std::string& temporary) {
-    return fs::copy_file(run_.last(), temporary, fs::copy_options::overwrite_existing);
-  });
+  write_text(to, read_text(run_.last()));
 }
 
 // Periodic checkpoints and the test hook, after every epoch of every phase.
@@ -532,7 +578,7 @@ TrainSummary train(const TrainOptions& options) {
   const auto call_start = std::chrono::steady_clock::now();
   std::ostream& out = options.out ? *options.out : std::cout;
   // Config, data and run folder are all checked before anything is created.
-  const OpenedRun opened = open_run(options);
+  OpenedRun opened = open_run(options);
   // Threads are set before any parallel work (reading, decimation): set later, the single-
   // threaded demo trains ~2x slower here (measured; the OpenMP team is already up by then).
   const int threads = set_torch_threads(opened.config.run.threads);
@@ -549,7 +595,16 @@ TrainSummary train(const TrainOptions& options) {
   if (options.resume) {
     state = resume_run(opened, data, device, out);
   } else {
-    state = make_stage_one(opened.config, data.template_mesh, shapes, data.split.train, device);
+    state = make_stage_one(opened.config, data.template_mesh, shapes, data.split.train, device,
+                           &opened.hierarchy_note);
+    if (!opened.hierarchy_note.empty()) {
+      // The run records what it trains: the levels used, and why, atop its config.toml.
+      opened.config = state.config;
+      opened.config_text = "# arapd-train: " + opened.hierarchy_note + "\n" + to_toml(state.config);
+      out << "mesh hierarchy: " << opened.hierarchy_note
+          << "; training with autoencoder.channels = " << state.config.autoencoder.channels.size()
+          << " levels (RUN/config.toml)\n";
+    }
     create_run_folder(opened, options, state);
   }
   out << placement.why << "; " << threads << " thread(s); " << shapes.size(0)

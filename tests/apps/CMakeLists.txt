@@ -289,3 +289,51 @@ arapd_data_test(compare PREFIX eval_ PROGRAM arapd-eval REQUIRES train_run train
                 ARGS --run "${work}/train-all" --compare "${work}/train-run" --samples 6
                      --et-samples 3 --opt-iterations 5
                 REGEX "train-all \\[final\\] +[0-9].*\ntrain-run \\[stage1\\] +[0-9]")
+
+# ---- messages (issue 22 item 6): each names the rule, the option or the file ----
+arapd_data_test(count_zero_message ARGS make human --count 0 --out "${work}/make-bad"
+                EXPECT 2 REGEX "--count: expected a number > 0, got '0'" FORBID "179769"
+                ABSENT "${work}/make-bad")
+arapd_data_test(bad_set_value PREFIX train_ PROGRAM arapd-train REQUIRES train_data
+                ARGS --config "${tiny}" --data "${work}/train-data" --out "${work}/train-bad"
+                     --set autoencoder.latent_dim=many
+                EXPECT 2 REGEX "override 'autoencoder.latent_dim=many'" FORBID "tiny.toml"
+                ABSENT "${work}/train-bad")
+arapd_data_test(negative_index PREFIX sample_ PROGRAM arapd-sample REQUIRES train_run
+                ARGS --run "${work}/train-run" --interpolate -1 2 --out "${work}/sample-bad"
+                EXPECT 2 REGEX "shape index -1: expected an index" ABSENT "${work}/sample-bad")
+arapd_data_test(names_checkpoint PREFIX sample_ PROGRAM arapd-sample REQUIRES train_run
+                CLEAN "${work}/samples-named"
+                ARGS --run "${work}/train-run" --n 1 --out "${work}/samples-named"
+                REGEX "model: [^\n]*stage1\\.pt \\(final\\.pt absent")
+arapd_data_test(compare_checked_first PREFIX eval_ PROGRAM arapd-eval REQUIRES train_run
+                ARGS --run "${work}/train-run" --compare "${work}/nowhere" --samples 4
+                EXPECT 2 REGEX "nowhere.*no config\\.toml" FORBID "e_r \\(mm\\)|evaluating")
+arapd_data_test(json_checked_first PREFIX eval_ PROGRAM arapd-eval REQUIRES train_run
+                ARGS --run "${work}/train-run" --samples 4 --json "${work}/no/such/eval.json"
+                EXPECT 2 REGEX "--json .*does not exist" FORBID "e_r \\(mm\\)|evaluating")
+
+# ---- the fault suite (issue 22; tests/apps/fault_suite.sh): full and read-only disks, kill -9
+# in every long phase, concurrent runs of one folder. The disk cases need root (tmpfs) and are
+# skipped without it.
+set(fault_cases disk_full_train_first disk_full_train_later disk_full_export disk_full_data
+    disk_full_sample disk_full_eval disk_full_report read_only kill_stage_II kill_stage_III
+    kill_eval kill_sample concurrent_resume concurrent_fresh corrupt_run_json)
+foreach(fault IN LISTS fault_cases)
+  add_test(NAME apps.fault_${fault}
+           COMMAND bash "${CMAKE_CURRENT_SOURCE_DIR}/fault_suite.sh" ${fault}
+                   "$<TARGET_FILE_DIR:arapd-train>" "${work}/fault-${fault}" "${work}/train-data"
+                   "${work}/train-run" "${tiny}")
+  set_tests_properties(apps.fault_${fault} PROPERTIES FIXTURES_REQUIRED "train_data;train_run"
+                       SKIP_RETURN_CODE 77 TIMEOUT 300)
+endforeach()
+
+# ARAPD_ISA (geometry/core/simd_level.h): an unknown value is refused before any work; the
+# bench header names the path in use.
+add_test(NAME apps.isa_bad_value COMMAND arapd-sample --run "${work}/train-run" --out "${work}/isa-bad")
+set_tests_properties(apps.isa_bad_value PROPERTIES ENVIRONMENT ARAPD_ISA=avx1024
+                     FIXTURES_REQUIRED train_run
+                     PASS_REGULAR_EXPRESSION "ARAPD_ISA='avx1024': expected generic, avx2 or avx512")
+add_test(NAME apps.isa_bench_header COMMAND arapd-bench --quick --only percentile)
+set_tests_properties(apps.isa_bench_header PROPERTIES ENVIRONMENT ARAPD_ISA=generic
+                     PASS_REGULAR_EXPRESSION "# cpu: .*; ISA path generic \\(CPU (generic|avx2|avx512), ARAPD_ISA=generic\\)")

@@ -63,5 +63,58 @@ TEST(MeshHierarchy, RejectsLevelsBelowFourVertices) {
   EXPECT_THROW(build_mesh_hierarchy(sphere, {0}), geometry::InputError);
 }
 
+// An open k by k grid of the unit square, two triangles a cell: a small template with a
+// boundary, where quadric decimation runs out of legal collapses early.
+geometry::TriMesh grid_patch(int k) {
+  geometry::TriMesh m;
+  m.V.resize(k * k, 3);
+  for (int i = 0; i < k; ++i)
+    for (int j = 0; j < k; ++j) m.V.row(i * k + j) << i / double(k - 1), j / double(k - 1), 0.0;
+  m.F.resize(2 * (k - 1) * (k - 1), 3);
+  int f = 0;
+  for (int i = 0; i + 1 < k; ++i)
+    for (int j = 0; j + 1 < k; ++j) {
+      const int a = i * k + j, b = a + 1, c = a + k, d = c + 1;
+      m.F.row(f++) << a, c, b;
+      m.F.row(f++) << b, c, d;
+    }
+  return m;
+}
+
+// Issue 15 part 3: a template too small for the config's levels gets the levels it allows.
+TEST(MeshHierarchy, AdaptsToSmallTemplatesAndSaysWhy) {
+  const geometry::TriMesh sphere = geometry::icosphere(2);  // 42 -> 11 -> (3: too few)
+  const AdaptedHierarchy a = build_mesh_hierarchy_adapted(sphere, {4, 4, 4});
+  EXPECT_EQ(a.hierarchy.num_levels(), 1);
+  EXPECT_EQ(a.hierarchy.num_vertices(1), 11);
+  EXPECT_NE(a.stopped.find("allows 1 of the 3 pooling levels"), std::string::npos) << a.stopped;
+  EXPECT_NE(a.stopped.find("level 2"), std::string::npos) << a.stopped;
+  // Every factor usable: the same hierarchy as build_mesh_hierarchy, no note.
+  const AdaptedHierarchy full = build_mesh_hierarchy_adapted(sphere, {4});
+  EXPECT_EQ(full.hierarchy.num_levels(), 1);
+  EXPECT_TRUE(full.stopped.empty());
+
+  const geometry::TriMesh patch = grid_patch(9);  // 81 vertices with a boundary
+  const AdaptedHierarchy p = build_mesh_hierarchy_adapted(patch, {2, 2, 2, 2, 2, 2});
+  EXPECT_GE(p.hierarchy.num_levels(), 1);
+  EXPECT_LT(p.hierarchy.num_levels(), 6);
+  EXPECT_FALSE(p.stopped.empty());
+  for (int l = 0; l < p.hierarchy.num_levels(); ++l)
+    EXPECT_EQ(p.hierarchy.down[l].cols(), p.hierarchy.num_vertices(l));
+}
+
+TEST(MeshHierarchy, AdaptedNamesTheSettingWhenNoLevelFits) {
+  const geometry::TriMesh patch = grid_patch(3);  // 9 vertices: 9 / 4 -> 3, below 4
+  try {
+    build_mesh_hierarchy_adapted(patch, {4, 4});
+    FAIL() << "expected an InputError";
+  } catch (const geometry::InputError& e) {
+    const std::string what = e.what();
+    EXPECT_NE(what.find("autoencoder.pooling"), std::string::npos) << what;
+    EXPECT_NE(what.find("9 vertices"), std::string::npos) << what;
+  }
+  EXPECT_THROW(build_mesh_hierarchy_adapted(patch, {0}), geometry::InputError);
+}
+
 }  // namespace
 }  // namespace arapd::learn
