@@ -17,6 +17,16 @@ function(arapd_add_tests layer library)
 endfunction()
 
 arapd_add_tests(geometry arapd::geometry)
+# Every SIMD path on every machine (issue 17): the dispatched kernels' tests again with the
+# dispatch capped by ARAPD_ISA (geometry/core/simd_level.h), so an AVX-512 CPU runs the AVX2 and
+# baseline paths against the double references too. learn's fused kernels follow below.
+foreach(isa generic avx2)
+  foreach(suite chamfer_hausdorff svd3x3 fit_rotations r_deform)
+    add_test(NAME geometry.isa_${isa}.${suite} COMMAND geometry_${suite}_test)
+    set_tests_properties(geometry.isa_${isa}.${suite} PROPERTIES ENVIRONMENT ARAPD_ISA=${isa}
+                         TIMEOUT 600)
+  endforeach()
+endforeach()
 if(TARGET arapd_gpu)
   arapd_add_tests(gpu arapd::gpu)
   # The cuda backend's device-pointer tests allocate device memory themselves.
@@ -46,6 +56,12 @@ target_link_libraries(learn_tests PRIVATE arapd::learn GTest::gtest GTest::gtest
 target_include_directories(learn_tests PRIVATE "${CMAKE_CURRENT_SOURCE_DIR}")
 target_compile_definitions(learn_tests PRIVATE ARAPD_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 target_precompile_headers(learn_tests PRIVATE <torch/torch.h> <gtest/gtest.h>)
+foreach(isa generic avx2)
+  add_test(NAME learn.isa_${isa}.fused_kernels
+           COMMAND learn_tests --gtest_filter=ChebConvFused.*:MeshPool.*:*MeshAutoencoder*)
+  set_tests_properties(learn.isa_${isa}.fused_kernels PROPERTIES ENVIRONMENT ARAPD_ISA=${isa}
+                       TIMEOUT 600)
+endforeach()
 gtest_discover_tests(learn_tests TEST_PREFIX "learn." DISCOVERY_TIMEOUT 120
                      PROPERTIES TIMEOUT 600)
 

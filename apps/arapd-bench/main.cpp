@@ -21,6 +21,8 @@
 
 #include "bench.h"
 #include "geometry/core/error.h"
+#include "geometry/core/file_util.h"
+#include "geometry/core/simd_level.h"
 #include "gpu/backend.h"
 #include "gpu/make_backend.h"
 
@@ -42,14 +44,7 @@ std::vector<std::string> split_commas(const std::string& s) {
 
 // Writes the JSON to a temporary name then renames it, so a crash leaves no partial file.
 void write_json_atomically(const std::string& path, const nlohmann::json& j) {
-  const std::string tmp = path + ".tmp";
-  {
-    std::ofstream out(tmp);
-    if (!out) throw std::runtime_error("cannot open '" + tmp + "' for writing");
-    out << j.dump(1) << "\n";
-    if (!out) throw std::runtime_error("failed writing '" + tmp + "'");
-  }
-  std::filesystem::rename(tmp, path);
+  arapd::geometry::write_file_atomically(path, j.dump(1) + "\n");
 }
 
 // With more than one backend: for every (kernel, size) timed on the cpu backend and another one,
@@ -170,6 +165,13 @@ int main(int argc, char** argv) {
       threads > 0 ? threads : static_cast<int>(std::thread::hardware_concurrency());
   omp_set_num_threads(std::max(1, nthreads));
 
+  // Every figure names the CPU and the SIMD path it was measured on (ARAPD_ISA caps it).
+  try {
+    std::printf("# cpu: %s\n", arapd::geometry::cpu_and_simd_description().c_str());
+  } catch (const arapd::geometry::InputError& e) {
+    std::cerr << "arapd-bench: " << e.what() << "\n";
+    return 2;
+  }
   nlohmann::json rows = nlohmann::json::array();
   for (const std::string& backend : split_commas(backends)) {
     std::unique_ptr<arapd::gpu::Backend> be;

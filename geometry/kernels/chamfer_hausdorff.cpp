@@ -12,6 +12,7 @@
 #include <nanoflann.hpp>
 
 #include "geometry/core/error.h"
+#include "geometry/core/simd_level.h"
 
 namespace arapd::geometry {
 namespace {
@@ -248,9 +249,9 @@ __attribute__((always_inline)) inline void nearest(
   }
 }
 
-// NN statistics of points [begin, end) of `queries` against the set `target`. Compiled for
-// AVX-512, AVX2 and the baseline, chosen at load time (no -march flags in this project).
-__attribute__((target_clones("avx512f", "avx2", "default"))) DirectedDistanceSums query_points(
+// NN statistics of points [begin, end) of `queries` against the set `target`. Inlined into one
+// copy per instruction set below (no -march flags in this project).
+__attribute__((always_inline)) inline DirectedDistanceSums query_points_body(
     const IndexedShape& target, const IndexedShape& queries, std::size_t begin, std::size_t end) {
   DirectedDistanceSums s;
   QueryBlock b;
@@ -277,6 +278,38 @@ __attribute__((target_clones("avx512f", "avx2", "default"))) DirectedDistanceSum
   }
   s.count = end - begin;
   return s;
+}
+
+__attribute__((target("avx512f"))) DirectedDistanceSums query_points_avx512(
+    const IndexedShape& target, const IndexedShape& queries, std::size_t begin, std::size_t end) {
+  return query_points_body(target, queries, begin, end);
+}
+
+__attribute__((target("avx2"))) DirectedDistanceSums query_points_avx2(const IndexedShape& target,
+                                                                       const IndexedShape& queries,
+                                                                       std::size_t begin,
+                                                                       std::size_t end) {
+  return query_points_body(target, queries, begin, end);
+}
+
+DirectedDistanceSums query_points_generic(const IndexedShape& target, const IndexedShape& queries,
+                                          std::size_t begin, std::size_t end) {
+  return query_points_body(target, queries, begin, end);
+}
+
+// The copy for `level` (best_simd_level(): the CPU's best, capped by ARAPD_ISA; read by the
+// caller outside its parallel region, where an InputError for a bad ARAPD_ISA can propagate).
+DirectedDistanceSums query_points(SimdLevel level, const IndexedShape& target,
+                                  const IndexedShape& queries, std::size_t begin, std::size_t end) {
+  switch (level) {
+    case SimdLevel::kAvx512:
+      return query_points_avx512(target, queries, begin, end);
+    case SimdLevel::kAvx2:
+      return query_points_avx2(target, queries, begin, end);
+    case SimdLevel::kDefault:
+      break;
+  }
+  return query_points_generic(target, queries, begin, end);
 }
 
 using Shapes = std::vector<std::unique_ptr<IndexedShape>>;
@@ -357,10 +390,11 @@ std::vector<DirectedDistanceSums> run(const std::vector<Job>& jobs,
   }
   std::vector<DirectedDistanceSums> partial(pieces.size());
   const auto np = static_cast<std::int64_t>(pieces.size());
+  const SimdLevel level = best_simd_level();
 #pragma omp parallel for schedule(dynamic, 1) num_threads(thread_count(o))
   for (std::int64_t p = 0; p < np; ++p) {
     const Job& job = jobs[pieces[p].job];
-    partial[p] = query_points(*job.target, *job.queries, pieces[p].begin, pieces[p].end);
+    partial[p] = query_points(level, *job.target, *job.queries, pieces[p].begin, pieces[p].end);
   }
   std::vector<DirectedDistanceSums> out(jobs.size());
   for (std::size_t p = 0; p < pieces.size(); ++p) out[pieces[p].job].merge(partial[p]);

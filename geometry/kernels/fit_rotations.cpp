@@ -285,10 +285,10 @@ void fit_rotations(const ShapeStackView& P, const ShapeStackView& Q,
   if (!(options.affine_rcond >= 0 && options.affine_rcond < 1)) {
     throw InputError("fit_rotations: affine_rcond must be in [0, 1)");
   }
-  if (options.simd > best_simd_level()) {
-    throw InputError("fit_rotations: SIMD level " + std::to_string(static_cast<int>(options.simd)) +
+  if (options.simd > hardware_simd_level()) {
+    throw InputError(std::string("fit_rotations: SIMD level ") + simd_level_name(options.simd) +
                      " requested, this CPU supports up to " +
-                     std::to_string(static_cast<int>(best_simd_level())));
+                     simd_level_name(hardware_simd_level()));
   }
   const std::int64_t n = P.num_points;
   if (n == 0 || P.num_shapes == 0 || (!maps && !residuals)) return;

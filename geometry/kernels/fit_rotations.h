@@ -49,7 +49,8 @@ struct FitRotationsOptions {
   // kAffine only: singular values of C = sum dp dp^T below affine_rcond * sigma_max(C) count as
   // zero in the pseudo-inverse (flat or collinear rings). Relative, dimensionless.
   double affine_rcond = 1e-5;
-  // Instruction set of the batched float32 path; a level above best_simd_level() is rejected.
+  // Instruction set of the batched float32 path (default: best_simd_level(), which ARAPD_ISA
+  // caps); a level above hardware_simd_level() is rejected.
   // Tests force each level; all give the accuracy stated above.
   SimdLevel simd = best_simd_level();
 };

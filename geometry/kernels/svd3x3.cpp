@@ -371,26 +371,12 @@ Svd3x3 svd3x3(const Eigen::Matrix3f& A) {
   return out;
 }
 
-SimdLevel best_simd_level() {
-  static const SimdLevel best = [] {
-    __builtin_cpu_init();
-    if (__builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512dq") &&
-        __builtin_cpu_supports("avx512vl") && __builtin_cpu_supports("avx512bw") &&
-        __builtin_cpu_supports("fma")) {
-      return SimdLevel::kAvx512;
-    }
-    if (__builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma")) return SimdLevel::kAvx2;
-    return SimdLevel::kDefault;
-  }();
-  return best;
-}
-
 void svd3x3(std::int64_t count, const float* const a[9], float* const u[9], float* const sigma[3],
             float* const v[9], SimdLevel level) {
-  if (level > best_simd_level()) {
-    throw InputError("svd3x3: SIMD level " + std::to_string(static_cast<int>(level)) +
+  if (level > hardware_simd_level()) {
+    throw InputError(std::string("svd3x3: SIMD level ") + simd_level_name(level) +
                      " requested, this CPU supports up to " +
-                     std::to_string(static_cast<int>(best_simd_level())));
+                     simd_level_name(hardware_simd_level()));
   }
   if (count <= 0) return;
   switch (level) {

@@ -23,6 +23,8 @@
 
 #include <Eigen/Core>
 
+#include "geometry/core/simd_level.h"
+
 namespace arapd::geometry {
 
 // A = U diag(sigma) V^T with U, V proper rotations (det = +1) and
@@ -36,17 +38,6 @@ struct Svd3x3 {
 
 // SVD of one 3x3 matrix (any units; sigma is in the units of A).
 Svd3x3 svd3x3(const Eigen::Matrix3f& A);
-
-// Instruction set of a batched path. All levels run the same algorithm; results agree to a few
-// float32 ulps (FMA contraction differs), within the accuracy stated above.
-enum class SimdLevel {
-  kDefault,  // baseline x86-64 (SSE2), 8 matrices per step
-  kAvx2,     // AVX2 + FMA, 8 matrices per step
-  kAvx512,   // AVX-512 F/DQ/VL/BW + FMA, 16 matrices per step
-};
-
-// The highest level this CPU runs (checked once, at the first call).
-SimdLevel best_simd_level();
 
 // Batched SVD of count matrices in structure-of-arrays layout: a[3 * r + c][m] is entry (r, c) of
 // matrix m (9 arrays of count floats each). Outputs use the same layout: u[3 * r + c][m],

@@ -2,13 +2,15 @@
 
 #include <thread>
 
+#include "geometry/core/simd_level.h"
 #include "geometry/kernels/marching_cubes.h"
 #include "geometry/kernels/percentile.h"
 
 namespace arapd::gpu {
 
 std::string CpuBackend::device_name() const {
-  return "host CPU (" + std::to_string(std::thread::hardware_concurrency()) + " hardware threads)";
+  return "host CPU: " + geometry::cpu_and_simd_description() + "; " +
+         std::to_string(std::thread::hardware_concurrency()) + " hardware threads";
 }
 
 void CpuBackend::percentile(const float* values, std::int64_t rows, std::int64_t cols, double p,

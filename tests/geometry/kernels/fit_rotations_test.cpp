@@ -339,9 +339,9 @@ class FitRotationsSimd : public ::testing::TestWithParam<SimdLevel> {};
 // on the icospheres, whose rings are well conditioned.
 TEST_P(FitRotationsSimd, MatchesReferenceAndDefaultPath) {
   const SimdLevel level = GetParam();
-  if (level > best_simd_level()) {
+  if (level > hardware_simd_level()) {
     GTEST_SKIP() << "this CPU lacks SIMD level " << level_name(level) << " (best is "
-                 << level_name(best_simd_level()) << ")";
+                 << level_name(hardware_simd_level()) << ")";
   }
   std::mt19937_64 rng(6);
   std::normal_distribution<double> g;
@@ -425,7 +425,7 @@ TEST(FitRotations, RejectsBadInput) {
   const ShapeStackView wrong{x.data(), 1, n - 1};
   EXPECT_THROW(fit_rotations(wrong, S, {0}, adj, {}, nullptr, r.data()), InputError);
   EXPECT_NO_THROW(fit_rotations(S, S, {1, 0}, adj, {}, nullptr, r.data()));
-  if (best_simd_level() != SimdLevel::kAvx512) {
+  if (hardware_simd_level() != SimdLevel::kAvx512) {
     FitRotationsOptions too_high;
     too_high.simd = SimdLevel::kAvx512;
     EXPECT_THROW(fit_rotations(S, S, {1, 0}, adj, too_high, nullptr, r.data()), InputError);

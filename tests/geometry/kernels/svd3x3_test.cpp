@@ -261,9 +261,9 @@ class Svd3x3Simd : public ::testing::TestWithParam<SimdLevel> {};
 // bits). Factors are compared only where the singular values are separated, where they are unique.
 TEST_P(Svd3x3Simd, MatchesReferenceAndDefaultPath) {
   const SimdLevel level = GetParam();
-  if (level > best_simd_level()) {
+  if (level > hardware_simd_level()) {
     GTEST_SKIP() << "this CPU lacks SIMD level " << level_name(level) << " (best is "
-                 << level_name(best_simd_level()) << ")";
+                 << level_name(hardware_simd_level()) << ")";
   }
   const std::vector<Case> cases = shuffled_corpus();
   for (std::int64_t count : {std::int64_t{1}, std::int64_t{7}, std::int64_t{15}, std::int64_t{17},
@@ -300,7 +300,8 @@ INSTANTIATE_TEST_SUITE_P(AllLevels, Svd3x3Simd,
                          });
 
 TEST(Svd3x3, BestLevelIsSupportedAndHigherLevelsThrow) {
-  const SimdLevel best = best_simd_level();
+  EXPECT_LE(best_simd_level(), hardware_simd_level());  // ARAPD_ISA only lowers it
+  const SimdLevel best = hardware_simd_level();
   std::vector<float> a(9, 1.f), s(3);
   const float* ap[9];
   float* sp[3];
