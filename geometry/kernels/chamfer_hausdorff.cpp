@@ -165,13 +165,21 @@ inline void load_block(const IndexedShape& s, std::size_t begin, std::size_t end
 // never returned: their by-value ABI differs between the clones.
 __attribute__((always_inline)) inline float horizontal_max(const VecF& v) {
   static_assert(kBlock == 16, "the shuffle masks below are written for 16 lanes");
-  VecF m = v, s = __builtin_shuffle(m, VecI{8, 9, 10, 11, 12, 13, 14, 15, 0, 1, 2, 3, 4, 5, 6, 7});
+// GCC spells a constant shuffle __builtin_shuffle(v, mask), clang __builtin_shufflevector(v, v,
+// lanes...); clang builds this file for the fuzzers (scripts/fuzz.sh).
+#ifdef __clang__
+#define ARAPD_SHUFFLE16(v, ...) __builtin_shufflevector(v, v, __VA_ARGS__)
+#else
+#define ARAPD_SHUFFLE16(v, ...) __builtin_shuffle(v, VecI{__VA_ARGS__})
+#endif
+  VecF m = v, s = ARAPD_SHUFFLE16(m, 8, 9, 10, 11, 12, 13, 14, 15, 0, 1, 2, 3, 4, 5, 6, 7);
   m = m > s ? m : s;
-  s = __builtin_shuffle(m, VecI{4, 5, 6, 7, 0, 1, 2, 3, 4, 5, 6, 7, 0, 1, 2, 3});
+  s = ARAPD_SHUFFLE16(m, 4, 5, 6, 7, 0, 1, 2, 3, 4, 5, 6, 7, 0, 1, 2, 3);
   m = m > s ? m : s;
-  s = __builtin_shuffle(m, VecI{2, 3, 0, 1, 2, 3, 0, 1, 2, 3, 0, 1, 2, 3, 0, 1});
+  s = ARAPD_SHUFFLE16(m, 2, 3, 0, 1, 2, 3, 0, 1, 2, 3, 0, 1, 2, 3, 0, 1);
   m = m > s ? m : s;
-  s = __builtin_shuffle(m, VecI{1, 0, 1, 0, 1, 0, 1, 0, 1, 0, 1, 0, 1, 0, 1, 0});
+  s = ARAPD_SHUFFLE16(m, 1, 0, 1, 0, 1, 0, 1, 0, 1, 0, 1, 0, 1, 0, 1, 0);
+#undef ARAPD_SHUFFLE16
   m = m > s ? m : s;
   return m[0];
 }

@@ -601,9 +601,10 @@ TrainSummary train(const TrainOptions& options) {
       // The run records what it trains: the levels used, and why, atop its config.toml.
       opened.config = state.config;
       opened.config_text = "# arapd-train: " + opened.hierarchy_note + "\n" + to_toml(state.config);
-      out << "mesh hierarchy: " << opened.hierarchy_note
-          << "; training with autoencoder.channels = " << state.config.autoencoder.channels.size()
-          << " levels (RUN/config.toml)\n";
+      const std::size_t levels = state.config.autoencoder.pooling.size();
+      out << "mesh hierarchy: " << opened.hierarchy_note << "; training with " << levels
+          << " pooling level" << (levels == 1 ? "" : "s")
+          << " (autoencoder.channels and pooling as recorded in RUN/config.toml)\n";
     }
     create_run_folder(opened, options, state);
   }

@@ -337,3 +337,16 @@ set_tests_properties(apps.isa_bad_value PROPERTIES ENVIRONMENT ARAPD_ISA=avx1024
 add_test(NAME apps.isa_bench_header COMMAND arapd-bench --quick --only percentile)
 set_tests_properties(apps.isa_bench_header PROPERTIES ENVIRONMENT ARAPD_ISA=generic
                      PASS_REGULAR_EXPRESSION "# cpu: .*; ISA path generic \\(CPU (generic|avx2|avx512), ARAPD_ISA=generic\\)")
+
+# Issue 15 part 3: a small template with boundaries (assimp's faerie.md2, 366 vertices) trains
+# with demo.toml's four pooling levels: the run keeps the levels the template allows and says so.
+set(faerie "/usr/share/assimp/models/MD2/faerie.md2")
+arapd_data_test(import_faerie SKIP_UNLESS "${faerie}" SETUP faerie_data
+                ARGS import --in "${faerie}" --out "${work}/faerie" --overwrite
+                REGEX "wrote 198 shapes \\(mesh, 366 vertices")
+arapd_data_test(small_template PREFIX train_ PROGRAM arapd-train SKIP_UNLESS "${faerie}"
+                REQUIRES faerie_data CLEAN "${work}/train-faerie"
+                ARGS --config "${PROJECT_SOURCE_DIR}/configs/demo.toml" --data "${work}/faerie"
+                     --out "${work}/train-faerie" --set autoencoder.epochs=1
+                     --set diffusion.epochs=1
+                REGEX "mesh hierarchy: the template of 366 vertices allows 1 of the 4 pooling levels.*stage I done")
