@@ -1,4 +1,5 @@
-// libFuzzer harness of arapd::fuzz::collection_json (fuzz/geometry_targets.h; scripts/fuzz.sh collection_json SECONDS).
+// libFuzzer harness of arapd::fuzz::collection_json (fuzz/geometry_targets.h; scripts/fuzz.sh
+// collection_json SECONDS).
 #include "fuzz/geometry_targets.h"
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {

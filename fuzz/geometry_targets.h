@@ -39,7 +39,8 @@ inline const fs::path& scratch() {
 }
 
 // Writes bytes to "<scratch>/<name>" and returns the path.
-inline std::string write_input(const std::uint8_t* data, std::size_t size, const std::string& name) {
+inline std::string write_input(const std::uint8_t* data, std::size_t size,
+                               const std::string& name) {
   const std::string path = (scratch() / name).string();
   std::FILE* f = std::fopen(path.c_str(), "wb");
   if (f == nullptr) std::abort();

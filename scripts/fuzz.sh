@@ -26,6 +26,9 @@ target=$1 seconds=$2
   echo "scripts/fuzz.sh: unknown target '$target' (--list)" >&2
   exit 2
 }
+# ARAPD_FUZZ_SKIP_BUILD=1: the targets are built (cmake --build build-fuzz), run only; for
+# fuzzers run in parallel, which must not build in one folder at once.
+if [[ ${ARAPD_FUZZ_SKIP_BUILD:-0} != 1 ]]; then
 "$root/scripts/install-deps.sh"
 command -v clang++ >/dev/null || { echo "scripts/fuzz.sh: clang++ missing" >&2; exit 1; }
 flags="-g -O1 -fno-omit-frame-pointer -fsanitize=fuzzer-no-link,address,undefined"
@@ -35,6 +38,7 @@ cmake -S "$root" -B "$build" -DARAPD_FUZZ=ON -DCMAKE_BUILD_TYPE=RelWithDebInfo \
   -DCMAKE_EXE_LINKER_FLAGS="-fsanitize=address,undefined" -DARAPD_BUILD_TESTS=OFF \
   -DARAPD_BUILD_APPS=OFF >/dev/null
 cmake --build "$build" -j "${ARAPD_JOBS:-$(nproc)}" --target "fuzz_$target"
+fi
 
 # Seeds: the test inputs of the target's format, and the kept findings.
 corpus="$build/corpus/$target" seeds="$build/seeds/$target" findings="$build/findings/$target"
@@ -72,7 +76,8 @@ esac
 
 cd "$findings"
 set +e
-ASAN_OPTIONS=detect_leaks=1 "$build/fuzz/fuzz_$target" -max_total_time="$seconds" -timeout=10 \
+ASAN_OPTIONS=detect_leaks=1 LSAN_OPTIONS="suppressions=$root/fuzz/lsan.supp" \
+  "$build/fuzz/fuzz_$target" -max_total_time="$seconds" -timeout=10 \
   -rss_limit_mb=2048 -max_len=65536 -print_final_stats=1 "$corpus" "$seeds" 2>&1 |
   tee "$build/fuzz-$target.log" | grep -E "^#[0-9]+ +(INITED|DONE|NEW)|ERROR|SUMMARY|stat::|Done" |
   tail -n 30

@@ -32,7 +32,7 @@ packages=(
   libjs-chart.js     # apps: arapd-report's training curves (Chart.js 3)
   chromium           # apps: arapd-report --png renders and the headless-browser tests of the report
 )
-peers=(python3 python3-scipy python3-skimage python3-pot python3-torch)
+peers=(python3 python3-scipy python3-skimage python3-pot python3-torch python3-vtk9 python3-open3d)
 
 want=("${packages[@]}")
 if [[ "${1:-}" == "--peers" ]]; then want+=("${peers[@]}"); fi

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <optional>
@@ -10,6 +11,7 @@
 
 #include "geometry/core/error.h"
 #include "geometry/core/file_util.h"
+#include "geometry/io/ply_header.h"
 #include "geometry/mesh/openmesh_convert.h"
 
 namespace arapd::geometry {
@@ -93,6 +95,36 @@ void reject_implausible_counts(const std::string& path, const DeclaredCounts& de
   }
 }
 
+// Every OBJ face line before OpenMesh sees it: at least three corners, each starting with a
+// vertex index (1-based, or negative counting back) of a vertex defined above. OpenMesh asserts
+// on a corner without a vertex index ("f /2 3", found by the read_mesh fuzzer) and drops faces
+// with bad indices.
+void check_obj_faces(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  std::string line;
+  long vertices = 0;
+  for (long lineno = 1; std::getline(in, line); ++lineno) {
+    if (line.size() < 2 || (line[1] != ' ' && line[1] != '\t')) continue;
+    if (line[0] == 'v') ++vertices;
+    if (line[0] != 'f') continue;
+    std::istringstream words(line.substr(2));
+    int corners = 0;
+    for (std::string corner; words >> corner; ++corners) {
+      char* end = nullptr;
+      const long index = std::strtol(corner.c_str(), &end, 10);
+      const long resolved = index < 0 ? vertices + index + 1 : index;
+      if (end == corner.c_str() || (*end != '\0' && *end != '/') || resolved < 1 ||
+          resolved > vertices)
+        throw InputError("read_mesh: '" + path + "' line " + std::to_string(lineno) +
+                         ": face corner '" + corner + "' does not name one of the " +
+                         std::to_string(vertices) + " vertices defined above it");
+    }
+    if (corners < 3)
+      throw InputError("read_mesh: '" + path + "' line " + std::to_string(lineno) + ": a face of " +
+                       std::to_string(corners) + " corners, expected at least 3");
+  }
+}
+
 // OpenMesh's ASCII readers stop at a "nan" or "inf" token and then report the faces that use the
 // missing vertices, which hides the cause; find such tokens first and name their line.
 void reject_non_finite_tokens(const std::string& path, const std::string& ext) {
@@ -128,6 +160,10 @@ TriMesh read_mesh(const std::string& path) {
                      "', expected .obj, .ply or .off");
   }
   detail::require_nonempty_file("read_mesh", path);
+  // PLY goes to OpenMesh through a stream of its checked bytes (geometry/io/ply_header.h).
+  std::istringstream ply;
+  if (ext == ".ply") ply.str(detail::checked_ply_bytes("read_mesh", path));
+  if (ext == ".obj") check_obj_faces(path);
   const std::optional<DeclaredCounts> declared = declared_counts(path, ext);
   if (declared && declared->from_header) reject_implausible_counts(path, *declared);
   reject_non_finite_tokens(path, ext);
@@ -137,7 +173,8 @@ TriMesh read_mesh(const std::string& path) {
   bool ok = false;
   {
     detail::OpenMeshErrorCapture capture;
-    ok = OpenMesh::IO::read_mesh(om, path, opt);
+    ok = ext == ".ply" ? OpenMesh::IO::read_mesh(om, ply, ".ply", opt)
+                       : OpenMesh::IO::read_mesh(om, path, opt);
     errors = capture.text();
   }
   if (!ok) {

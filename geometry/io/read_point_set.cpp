@@ -7,6 +7,7 @@
 
 #include "geometry/core/error.h"
 #include "geometry/core/file_util.h"
+#include "geometry/io/ply_header.h"
 #include "geometry/mesh/openmesh_convert.h"
 
 namespace arapd::geometry {
@@ -65,6 +66,8 @@ PointSet read_xyz(const std::string& path) {
 }
 
 PointSet read_ply_points(const std::string& path) {
+  // Through a stream of the checked bytes (geometry/io/ply_header.h).
+  std::istringstream ply(detail::checked_ply_bytes("read_point_set", path));
   detail::OmMesh om;
   om.request_vertex_normals();
   OpenMesh::IO::Options opt = OpenMesh::IO::Options::VertexNormal;
@@ -72,7 +75,7 @@ PointSet read_ply_points(const std::string& path) {
   std::string errors;
   {
     detail::OpenMeshErrorCapture capture;
-    ok = OpenMesh::IO::read_mesh(om, path, opt);
+    ok = OpenMesh::IO::read_mesh(om, ply, ".ply", opt);
     errors = capture.text();
   }
   if (!ok) {

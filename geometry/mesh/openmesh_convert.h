@@ -26,40 +26,50 @@ using OmMesh = OpenMesh::TriMesh_ArrayKernelT<DoubleTraits>;
 // OpenMesh reports problems on its global error stream and chats on its log stream (e.g.
 // "[OBJWriter] : write file"); while one call runs, errors are captured for the caller to turn
 // into InputErrors and the log is dropped. OpenMesh's streams are global, so captures are
-// serialized.
+// serialized. The streams are redirected once, for the life of the process, into buffers that
+// each capture empties: OpenMesh's disconnect() forgets a target without freeing it, so
+// redirecting per call leaked 48 bytes a call (found by the read_mesh fuzzer, scripts/fuzz.sh).
 class OpenMeshErrorCapture {
  public:
   OpenMeshErrorCapture() : lock_(mutex()) {
+    Buffers& b = buffers();
     omerr().flush();
     omlog().flush();
-    omerr().disconnect(std::cerr);
-    omerr().connect(text_);
-    omlog().disconnect(std::clog);  // OpenMesh's default target of omlog()
-    omlog().disconnect(std::cerr);
-    omlog().disconnect(std::cout);
-    omlog().connect(log_);
+    b.err.str("");
+    b.log.str("");
   }
   ~OpenMeshErrorCapture() {
     omerr().flush();
     omlog().flush();
-    omerr().disconnect(text_);
-    omerr().connect(std::cerr);
-    omlog().disconnect(log_);
-    omlog().connect(std::clog);
+    buffers().log.str("");
   }
   std::string text() {
     omerr().flush();
-    return text_.str();
+    return buffers().err.str();
   }
 
  private:
+  struct Buffers {
+    std::ostringstream err, log;
+    Buffers() {
+      omerr().disconnect(std::cerr);
+      omerr().connect(err);
+      omlog().disconnect(std::clog);  // OpenMesh's default target of omlog()
+      omlog().disconnect(std::cerr);
+      omlog().disconnect(std::cout);
+      omlog().connect(log);
+    }
+  };
+  // Never destroyed: OpenMesh's global streams keep pointing at the buffers until exit.
+  static Buffers& buffers() {
+    static Buffers* b = new Buffers;
+    return *b;
+  }
   static std::mutex& mutex() {
     static std::mutex m;
     return m;
   }
   std::lock_guard<std::mutex> lock_;
-  std::ostringstream text_;
-  std::ostringstream log_;
 };
 
 }  // namespace arapd::geometry::detail

@@ -18,8 +18,8 @@ namespace arapd::fuzz {
 namespace {
 
 // tests/data/fuzz, from tests/geometry/io/fuzz_regressions_test.cpp.
-const fs::path kFuzzData = fs::path(__FILE__).parent_path().parent_path().parent_path() / "data" /
-                           "fuzz";
+const fs::path kFuzzData =
+    fs::path(__FILE__).parent_path().parent_path().parent_path() / "data" / "fuzz";
 
 std::vector<std::uint8_t> bytes_of(const fs::path& file) {
   std::ifstream in(file, std::ios::binary);

@@ -91,6 +91,39 @@ TEST_F(MeshIo, OutOfRangeAndRepeatedIndicesAreRejected) {
   expect_input_error([&] { read_mesh(path("rep.ply")); }, "rep.ply", "repeating a vertex index");
 }
 
+// Found by the read_mesh fuzzer: OpenMesh's PLY reader looped forever on a header line of an
+// unknown keyword ending in "element"; the header is checked before OpenMesh sees it.
+TEST_F(MeshIo, MalformedPlyHeaderIsRejectedNotLoopedOn) {
+  write_text("hdr.ply",
+             "ply\nformat ascii 1.0\n#omment no face element\nelement vertex 1\n"
+             "property float x\nproperty float y\nproperty float z\nend_header\n1 0 0\n");
+  expect_input_error([&] { read_mesh(path("hdr.ply")); }, "hdr.ply", "line 3");
+  write_text("noend.ply", "ply\nformat ascii 1.0\nelement vertex 1\nproperty float x\n");
+  expect_input_error([&] { read_mesh(path("noend.ply")); }, "noend.ply", "end_header");
+  write_text("early.ply",
+             "ply\nformat ascii 1.0\nproperty float x\nelement vertex 1\nend_header\n");
+  expect_input_error([&] { read_mesh(path("early.ply")); }, "early.ply", "before any element");
+  // Comments may say anything: they are dropped before OpenMesh reads the header.
+  write_text("comment.ply",
+             "ply\nformat ascii 1.0\ncomment a face element\nelement vertex 3\n"
+             "property float x\nproperty float y\nproperty float z\nelement face 1\n"
+             "property list uchar int vertex_indices\nend_header\n0 0 0\n1 0 0\n0 1 0\n"
+             "3 0 1 2\n");
+  EXPECT_EQ(read_mesh(path("comment.ply")).F.rows(), 1);
+}
+
+// Found by the read_mesh fuzzer: OpenMesh asserted on an OBJ face corner without a vertex index.
+TEST_F(MeshIo, ObjFaceCornersMustNameDefinedVertices) {
+  write_text("corner.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nf /2 2 3\n");
+  expect_input_error([&] { read_mesh(path("corner.obj")); }, "corner.obj", "line 4");
+  write_text("ahead.obj", "v 0 0 0\nv 1 0 0\nf 1 2 3\nv 0 1 0\n");
+  expect_input_error([&] { read_mesh(path("ahead.obj")); }, "ahead.obj", "defined above");
+  write_text("two.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2\n");
+  expect_input_error([&] { read_mesh(path("two.obj")); }, "two.obj", "at least 3");
+  write_text("relative.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nf -3/1 -2/2 -1/3\n");
+  EXPECT_EQ(read_mesh(path("relative.obj")).F.rows(), 1);
+}
+
 TEST_F(MeshIo, NonManifoldEdgeIsRejected) {
   // three triangles on the edge (0, 1)
   write_text("nm.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 -1 0\nv 0 0 1\nf 1 2 3\nf 2 1 4\nf 1 2 5\n");
