@@ -37,12 +37,17 @@ struct CloudAdaptor {
 using Metric = nanoflann::L2_Simple_Adaptor<float, CloudAdaptor, float, std::uint32_t>;
 using KdTree = nanoflann::KDTreeSingleIndexAdaptor<Metric, CloudAdaptor, 3, std::uint32_t>;
 
-// Queries are answered kBlock at a time: consecutive points of a shape in KD-tree leaf order are
-// spatial neighbours, so one traversal serves all of them, and the leaf scans become kBlock-wide
-// vector operations (GCC vector extensions: one AVX-512, two AVX2 or four SSE registers).
-constexpr int kBlock = 16;
-using VecF = float __attribute__((vector_size(4 * kBlock)));
-using VecI = std::int32_t __attribute__((vector_size(4 * kBlock)));
+// Queries are answered W at a time: consecutive points of a shape in KD-tree leaf order are
+// spatial neighbours, so one traversal serves all of them, and the leaf scans become W-wide
+// vector operations (GCC vector extensions). W is one register of the copy's instruction set:
+// 16 for AVX-512, 8 for AVX2, 4 for the SSE2 baseline. (One 16-lane width for every copy made the
+// AVX2 copy as slow as the baseline, issue 17: GCC lowered the selects and shuffles of 16-lane
+// vectors to scalar code without AVX-512, about 6x slower than the AVX-512 copy.)
+template <int W>
+struct Lanes {
+  typedef float F __attribute__((vector_size(4 * W)));
+  typedef std::int32_t I __attribute__((vector_size(4 * W)));
+};
 
 // One node of the flattened KD-tree: points [begin, end) of the leaf-ordered arrays, the tight
 // bounding box of those points, and the children (-1 for a leaf).
@@ -52,12 +57,13 @@ struct FlatNode {
   std::int32_t child1, child2;
 };
 
-// A block of up to kBlock query points (unused lanes repeat the last point, so they never change
-// a maximum) with the best squared distance and neighbour found so far per lane.
+// A block of up to W query points (unused lanes repeat the last point, so they never change a
+// maximum) with the best squared distance and neighbour found so far per lane.
+template <int W>
 struct QueryBlock {
-  VecF x, y, z;
-  VecF best;
-  VecI index;
+  typename Lanes<W>::F x, y, z;
+  typename Lanes<W>::F best;
+  typename Lanes<W>::I index;
   float lo[3], hi[3];
   int count;
 };
@@ -145,10 +151,12 @@ inline float box_distance_sq(const float* alo, const float* ahi, const float* bl
   return s;
 }
 
-// Fills a block with points [begin, end) of s (end - begin <= kBlock).
-inline void load_block(const IndexedShape& s, std::size_t begin, std::size_t end, QueryBlock& b) {
+// Fills a block with points [begin, end) of s (end - begin <= W).
+template <int W>
+__attribute__((always_inline)) inline void load_block(const IndexedShape& s, std::size_t begin,
+                                                      std::size_t end, QueryBlock<W>& b) {
   b.count = int(end - begin);
-  for (int l = 0; l < kBlock; ++l) {
+  for (int l = 0; l < W; ++l) {
     const std::size_t k = std::min(begin + std::size_t(l), end - 1);
     b.x[l] = s.x()[k];
     b.y[l] = s.y()[k];
@@ -161,60 +169,81 @@ inline void load_block(const IndexedShape& s, std::size_t begin, std::size_t end
   }
 }
 
-// Largest lane of v, by halving (log2(kBlock) shuffles). Vectors are passed by reference and
-// never returned: their by-value ABI differs between the clones.
-__attribute__((always_inline)) inline float horizontal_max(const VecF& v) {
-  static_assert(kBlock == 16, "the shuffle masks below are written for 16 lanes");
-// GCC spells a constant shuffle __builtin_shuffle(v, mask), clang __builtin_shufflevector(v, v,
-// lanes...); clang builds this file for the fuzzers (scripts/fuzz.sh).
+// Largest lane of v, by halving (log2(W) shuffles). Vectors are passed by reference and never
+// returned: their by-value ABI differs between the copies. GCC spells a constant shuffle
+// __builtin_shuffle(v, mask), clang __builtin_shufflevector(v, v, lanes...); clang builds this
+// file for the fuzzers (scripts/fuzz.sh).
 #ifdef __clang__
-#define ARAPD_SHUFFLE16(v, ...) __builtin_shufflevector(v, v, __VA_ARGS__)
+#define ARAPD_SHUFFLE(v, I, ...) __builtin_shufflevector(v, v, __VA_ARGS__)
 #else
-#define ARAPD_SHUFFLE16(v, ...) __builtin_shuffle(v, VecI{__VA_ARGS__})
+#define ARAPD_SHUFFLE(v, I, ...) __builtin_shuffle(v, I{__VA_ARGS__})
 #endif
-  VecF m = v, s = ARAPD_SHUFFLE16(m, 8, 9, 10, 11, 12, 13, 14, 15, 0, 1, 2, 3, 4, 5, 6, 7);
-  m = m > s ? m : s;
-  s = ARAPD_SHUFFLE16(m, 4, 5, 6, 7, 0, 1, 2, 3, 4, 5, 6, 7, 0, 1, 2, 3);
-  m = m > s ? m : s;
-  s = ARAPD_SHUFFLE16(m, 2, 3, 0, 1, 2, 3, 0, 1, 2, 3, 0, 1, 2, 3, 0, 1);
-  m = m > s ? m : s;
-  s = ARAPD_SHUFFLE16(m, 1, 0, 1, 0, 1, 0, 1, 0, 1, 0, 1, 0, 1, 0, 1, 0);
-#undef ARAPD_SHUFFLE16
+template <int W>
+__attribute__((always_inline)) inline float horizontal_max(const typename Lanes<W>::F& v) {
+  using F = typename Lanes<W>::F;
+  using I = typename Lanes<W>::I;
+  F m = v, s;
+  if constexpr (W == 16) {
+    s = ARAPD_SHUFFLE(m, I, 8, 9, 10, 11, 12, 13, 14, 15, 0, 1, 2, 3, 4, 5, 6, 7);
+    m = m > s ? m : s;
+    s = ARAPD_SHUFFLE(m, I, 4, 5, 6, 7, 0, 1, 2, 3, 4, 5, 6, 7, 0, 1, 2, 3);
+    m = m > s ? m : s;
+    s = ARAPD_SHUFFLE(m, I, 2, 3, 0, 1, 2, 3, 0, 1, 2, 3, 0, 1, 2, 3, 0, 1);
+    m = m > s ? m : s;
+    s = ARAPD_SHUFFLE(m, I, 1, 0, 1, 0, 1, 0, 1, 0, 1, 0, 1, 0, 1, 0, 1, 0);
+  } else if constexpr (W == 8) {
+    s = ARAPD_SHUFFLE(m, I, 4, 5, 6, 7, 0, 1, 2, 3);
+    m = m > s ? m : s;
+    s = ARAPD_SHUFFLE(m, I, 2, 3, 0, 1, 2, 3, 0, 1);
+    m = m > s ? m : s;
+    s = ARAPD_SHUFFLE(m, I, 1, 0, 1, 0, 1, 0, 1, 0);
+  } else {
+    static_assert(W == 4, "lane counts 4, 8 and 16");
+    s = ARAPD_SHUFFLE(m, I, 2, 3, 0, 1);
+    m = m > s ? m : s;
+    s = ARAPD_SHUFFLE(m, I, 1, 0, 1, 0);
+  }
   m = m > s ? m : s;
   return m[0];
 }
+#undef ARAPD_SHUFFLE
 
 // True when the box of `node` is within some lane's best distance: the exact per-lane test that
 // the coarse block-to-box test of the traversal cannot make.
-__attribute__((always_inline)) inline bool any_lane_reaches(const QueryBlock& b,
+template <int W>
+__attribute__((always_inline)) inline bool any_lane_reaches(const QueryBlock<W>& b,
                                                             const FlatNode& node) {
-  const VecF zero = {};
-  VecF gap_sq = {};
-  const VecF* coord[3] = {&b.x, &b.y, &b.z};
+  using F = typename Lanes<W>::F;
+  const F zero = {};
+  F gap_sq = {};
+  const F* coord[3] = {&b.x, &b.y, &b.z};
   for (int d = 0; d < 3; ++d) {
-    const VecF below = node.lo[d] - *coord[d], above = *coord[d] - node.hi[d];
-    VecF g = below > above ? below : above;
+    const F below = node.lo[d] - *coord[d], above = *coord[d] - node.hi[d];
+    F g = below > above ? below : above;
     g = g > zero ? g : zero;
     gap_sq += g * g;
   }
-  const VecF slack = b.best - gap_sq;  // > 0 where the lane may find a closer point
-  return horizontal_max(slack) > 0.0f;
+  const F slack = b.best - gap_sq;  // > 0 where the lane may find a closer point
+  return horizontal_max<W>(slack) > 0.0f;
 }
 
 // All lanes against the points [begin, end) of t: the hot loop (no branches).
-__attribute__((always_inline)) inline void scan_leaf(QueryBlock& b, const IndexedShape& t,
+template <int W>
+__attribute__((always_inline)) inline void scan_leaf(QueryBlock<W>& b, const IndexedShape& t,
                                                      std::uint32_t begin, std::uint32_t end) {
+  using F = typename Lanes<W>::F;
+  using I = typename Lanes<W>::I;
   const float* tx = t.x();
   const float* ty = t.y();
   const float* tz = t.z();
-  VecF best = b.best;
-  VecI index = b.index;
+  F best = b.best;
+  I index = b.index;
   for (std::uint32_t k = begin; k < end; ++k) {
-    const VecF dx = b.x - tx[k], dy = b.y - ty[k], dz = b.z - tz[k];
-    const VecF d = dx * dx + dy * dy + dz * dz;
-    const VecI closer = d < best;
+    const F dx = b.x - tx[k], dy = b.y - ty[k], dz = b.z - tz[k];
+    const F d = dx * dx + dy * dy + dz * dz;
+    const I closer = d < best;
     best = closer ? d : best;
-    index = closer ? VecI{} + std::int32_t(k) : index;
+    index = closer ? I{} + std::int32_t(k) : index;
   }
   b.best = best;
   b.index = index;
@@ -223,10 +252,11 @@ __attribute__((always_inline)) inline void scan_leaf(QueryBlock& b, const Indexe
 // Exact nearest neighbour in t of every lane of b: depth-first over the tree, nearer child first;
 // a subtree is pruned when its box is farther from the block's box than the worst lane's best
 // (cheap, scalar), or farther from every lane than that lane's best (exact, one vector test).
+template <int W>
 __attribute__((always_inline)) inline void nearest(
-    QueryBlock& b, const IndexedShape& t, std::vector<std::pair<float, std::int32_t>>& stack) {
-  b.best = VecF{} + std::numeric_limits<float>::infinity();
-  b.index = VecI{};
+    QueryBlock<W>& b, const IndexedShape& t, std::vector<std::pair<float, std::int32_t>>& stack) {
+  b.best = typename Lanes<W>::F{} + std::numeric_limits<float>::infinity();
+  b.index = typename Lanes<W>::I{};
   const FlatNode* nodes = t.nodes();
   float worst = std::numeric_limits<float>::infinity();
   stack.clear();
@@ -239,7 +269,7 @@ __attribute__((always_inline)) inline void nearest(
     if (!any_lane_reaches(b, node)) continue;
     if (node.child1 < 0) {
       scan_leaf(b, t, node.begin, node.end);
-      worst = horizontal_max(b.best);
+      worst = horizontal_max<W>(b.best);
       continue;
     }
     const FlatNode& c1 = nodes[node.child1];
@@ -259,17 +289,18 @@ __attribute__((always_inline)) inline void nearest(
 
 // NN statistics of points [begin, end) of `queries` against the set `target`. Inlined into one
 // copy per instruction set below (no -march flags in this project).
+template <int W>
 __attribute__((always_inline)) inline DirectedDistanceSums query_points_body(
     const IndexedShape& target, const IndexedShape& queries, std::size_t begin, std::size_t end) {
   DirectedDistanceSums s;
-  QueryBlock b;
+  QueryBlock<W> b;
   std::vector<std::pair<float, std::int32_t>> stack;
   stack.reserve(64);
   const float* tx = target.x();
   const float* ty = target.y();
   const float* tz = target.z();
-  for (std::size_t k = begin; k < end; k += kBlock) {
-    load_block(queries, k, std::min(end, k + kBlock), b);
+  for (std::size_t k = begin; k < end; k += W) {
+    load_block<W>(queries, k, std::min(end, k + W), b);
     nearest(b, target, stack);
     // Re-evaluate each winner in double so only the choice of neighbour is float32.
     for (int l = 0; l < b.count; ++l) {
@@ -290,19 +321,19 @@ __attribute__((always_inline)) inline DirectedDistanceSums query_points_body(
 
 __attribute__((target("avx512f"))) DirectedDistanceSums query_points_avx512(
     const IndexedShape& target, const IndexedShape& queries, std::size_t begin, std::size_t end) {
-  return query_points_body(target, queries, begin, end);
+  return query_points_body<16>(target, queries, begin, end);
 }
 
 __attribute__((target("avx2"))) DirectedDistanceSums query_points_avx2(const IndexedShape& target,
                                                                        const IndexedShape& queries,
                                                                        std::size_t begin,
                                                                        std::size_t end) {
-  return query_points_body(target, queries, begin, end);
+  return query_points_body<8>(target, queries, begin, end);
 }
 
 DirectedDistanceSums query_points_generic(const IndexedShape& target, const IndexedShape& queries,
                                           std::size_t begin, std::size_t end) {
-  return query_points_body(target, queries, begin, end);
+  return query_points_body<4>(target, queries, begin, end);
 }
 
 // The copy for `level` (best_simd_level(): the CPU's best, capped by ARAPD_ISA; read by the
