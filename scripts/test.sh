@@ -13,6 +13,7 @@ if [[ ${1:-} == --sanitize ]]; then
   export ARAPD_CXX_FLAGS="-fsanitize=address,undefined -fno-omit-frame-pointer \
 -fno-sanitize-recover=undefined"
   export ARAPD_LINK_FLAGS="-fsanitize=address,undefined"
+  export ARAPD_BUILD_APPS=OFF  # the libraries' tests only; the programs' tests are the fault suite's
   "$root/scripts/build.sh"
   export ASAN_OPTIONS="detect_leaks=1:abort_on_error=1:strict_string_checks=1"
   export LSAN_OPTIONS="suppressions=$root/scripts/sanitize.supp:print_suppressions=0"

@@ -1,6 +1,9 @@
 #include "geometry/io/ply_header.h"
 
+#include <algorithm>
+#include <cstdint>
 #include <fstream>
+#include <limits>
 #include <set>
 #include <sstream>
 
@@ -23,6 +26,7 @@ std::string checked_ply_bytes(const std::string& what, const std::string& path) 
   std::string line, header;
   const std::string where = what + ": '" + path + "' line ";
   bool format_seen = false, element_seen = false;
+  std::uintmax_t items = 0;  // declared items of all elements
   for (long lineno = 1; std::getline(in, line); ++lineno) {
     if (!line.empty() && line.back() == '\r') line.pop_back();
     std::istringstream words(line);
@@ -50,10 +54,18 @@ std::string checked_ply_bytes(const std::string& what, const std::string& path) 
       continue;
     }
     if (keyword == "end_header") {
+      if (words >> extra) throw InputError(at + "text after end_header: '" + line + "'");
       if (!element_seen) throw InputError(at + "the header declares no element");
       std::ostringstream body(std::ios::binary);
       body << in.rdbuf();
-      return header + body.str();
+      const std::string data = body.str();
+      // Every item takes at least one byte, so the data bounds the counts (OpenMesh otherwise
+      // reports each missing item of a count of 10^17, for ever).
+      if (items > data.size())
+        throw InputError(what + ": '" + path + "' declares " + std::to_string(items) +
+                         " element items, more than its " + std::to_string(data.size()) +
+                         " bytes of data can hold; truncated or corrupt header?");
+      return header + data;
     }
     if (keyword == "element") {
       std::string name;
@@ -61,6 +73,8 @@ std::string checked_ply_bytes(const std::string& what, const std::string& path) 
       if (!(words >> name >> count) || count < 0 || (words >> extra))
         throw InputError(at + "expected 'element <name> <count>', got '" + line + "'");
       element_seen = true;
+      items = std::min<std::uintmax_t>(items + static_cast<std::uintmax_t>(count),
+                                       std::numeric_limits<std::uintmax_t>::max() / 2);
       continue;
     }
     if (keyword == "property") {

@@ -68,7 +68,7 @@ TEST_F(MeshIo, HugeHeaderCountsAreRejectedBeforeAllocating) {
              "ply\nformat binary_little_endian 1.0\nelement vertex 3000000000\n"
              "property float x\nproperty float y\nproperty float z\nelement face 1\n"
              "property list uchar int vertex_indices\nend_header\n");
-  expect_input_error([&] { read_mesh(path("huge.ply")); }, "huge.ply", "3000000000 vertices");
+  expect_input_error([&] { read_mesh(path("huge.ply")); }, "huge.ply", "more than its");
   write_text("huge.off", "OFF\n3 2000000000 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n");
   expect_input_error([&] { read_mesh(path("huge.off")); }, "huge.off", "2000000000 faces");
   // Counts that fit the file still read.
@@ -103,6 +103,12 @@ TEST_F(MeshIo, MalformedPlyHeaderIsRejectedNotLoopedOn) {
   write_text("early.ply",
              "ply\nformat ascii 1.0\nproperty float x\nelement vertex 1\nend_header\n");
   expect_input_error([&] { read_mesh(path("early.ply")); }, "early.ply", "before any element");
+  // Found by the read_point_set fuzzer: a count of 10^17 on an element of no data kept
+  // OpenMesh reporting missing items for ever.
+  write_text("count.ply",
+             "ply\nformat ascii 1.0\nelement vhrtex 864419417374763689\nproperty float y\n"
+             "end_header\n0\n");
+  expect_input_error([&] { read_mesh(path("count.ply")); }, "count.ply", "more than its");
   // Comments may say anything: they are dropped before OpenMesh reads the header.
   write_text("comment.ply",
              "ply\nformat ascii 1.0\ncomment a face element\nelement vertex 3\n"
