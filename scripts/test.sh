@@ -14,6 +14,7 @@ if [[ ${1:-} == --sanitize ]]; then
 -fno-sanitize-recover=undefined"
   export ARAPD_LINK_FLAGS="-fsanitize=address,undefined"
   export ARAPD_BUILD_APPS=OFF  # the libraries' tests only; the programs' tests are the fault suite's
+  export ARAPD_WITH_CUDA=OFF   # no device here, and nvcc's host pass would need the flags too
   "$root/scripts/build.sh"
   export ASAN_OPTIONS="detect_leaks=1:abort_on_error=1:strict_string_checks=1"
   export LSAN_OPTIONS="suppressions=$root/scripts/sanitize.supp:print_suppressions=0"

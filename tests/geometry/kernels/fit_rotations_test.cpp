@@ -293,18 +293,6 @@ TEST(FitRotations, BareFitsMatchReference) {
   }
 }
 
-const char* level_name(SimdLevel level) {
-  switch (level) {
-    case SimdLevel::kDefault:
-      return "default";
-    case SimdLevel::kAvx2:
-      return "avx2";
-    case SimdLevel::kAvx512:
-      return "avx512";
-  }
-  return "?";
-}
-
 // A random symmetric graph on n vertices with rings of 0 to ~24 neighbours (isolated vertices,
 // single edges, and rings longer than a lane group's usual 6), sorted as adjacency() sorts them.
 Adjacency random_graph(Index n, std::mt19937_64& rng) {
@@ -340,8 +328,8 @@ class FitRotationsSimd : public ::testing::TestWithParam<SimdLevel> {};
 TEST_P(FitRotationsSimd, MatchesReferenceAndDefaultPath) {
   const SimdLevel level = GetParam();
   if (level > hardware_simd_level()) {
-    GTEST_SKIP() << "this CPU lacks SIMD level " << level_name(level) << " (best is "
-                 << level_name(hardware_simd_level()) << ")";
+    GTEST_SKIP() << "this CPU lacks SIMD level " << simd_level_name(level) << " (best is "
+                 << simd_level_name(hardware_simd_level()) << ")";
   }
   std::mt19937_64 rng(6);
   std::normal_distribution<double> g;
@@ -374,7 +362,7 @@ TEST_P(FitRotationsSimd, MatchesReferenceAndDefaultPath) {
     for (FitMode mode : {FitMode::kRigid, FitMode::kSimilarity, FitMode::kAffine}) {
       // The affine bound needs well-conditioned C (see the header); random rings lack that.
       if (mode == FitMode::kAffine && !sh.separated) continue;
-      SCOPED_TRACE("level " + std::string(level_name(level)) + ", n " + std::to_string(n) +
+      SCOPED_TRACE("level " + std::string(simd_level_name(level)) + ", n " + std::to_string(n) +
                    ", mode " + std::to_string(static_cast<int>(mode)));
       FitRotationsOptions opt, base;
       opt.mode = base.mode = mode;
@@ -403,14 +391,14 @@ TEST_P(FitRotationsSimd, MatchesReferenceAndDefaultPath) {
     }
   }
   std::printf("%s: worst |r - r_ref| / l_i = %.3g, |r - r_default| / l_i = %.3g\n",
-              level_name(level), worst_ref, worst_default);
+              simd_level_name(level), worst_ref, worst_default);
 }
 
 INSTANTIATE_TEST_SUITE_P(AllLevels, FitRotationsSimd,
                          ::testing::Values(SimdLevel::kDefault, SimdLevel::kAvx2,
                                            SimdLevel::kAvx512),
                          [](const ::testing::TestParamInfo<SimdLevel>& info) {
-                           return std::string(level_name(info.param));
+                           return std::string(simd_level_name(info.param));
                          });
 
 TEST(FitRotations, RejectsBadInput) {

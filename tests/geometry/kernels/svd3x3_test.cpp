@@ -176,18 +176,6 @@ TEST(Svd3x3, BatchedMatchesScalar) {
   }
 }
 
-const char* level_name(SimdLevel level) {
-  switch (level) {
-    case SimdLevel::kDefault:
-      return "default";
-    case SimdLevel::kAvx2:
-      return "avx2";
-    case SimdLevel::kAvx512:
-      return "avx512";
-  }
-  return "?";
-}
-
 // Batched outputs in structure-of-arrays layout, each array padded past count with a NaN sentinel
 // that must survive (the tail group must not write past count).
 struct Batch {
@@ -262,13 +250,13 @@ class Svd3x3Simd : public ::testing::TestWithParam<SimdLevel> {};
 TEST_P(Svd3x3Simd, MatchesReferenceAndDefaultPath) {
   const SimdLevel level = GetParam();
   if (level > hardware_simd_level()) {
-    GTEST_SKIP() << "this CPU lacks SIMD level " << level_name(level) << " (best is "
-                 << level_name(hardware_simd_level()) << ")";
+    GTEST_SKIP() << "this CPU lacks SIMD level " << simd_level_name(level) << " (best is "
+                 << simd_level_name(hardware_simd_level()) << ")";
   }
   const std::vector<Case> cases = shuffled_corpus();
   for (std::int64_t count : {std::int64_t{1}, std::int64_t{7}, std::int64_t{15}, std::int64_t{17},
                              std::int64_t{1001}, static_cast<std::int64_t>(cases.size())}) {
-    SCOPED_TRACE("level " + std::string(level_name(level)) + ", count " + std::to_string(count));
+    SCOPED_TRACE("level " + std::string(simd_level_name(level)) + ", count " + std::to_string(count));
     const Batch got = run_batched(cases, count, level);
     const Batch base = run_batched(cases, count, SimdLevel::kDefault);
     EXPECT_TRUE(got.guards_intact()) << "wrote past count";
@@ -287,7 +275,7 @@ TEST_P(Svd3x3Simd, MatchesReferenceAndDefaultPath) {
     }
     if (count == static_cast<std::int64_t>(cases.size())) {
       std::printf("%s: worst relative reconstruction %.3g, singular values %.3g, vs default %.3g\n",
-                  level_name(level), worst_recon, worst_sigma, worst_vs_default);
+                  simd_level_name(level), worst_recon, worst_sigma, worst_vs_default);
     }
   }
 }
@@ -296,7 +284,7 @@ INSTANTIATE_TEST_SUITE_P(AllLevels, Svd3x3Simd,
                          ::testing::Values(SimdLevel::kDefault, SimdLevel::kAvx2,
                                            SimdLevel::kAvx512),
                          [](const ::testing::TestParamInfo<SimdLevel>& info) {
-                           return std::string(level_name(info.param));
+                           return std::string(simd_level_name(info.param));
                          });
 
 TEST(Svd3x3, BestLevelIsSupportedAndHigherLevelsThrow) {
