@@ -65,7 +65,8 @@ std::string checked_ply_bytes(const std::string& what, const std::string& path) 
         throw InputError(what + ": '" + path + "' declares " + std::to_string(items) +
                          " element items, more than its " + std::to_string(data.size()) +
                          " bytes of data can hold; truncated or corrupt header?");
-      return header + data;
+      header += data;
+      return header;
     }
     if (keyword == "element") {
       std::string name;

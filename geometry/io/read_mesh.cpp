@@ -23,8 +23,8 @@ struct DeclaredCounts {
   bool from_header = true;  // false for OBJ: counted from its "v" and "f" lines
 };
 
-// Element counts an OFF or PLY header declares, or OBJ's "v" and "f" lines count, to detect
-// truncated files and faces OpenMesh drops without a word (a face repeating a vertex index).
+// Element counts an OFF or PLY header declares, to detect truncated files and faces OpenMesh
+// drops without a word (a face repeating a vertex index). OBJ's come from check_obj_faces.
 std::optional<DeclaredCounts> declared_counts(const std::string& path, const std::string& ext) {
   std::ifstream in(path, std::ios::binary);
   std::string line;
@@ -60,16 +60,6 @@ std::optional<DeclaredCounts> declared_counts(const std::string& path, const std
     }
     return std::nullopt;
   }
-  if (ext == ".obj") {
-    c.vertices = c.faces = 0;
-    c.from_header = false;
-    while (std::getline(in, line)) {
-      if (line.empty() || (line.size() > 1 && line[1] != ' ' && line[1] != '\t')) continue;
-      if (line[0] == 'v') ++c.vertices;
-      if (line[0] == 'f') ++c.faces;  // a polygon becomes at least one triangle
-    }
-    return c;
-  }
   return std::nullopt;
 }
 
@@ -98,15 +88,17 @@ void reject_implausible_counts(const std::string& path, const DeclaredCounts& de
 // Every OBJ face line before OpenMesh sees it: at least three corners, each starting with a
 // vertex index (1-based, or negative counting back) of a vertex defined above. OpenMesh asserts
 // on a corner without a vertex index ("f /2 3", found by the read_mesh fuzzer) and drops faces
-// with bad indices.
-void check_obj_faces(const std::string& path) {
+// with bad indices. Returns the counts of "v" and "f" lines (a polygon becomes at least one
+// triangle), which read_mesh compares with what OpenMesh read.
+DeclaredCounts check_obj_faces(const std::string& path) {
   std::ifstream in(path, std::ios::binary);
   std::string line;
-  long vertices = 0;
+  long vertices = 0, faces = 0;
   for (long lineno = 1; std::getline(in, line); ++lineno) {
     if (line.size() < 2 || (line[1] != ' ' && line[1] != '\t')) continue;
     if (line[0] == 'v') ++vertices;
     if (line[0] != 'f') continue;
+    ++faces;
     std::istringstream words(line.substr(2));
     int corners = 0;
     for (std::string corner; words >> corner; ++corners) {
@@ -123,6 +115,7 @@ void check_obj_faces(const std::string& path) {
       throw InputError("read_mesh: '" + path + "' line " + std::to_string(lineno) + ": a face of " +
                        std::to_string(corners) + " corners, expected at least 3");
   }
+  return {vertices, faces, /*from_header=*/false};
 }
 
 // OpenMesh's ASCII readers stop at a "nan" or "inf" token and then report the faces that use the
@@ -163,8 +156,10 @@ TriMesh read_mesh(const std::string& path) {
   // PLY goes to OpenMesh through a stream of its checked bytes (geometry/io/ply_header.h).
   std::istringstream ply;
   if (ext == ".ply") ply.str(detail::checked_ply_bytes("read_mesh", path));
-  if (ext == ".obj") check_obj_faces(path);
-  const std::optional<DeclaredCounts> declared = declared_counts(path, ext);
+  // One pass over an OBJ checks its faces and counts its elements.
+  const std::optional<DeclaredCounts> declared =
+      ext == ".obj" ? std::optional<DeclaredCounts>(check_obj_faces(path))
+                    : declared_counts(path, ext);
   if (declared && declared->from_header) reject_implausible_counts(path, *declared);
   reject_non_finite_tokens(path, ext);
   detail::OmMesh om;
