@@ -6,6 +6,11 @@
 // (1 only under --threads 1).
 // The peer is /work/shared/bench/peers_train.py (the same network in PyTorch).
 //
+// Row mesh_ae_score: Stage III's scoring of 256 latent codes (decode in batches of 64, latent
+// neighbours among the 16 shapes' codes, rigid fits and the 80th percentile of the residuals on
+// the bench's kernel backend), as learn/stages/alternation.cpp's score_codes runs it; the codes
+// are the shapes' own plus noise of the codes' spread.
+//
 // Error (fused rows): against the reference kernel with the same weights and batch, the largest
 // parameter-gradient difference over the largest gradient entry (train), and the largest
 // decoded-vertex difference in metres (decode).
@@ -21,9 +26,12 @@
 
 #include "bench.h"
 #include "geometry/body/body_family.h"
+#include "geometry/mesh/adjacency.h"
 #include "learn/common/tensor_convert.h"
+#include "learn/common/torch_threads.h"
 #include "learn/mesh/mesh_autoencoder.h"
 #include "learn/mesh/mesh_hierarchy.h"
+#include "learn/stages/scoring.h"
 
 namespace arapd::bench {
 namespace {
@@ -59,6 +67,7 @@ std::vector<torch::Tensor> gradients(learn::MeshAutoencoder& ae, const torch::Te
 }
 
 void bench_mesh_ae(Bench& bench) {
+  learn::keep_freed_memory();  // as every training run does (set_torch_threads)
   const int restore_threads = omp_get_max_threads();
   const std::int64_t batch_size = 16;
   std::vector<geometry::Index> sizes = {1500};
@@ -76,6 +85,8 @@ void bench_mesh_ae(Bench& bench) {
     const std::vector<int> pooling = demo_architecture(AutoencoderKernel::kFused).pooling;
     const learn::MeshHierarchy hierarchy = learn::build_mesh_hierarchy(data.template_mesh, pooling);
     const std::int64_t n = hierarchy.num_vertices(0);
+    const geometry::Adjacency adjacency =
+        geometry::adjacency(data.template_mesh.F, data.template_mesh.V.rows());
 
     // Same seed, same parameters: the two kernels' gradients and decodings are comparable.
     auto make = [&](AutoencoderKernel kernel) {
@@ -145,6 +156,30 @@ void bench_mesh_ae(Bench& bench) {
         bench.add("mesh_ae_decode", size, decode, double(batch_size), "shapes/s",
                   kernel == AutoencoderKernel::kFused ? decode_err : 0.0,
                   "no autograd; err: decoded vertices vs reference, metres");
+
+        const std::int64_t scored = 256, chunk = 64;
+        torch::manual_seed(1);
+        const torch::Tensor codes =
+            z.repeat({scored / batch_size, 1}) + z.std() * torch::randn({scored, z.size(1)});
+        double score_sum = 0;
+        const double score = bench.time(
+            [&] {
+              std::vector<torch::Tensor> parts;
+              for (std::int64_t b = 0; b < scored; b += chunk)
+                parts.push_back(ae->decode(codes.narrow(0, b, chunk)));
+              const auto closest = learn::latent_neighbours(codes, z, 1, false);
+              const std::vector<float> r = learn::deformation_scores(
+                  bench.backend(), torch::cat(parts), shapes, closest, adjacency, {});
+              score_sum = 0;
+              for (const float v : r) score_sum += v;
+            },
+            5);
+        char score_note[160];
+        std::snprintf(score_note, sizeof score_note,
+                      "decode + latent neighbours + rigid fits + p80 on backend %s; mean r_deform "
+                      "%.3g m",
+                      bench.backend_name().c_str(), score_sum / scored);
+        bench.add("mesh_ae_score", size, score, double(scored), "latents/s", 0.0, score_note);
       }
     }
   }

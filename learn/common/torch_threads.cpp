@@ -1,6 +1,7 @@
 #include "learn/common/torch_threads.h"
 
 #include <dlfcn.h>
+#include <malloc.h>
 
 #include <algorithm>
 #include <thread>
@@ -10,7 +11,17 @@
 
 namespace arapd::learn {
 
+void keep_freed_memory() {
+  static const bool done = [] {
+    mallopt(M_MMAP_THRESHOLD, 256 << 20);
+    mallopt(M_TRIM_THRESHOLD, 1 << 30);
+    return true;
+  }();
+  (void)done;
+}
+
 int set_torch_threads(int threads) {
+  keep_freed_memory();
   const int count =
       threads > 0 ? threads : std::max(1, static_cast<int>(std::thread::hardware_concurrency()));
   torch::set_num_threads(count);

@@ -162,9 +162,14 @@ ARAPD_CHEB_INLINE void gemm_nn_tile(i64 m, i64 p, const float* A, i64 lda, const
 // ldb >= round8(p) floats, zero past p.
 ARAPD_CHEB_INLINE void gemm_nn(i64 rows, i64 m, i64 p, const float* A, i64 lda, const float* B,
                                i64 ldb, const float* init, float* C, i64 ldc) {
-  for (i64 j0 = 0; j0 < p; j0 += 16) {
+  for (i64 j0 = 0; j0<p; j0 += p - j0> 16 && p - j0 <= 24 ? 24 : 16) {
     i64 r = 0;
-    if (p - j0 > 8) {
+    if (p - j0 > 16 && p - j0 <= 24) {  // e.g. K 6 x 3 channels: one pass of 24 columns
+      for (; r + 4 <= rows; r += 4)
+        gemm_nn_tile<4, 3>(m, p, A + r * lda, lda, B, ldb, init, C + r * ldc, ldc, j0);
+      for (; r < rows; ++r)
+        gemm_nn_tile<1, 3>(m, p, A + r * lda, lda, B, ldb, init, C + r * ldc, ldc, j0);
+    } else if (p - j0 > 8) {
       for (; r + 4 <= rows; r += 4)
         gemm_nn_tile<4, 2>(m, p, A + r * lda, lda, B, ldb, init, C + r * ldc, ldc, j0);
       for (; r < rows; ++r)
@@ -291,46 +296,87 @@ ARAPD_CHEB_INLINE void elu_gradient(const float* dy, const float* s, float* g, i
 struct ForwardWork {
   ChebConvDims d;
   CsrView L;
+  ChebResampling r;
   const float* x;
-  bool input_path;  // C_in <= C_out: recursion on x; else Clenshaw on x W_k
+  bool input_path;  // C_in <= C_out: recursion on x; else Clenshaw on x W_k (always with r.up)
   const float*
       w;  // input path: [W_0; ..; W_{K-1}] (K C_in x ldw); else [W_0 .. W_{K-1}] (C_in x ldw)
   i64 ldw;
-  const float* init;  // bias (input path), [bias, 0, ..] (Clenshaw), ldw floats
+  const float* init;  // bias (input path), [bias, 0, ..] (Clenshaw), ldw floats; null with r.up
+  const float* bias;  // C_out
   bool elu;
   float* y;
   float* pre;  // ELU only: the pre-activation s, or null
 };
 
+// Rows of x and of y per shape under a resampling.
+ARAPD_CHEB_INLINE i64 input_rows(const ChebConvDims& d, const ChebResampling& r) {
+  return r.up ? r.up->cols : d.n;
+}
+ARAPD_CHEB_INLINE i64 output_rows(const ChebConvDims& d, const ChebResampling& r) {
+  return r.keep ? r.kept : d.n;
+}
+
+// dst row i (stride ld) = src row keep[i] (stride ld), `count` floats, for i < kept.
+ARAPD_CHEB_INLINE void gather_rows(const ChebResampling& r, i64 count, const float* src, i64 ld,
+                                   float* dst) {
+  for (i64 i = 0; i < r.kept; ++i)
+    std::memcpy(dst + i * ld, src + static_cast<i64>(r.keep[i]) * ld, sizeof(float) * count);
+}
+
 ARAPD_CHEB_INLINE void forward_shape(const ForwardWork& w, i64 b) {
   const ChebConvDims& d = w.d;
-  const float* x = w.x + b * d.n * d.c_in;
-  float* y_out = w.y + b * d.n * d.c_out;
+  const i64 x_rows = input_rows(d, w.r), y_rows = output_rows(d, w.r);
+  const float* x = w.x + b * x_rows * d.c_in;
+  float* y_out = w.y + b * y_rows * d.c_out;
   // With ELU the products write s (into `pre` when kept), then y = ELU(s).
-  float* y = w.elu && w.pre ? w.pre + b * d.n * d.c_out : y_out;
-  if (w.input_path) {
+  float* y = w.elu && w.pre ? w.pre + b * y_rows * d.c_out : y_out;
+  if (w.r.up) {
+    // V = x [W_0 .. W_{K-1}] on the m coarse rows, U V on the n fine ones, Clenshaw, the bias.
+    float* V = scratch(1, x_rows * w.ldw);
+    gemm_nn(x_rows, d.c_in, d.K * d.c_out, x, d.c_in, w.w, w.ldw, nullptr, V, w.ldw);
+    float* U = scratch(0, d.n * w.ldw);
+    sparse_rows(*w.r.up, d.K * d.c_out, 1.f, V, nullptr, nullptr, w.ldw, U, w.ldw, true);
+    clenshaw(w.L, d.K, d.c_out, U, w.ldw, y, d.c_out);
+    for (i64 i = 0; i < d.n; ++i)
+      for (i64 c = 0; c < d.c_out; ++c) y[i * d.c_out + c] += w.bias[c];
+  } else if (w.input_path) {
     const i64 ld = padded_ld(d.K, d.c_in);
     float* E = scratch(0, d.n * ld);
     for (i64 i = 0; i < d.n; ++i) std::memcpy(E + i * ld, x + i * d.c_in, sizeof(float) * d.c_in);
     chebyshev_expand(w.L, d.K, d.c_in, E, ld);
-    gemm_nn(d.n, d.K * d.c_in, d.c_out, E, ld, w.w, w.ldw, w.init, y, d.c_out);
+    const float* A = E;
+    if (w.r.keep) {  // the dense product on the kept rows only
+      float* kept = scratch(1, w.r.kept * ld);
+      gather_rows(w.r, d.K * d.c_in, E, ld, kept);
+      A = kept;
+    }
+    gemm_nn(y_rows, d.K * d.c_in, d.c_out, A, ld, w.w, w.ldw, w.init, y, d.c_out);
   } else {
     float* U = scratch(0, d.n * w.ldw);
     gemm_nn(d.n, d.c_in, d.K * d.c_out, x, d.c_in, w.w, w.ldw, w.init, U, w.ldw);
-    clenshaw(w.L, d.K, d.c_out, U, w.ldw, y, d.c_out);
+    if (w.r.keep) {
+      float* full = scratch(1, d.n * d.c_out);
+      clenshaw(w.L, d.K, d.c_out, U, w.ldw, full, d.c_out);
+      gather_rows(w.r, d.c_out, full, d.c_out, y);
+    } else {
+      clenshaw(w.L, d.K, d.c_out, U, w.ldw, y, d.c_out);
+    }
   }
-  if (w.elu) elu(y, y_out, d.n * d.c_out);
+  if (w.elu) elu(y, y_out, y_rows * d.c_out);
 }
 
 struct BackwardWork {
   ChebConvDims d;
   CsrView L;
+  ChebResampling r;
   const float* x;
   const float* pre;  // ELU only: the forward's pre-activation s
   bool elu;
   const float* dy;
   float* dx;         // null: not needed
-  bool output_path;  // recursion on g (C_out channels); else on x (C_in channels)
+  bool output_path;  // recursion on g (C_out channels; always with r.up); else on x (C_in;
+                     // always with r.keep)
   const float* wt;   // output path: W_k^T stacked (K C_out x ldwt); else [W_k^T ..] (C_out x ldwt)
   i64 ldwt;
   float* dw_partial;  // per shape: output path C_in x ldg_k, else K C_in x round8(C_out)
@@ -338,15 +384,16 @@ struct BackwardWork {
   float* db_partial;  // per shape: C_out
 };
 
-// g = dy ELU'(s) into columns 0 .. C_out of G (stride ldg), columns used .. ldg zeroed, and
-// g's column sums into db.
+// g = dy ELU'(s) into columns 0 .. C_out of G (stride ldg; y's rows), columns used .. ldg
+// zeroed, and g's column sums into db.
 ARAPD_CHEB_INLINE void output_gradient(const BackwardWork& w, i64 b, float* G, i64 ldg, i64 used) {
   const ChebConvDims& d = w.d;
-  const float* dy = w.dy + b * d.n * d.c_out;
-  const float* s = w.elu ? w.pre + b * d.n * d.c_out : nullptr;
+  const i64 rows = output_rows(d, w.r);
+  const float* dy = w.dy + b * rows * d.c_out;
+  const float* s = w.elu ? w.pre + b * rows * d.c_out : nullptr;
   float* db = w.db_partial + b * d.c_out;
   std::fill(db, db + d.c_out, 0.f);
-  for (i64 i = 0; i < d.n; ++i) {
+  for (i64 i = 0; i < rows; ++i) {
     float* g = G + i * ldg;
     if (w.elu) {
       elu_gradient(dy + i * d.c_out, s + i * d.c_out, g, d.c_out);
@@ -360,10 +407,23 @@ ARAPD_CHEB_INLINE void output_gradient(const BackwardWork& w, i64 b, float* G, i
 
 ARAPD_CHEB_INLINE void backward_shape(const BackwardWork& w, i64 b) {
   const ChebConvDims& d = w.d;
-  const float* x = w.x + b * d.n * d.c_in;
-  float* dx = w.dx ? w.dx + b * d.n * d.c_in : nullptr;
+  const i64 x_rows = input_rows(d, w.r), y_rows = output_rows(d, w.r);
+  const float* x = w.x + b * x_rows * d.c_in;
+  float* dx = w.dx ? w.dx + b * x_rows * d.c_in : nullptr;
   float* dw = w.dw_partial + b * w.dw_stride;
-  if (w.output_path) {
+  if (w.r.up) {
+    // G_k = T_k(L) g on the fine rows, H = U^T [G_0 .. G_{K-1}] on the coarse ones; then as
+    // below on H: dW_k = x^T H_k, dx = sum_k H_k W_k^T.
+    const i64 p = d.K * d.c_out, ldg = padded_ld(d.K, d.c_out);
+    float* G = scratch(0, d.n * ldg);
+    output_gradient(w, b, G, ldg, p);
+    chebyshev_expand(w.L, d.K, d.c_out, G, ldg);
+    float* H = scratch(1, x_rows * ldg);
+    sparse_rows(*w.r.up_t, p, 1.f, G, nullptr, nullptr, ldg, H, ldg, true);
+    for (i64 i = 0; i < x_rows; ++i) std::fill(H + i * ldg + p, H + (i + 1) * ldg, 0.f);
+    gemm_tn(x_rows, d.c_in, p, x, d.c_in, H, ldg, dw, ldg);
+    if (dx) gemm_nn(x_rows, p, d.c_in, H, ldg, w.wt, w.ldwt, nullptr, dx, d.c_in);
+  } else if (w.output_path) {
     // G_k = T_k(L) g; dW_k = x^T G_k (as [dW_0 .. dW_{K-1}], C_in x K C_out); dx = sum G_k W_k^T.
     const i64 p = d.K * d.c_out, ldg = padded_ld(d.K, d.c_out);
     float* G = scratch(0, d.n * ldg);
@@ -373,18 +433,214 @@ ARAPD_CHEB_INLINE void backward_shape(const BackwardWork& w, i64 b) {
     if (dx) gemm_nn(d.n, p, d.c_in, G, ldg, w.wt, w.ldwt, nullptr, dx, d.c_in);
   } else {
     // X_k = T_k(L) x; dW = [X_0 .. X_{K-1}]^T g; dx = sum_k T_k(L) (g W_k^T) by Clenshaw.
+    // With r.keep, g lives on the kept rows: the dense products run there, and g W_k^T is
+    // scattered to the full rows (zero elsewhere) before Clenshaw.
     const i64 ldg = round8(d.c_out), m = d.K * d.c_in, ld = padded_ld(d.K, d.c_in);
-    float* g = scratch(1, d.n * ldg);
+    float* g = scratch(1, y_rows * ldg);
     output_gradient(w, b, g, ldg, d.c_out);
     float* E = scratch(0, d.n * ld);
     for (i64 i = 0; i < d.n; ++i) std::memcpy(E + i * ld, x + i * d.c_in, sizeof(float) * d.c_in);
     chebyshev_expand(w.L, d.K, d.c_in, E, ld);
-    gemm_tn(d.n, m, d.c_out, E, ld, g, ldg, dw, ldg);
+    float* kept = w.r.keep ? scratch(3, w.r.kept * ld) : nullptr;
+    if (kept) gather_rows(w.r, m, E, ld, kept);
+    gemm_tn(y_rows, m, d.c_out, kept ? kept : E, ld, g, ldg, dw, ldg);
     if (dx) {
       float* V = scratch(2, d.n * ld);
-      gemm_nn(d.n, d.c_out, m, g, ldg, w.wt, w.ldwt, nullptr, V, ld);
+      if (kept) {
+        gemm_nn(y_rows, d.c_out, m, g, ldg, w.wt, w.ldwt, nullptr, kept, ld);
+        std::fill(V, V + d.n * ld, 0.f);
+        for (i64 i = 0; i < w.r.kept; ++i) {  // added: a row kept twice gets both gradients
+          float* v = V + static_cast<i64>(w.r.keep[i]) * ld;
+          for (i64 q = 0; q < m; ++q) v[q] += kept[i * ld + q];
+        }
+      } else {
+        gemm_nn(d.n, d.c_out, m, g, ldg, w.wt, w.ldwt, nullptr, V, ld);
+      }
       clenshaw(w.L, d.K, d.c_in, V, ld, dx, d.c_in);
     }
+  }
+}
+
+// ---- few channels: shapes side by side
+// --------------------------------------------------------------------------------
+// A recursion on C < 8 channels fills a fraction of each vector and pays a row's index and
+// weight loads per shape; a group of G shapes side by side (row i of slot k at columns
+// k G C .. (k+1) G C, shape g's channels at g C within it) runs the same recursion once on G C
+// channels. Every lane is computed by the same operations in the same order as the per-shape
+// recursion, so the results are the same bits whatever the grouping.
+constexpr i64 kWideBelow = 8;  // channels
+constexpr i64 kWideGroup = 8;  // shapes (8 x 3 channels x K 6 of 1500 vertices: ~1 MB)
+
+// C floats, C < 8 mostly: fixed-size copies the compiler inlines (a call to memcpy per 3 floats
+// cost as much as the recursion).
+template <int N>
+ARAPD_CHEB_INLINE void copy_fixed(float* dst, const float* src) {
+  std::memcpy(dst, src, sizeof(float) * N);
+}
+ARAPD_CHEB_INLINE void copy_floats(float* dst, const float* src, i64 C) {
+  switch (C) {
+    case 1:
+      return copy_fixed<1>(dst, src);
+    case 2:
+      return copy_fixed<2>(dst, src);
+    case 3:
+      return copy_fixed<3>(dst, src);
+    case 4:
+      return copy_fixed<4>(dst, src);
+    case 5:
+      return copy_fixed<5>(dst, src);
+    case 6:
+      return copy_fixed<6>(dst, src);
+    case 7:
+      return copy_fixed<7>(dst, src);
+    default:
+      std::memcpy(dst, src, sizeof(float) * C);
+  }
+}
+
+// wide (stride ldw) slot k, shape g  <->  one shape's rows (stride ld) slot k, C channels each.
+ARAPD_CHEB_INLINE void to_wide(i64 rows, int K, i64 C, i64 G, i64 g, const float* one, i64 ld,
+                               float* wide, i64 ldw) {
+  for (i64 i = 0; i < rows; ++i)
+    for (int k = 0; k < K; ++k)
+      copy_floats(wide + i * ldw + k * G * C + g * C, one + i * ld + k * C, C);
+}
+// Rows `rows` of shape g (all n, or the kept ones with r.keep) out of the wide layout.
+ARAPD_CHEB_INLINE void from_wide(const ChebResampling& r, i64 rows, int K, i64 C, i64 G, i64 g,
+                                 const float* wide, i64 ldw, float* one, i64 ld) {
+  for (i64 j = 0; j < rows; ++j) {
+    const i64 i = r.keep ? r.keep[j] : j;
+    for (int k = 0; k < K; ++k)
+      copy_floats(one + j * ld + k * C, wide + i * ldw + k * G * C + g * C, C);
+  }
+}
+
+// Forward, input path with C_in < 8: X_k = T_k(L) x for shapes b0 .. b0 + G at once, then each
+// shape's dense product as in forward_shape.
+ARAPD_CHEB_INLINE void forward_wide_input(const ForwardWork& w, i64 b0, i64 G) {
+  const ChebConvDims& d = w.d;
+  const i64 C = d.c_in, ldw = padded_ld(d.K, G * C), ld = padded_ld(d.K, C);
+  const i64 y_rows = output_rows(d, w.r);
+  float* X = scratch(2, d.n * ldw);
+  for (i64 g = 0; g < G; ++g) to_wide(d.n, 1, C, G, g, w.x + (b0 + g) * d.n * C, C, X, ldw);
+  chebyshev_expand(w.L, d.K, G * C, X, ldw);
+  float* E = scratch(0, y_rows * ld);
+  for (i64 g = 0; g < G; ++g) {
+    const i64 b = b0 + g;
+    float* y_out = w.y + b * y_rows * d.c_out;
+    float* y = w.elu && w.pre ? w.pre + b * y_rows * d.c_out : y_out;
+    from_wide(w.r, y_rows, d.K, C, G, g, X, ldw, E, ld);
+    gemm_nn(y_rows, d.K * C, d.c_out, E, ld, w.w, w.ldw, w.init, y, d.c_out);
+    if (w.elu) elu(y, y_out, y_rows * d.c_out);
+  }
+}
+
+// Forward, Clenshaw path (no r.up) with C_out < 8: each shape's U_k = x W_k, then Clenshaw for
+// the G shapes at once.
+ARAPD_CHEB_INLINE void forward_wide_clenshaw(const ForwardWork& w, i64 b0, i64 G) {
+  const ChebConvDims& d = w.d;
+  const i64 C = d.c_out, ldw = padded_ld(d.K, G * C), y_rows = output_rows(d, w.r);
+  float* Uw = scratch(2, d.n * ldw);
+  float* U = scratch(0, d.n * w.ldw);
+  for (i64 g = 0; g < G; ++g) {
+    gemm_nn(d.n, d.c_in, d.K * C, w.x + (b0 + g) * d.n * d.c_in, d.c_in, w.w, w.ldw, w.init, U,
+            w.ldw);
+    to_wide(d.n, d.K, C, G, g, U, w.ldw, Uw, ldw);
+  }
+  float* Y = scratch(1, d.n * G * C);
+  clenshaw(w.L, d.K, G * C, Uw, ldw, Y, G * C);
+  for (i64 g = 0; g < G; ++g) {
+    const i64 b = b0 + g;
+    float* y_out = w.y + b * y_rows * C;
+    float* y = w.elu && w.pre ? w.pre + b * y_rows * C : y_out;
+    from_wide(w.r, y_rows, 1, C, G, g, Y, G * C, y, C);
+    if (w.elu) elu(y, y_out, y_rows * C);
+  }
+}
+
+ARAPD_CHEB_INLINE void forward_range(const ForwardWork& w, i64 b0, i64 b1) {
+  const ChebConvDims& d = w.d;
+  const bool wide_input = w.input_path && !w.r.up && d.c_in < kWideBelow;
+  const bool wide_clenshaw = !w.input_path && !w.r.up && d.c_out < kWideBelow;
+  for (i64 b = b0; b < b1;) {
+    const i64 G = std::min(kWideGroup, b1 - b);
+    if (wide_input) {
+      forward_wide_input(w, b, G);
+    } else if (wide_clenshaw) {
+      forward_wide_clenshaw(w, b, G);
+    } else {
+      for (i64 g = 0; g < G; ++g) forward_shape(w, b + g);
+    }
+    b += G;
+  }
+}
+
+// Backward with the recursion on few channels, for shapes b0 .. b0 + G: the non-output path
+// with C_in < 8 (X_k recomputed side by side), or the output path with C_out < 8 (G_k).
+ARAPD_CHEB_INLINE void backward_wide(const BackwardWork& w, i64 b0, i64 G) {
+  const ChebConvDims& d = w.d;
+  const i64 y_rows = output_rows(d, w.r);
+  if (!w.output_path) {
+    const i64 C = d.c_in, ldw = padded_ld(d.K, G * C), ld = padded_ld(d.K, C), m = d.K * C;
+    const i64 ldg = round8(d.c_out);
+    float* X = scratch(2, d.n * ldw);
+    for (i64 g = 0; g < G; ++g) to_wide(d.n, 1, C, G, g, w.x + (b0 + g) * d.n * C, C, X, ldw);
+    chebyshev_expand(w.L, d.K, G * C, X, ldw);
+    float* E = scratch(0, y_rows * ld);
+    float* gr = scratch(1, y_rows * ldg);
+    for (i64 g = 0; g < G; ++g) {
+      const i64 b = b0 + g;
+      output_gradient(w, b, gr, ldg, d.c_out);
+      from_wide(w.r, y_rows, d.K, C, G, g, X, ldw, E, ld);
+      gemm_tn(y_rows, m, d.c_out, E, ld, gr, ldg, w.dw_partial + b * w.dw_stride, ldg);
+      if (!w.dx) continue;
+      // dx = sum_k T_k(L) (g W_k^T) per shape, as backward_shape does.
+      float* V = scratch(3, d.n * ld);
+      float* dx = w.dx + b * d.n * C;
+      if (w.r.keep) {
+        gemm_nn(y_rows, d.c_out, m, gr, ldg, w.wt, w.ldwt, nullptr, E, ld);
+        std::fill(V, V + d.n * ld, 0.f);
+        for (i64 j = 0; j < w.r.kept; ++j) {
+          float* v = V + static_cast<i64>(w.r.keep[j]) * ld;
+          for (i64 q = 0; q < m; ++q) v[q] += E[j * ld + q];
+        }
+      } else {
+        gemm_nn(d.n, d.c_out, m, gr, ldg, w.wt, w.ldwt, nullptr, V, ld);
+      }
+      clenshaw(w.L, d.K, C, V, ld, dx, C);
+    }
+  } else {
+    // G_k = T_k(L) g side by side (no r.keep: the selection takes the other path).
+    const i64 C = d.c_out, ldw = padded_ld(d.K, G * C), p = d.K * C, ldg = padded_ld(d.K, C);
+    float* Gw = scratch(2, d.n * ldw);
+    float* one = scratch(0, d.n * ldg);
+    for (i64 g = 0; g < G; ++g) {
+      output_gradient(w, b0 + g, one, ldg, p);
+      to_wide(d.n, 1, C, G, g, one, ldg, Gw, ldw);
+    }
+    chebyshev_expand(w.L, d.K, G * C, Gw, ldw);
+    for (i64 g = 0; g < G; ++g) {
+      const i64 b = b0 + g;
+      from_wide(w.r, d.n, d.K, C, G, g, Gw, ldw, one, ldg);  // columns p .. ldg stay zero
+      const float* x = w.x + b * d.n * d.c_in;
+      gemm_tn(d.n, d.c_in, p, x, d.c_in, one, ldg, w.dw_partial + b * w.dw_stride, ldg);
+      if (w.dx)
+        gemm_nn(d.n, p, d.c_in, one, ldg, w.wt, w.ldwt, nullptr, w.dx + b * d.n * d.c_in, d.c_in);
+    }
+  }
+}
+
+ARAPD_CHEB_INLINE void backward_range(const BackwardWork& w, i64 b0, i64 b1) {
+  const ChebConvDims& d = w.d;
+  const bool wide = !w.r.up && (w.output_path ? d.c_out : d.c_in) < kWideBelow;
+  for (i64 b = b0; b < b1;) {
+    const i64 G = std::min(kWideGroup, b1 - b);
+    if (wide) {
+      backward_wide(w, b, G);
+    } else {
+      for (i64 g = 0; g < G; ++g) backward_shape(w, b + g);
+    }
+    b += G;
   }
 }
 
@@ -400,22 +656,26 @@ ARAPD_CHEB_INLINE void pool_shape(const PoolWork& w, i64 b) {
               w.y + b * w.M.rows * w.channels, w.channels, false);
 }
 
-// One entry point per instruction set, each looping over a contiguous range of shapes.
-#define ARAPD_CHEB_TARGETS(Work, shape_fn)                                                  \
-  __attribute__((target("avx512f,avx512dq,avx512vl,avx512bw,fma"))) void shape_fn##_avx512( \
+ARAPD_CHEB_INLINE void pool_range(const PoolWork& w, i64 b0, i64 b1) {
+  for (i64 b = b0; b < b1; ++b) pool_shape(w, b);
+}
+
+// One entry point per instruction set, each running a contiguous range of shapes.
+#define ARAPD_CHEB_TARGETS(Work, range_fn)                                                  \
+  __attribute__((target("avx512f,avx512dq,avx512vl,avx512bw,fma"))) void range_fn##_avx512( \
       const Work& w, i64 b0, i64 b1) {                                                      \
-    for (i64 b = b0; b < b1; ++b) shape_fn(w, b);                                           \
+    range_fn(w, b0, b1);                                                                    \
   }                                                                                         \
-  __attribute__((target("avx2,fma"))) void shape_fn##_avx2(const Work& w, i64 b0, i64 b1) { \
-    for (i64 b = b0; b < b1; ++b) shape_fn(w, b);                                           \
+  __attribute__((target("avx2,fma"))) void range_fn##_avx2(const Work& w, i64 b0, i64 b1) { \
+    range_fn(w, b0, b1);                                                                    \
   }                                                                                         \
-  void shape_fn##_default(const Work& w, i64 b0, i64 b1) {                                  \
-    for (i64 b = b0; b < b1; ++b) shape_fn(w, b);                                           \
+  void range_fn##_default(const Work& w, i64 b0, i64 b1) {                                  \
+    range_fn(w, b0, b1);                                                                    \
   }
 
-ARAPD_CHEB_TARGETS(ForwardWork, forward_shape)
-ARAPD_CHEB_TARGETS(BackwardWork, backward_shape)
-ARAPD_CHEB_TARGETS(PoolWork, pool_shape)
+ARAPD_CHEB_TARGETS(ForwardWork, forward_range)
+ARAPD_CHEB_TARGETS(BackwardWork, backward_range)
+ARAPD_CHEB_TARGETS(PoolWork, pool_range)
 
 // Below this many floating-point operations per call the shapes run on one thread: waking a
 // second one costs more than it saves (measured on the 2-core VMs, docs/benchmarks.md).
@@ -450,9 +710,10 @@ double conv_flops(const ChebConvDims& d, const CsrView& L) {
 }  // namespace
 
 void cheb_conv_forward(const ChebConvDims& d, const CsrView& L, const float* x, const float* weight,
-                       const float* bias, bool elu, float* y, float* pre, SimdLevel simd) {
-  if (d.batch == 0 || d.n == 0 || d.c_out == 0) return;
-  ForwardWork w{d, L, x, d.c_in <= d.c_out, nullptr, 0, nullptr, elu, y, pre};
+                       const float* bias, bool elu, float* y, float* pre, SimdLevel simd,
+                       const ChebResampling& r) {
+  if (d.batch == 0 || d.n == 0 || d.c_out == 0 || output_rows(d, r) == 0) return;
+  ForwardWork w{d, L, r, x, d.c_in <= d.c_out && !r.up, nullptr, 0, nullptr, bias, elu, y, pre};
   std::vector<float> packed, init;
   const i64 K = d.K, ci = d.c_in, co = d.c_out;
   if (w.input_path) {
@@ -472,25 +733,26 @@ void cheb_conv_forward(const ChebConvDims& d, const CsrView& L, const float* x, 
     std::copy_n(bias, co, init.data());
   }
   w.w = packed.data();
-  w.init = init.data();
-  run_batch<ForwardWork>(w, d.batch, conv_flops(d, L), simd, forward_shape_avx512,
-                         forward_shape_avx2, forward_shape_default);
+  w.init = r.up ? nullptr : init.data();  // with r.up the bias is added after U
+  run_batch<ForwardWork>(w, d.batch, conv_flops(d, L), simd, forward_range_avx512,
+                         forward_range_avx2, forward_range_default);
 }
 
 void cheb_conv_backward(const ChebConvDims& d, const CsrView& L, const float* x,
                         const float* weight, const float* pre, bool elu, const float* dy, float* dx,
-                        float* dweight, float* dbias, SimdLevel simd) {
+                        float* dweight, float* dbias, SimdLevel simd, const ChebResampling& r) {
   const i64 K = d.K, ci = d.c_in, co = d.c_out;
   std::fill(dweight, dweight + K * ci * co, 0.f);
   std::fill(dbias, dbias + co, 0.f);
-  if (d.batch == 0 || d.n == 0) {
-    if (dx) std::fill(dx, dx + d.batch * d.n * ci, 0.f);
+  if (d.batch == 0 || d.n == 0 || output_rows(d, r) == 0) {
+    if (dx) std::fill(dx, dx + d.batch * input_rows(d, r) * ci, 0.f);
     return;
   }
   // Sparse channels of each way: C_out once, or C_in for X_k (and again for dx's Clenshaw).
-  const bool output_path = co <= ci * (dx ? 2 : 1);
-  BackwardWork w{d,       L, x,      elu ? pre : nullptr, elu, dy, dx, output_path, nullptr, 0,
-                 nullptr, 0, nullptr};
+  // Resampling fixes the way: the dense products on the coarse (up) or kept rows.
+  const bool output_path = r.up ? true : r.keep ? false : co <= ci * (dx ? 2 : 1);
+  BackwardWork w{d, L,       r, x,      elu ? pre : nullptr, elu, dy, dx, output_path, nullptr,
+                 0, nullptr, 0, nullptr};
   std::vector<float> packed;
   if (output_path) {
     w.ldwt = round8(ci);
@@ -514,8 +776,8 @@ void cheb_conv_backward(const ChebConvDims& d, const CsrView& L, const float* x,
   w.dw_partial = dw_partial.data();
   w.db_partial = db_partial.data();
   const double flops = conv_flops(d, L) * (dx ? 2.0 : 1.0);
-  run_batch<BackwardWork>(w, d.batch, flops, simd, backward_shape_avx512, backward_shape_avx2,
-                          backward_shape_default);
+  run_batch<BackwardWork>(w, d.batch, flops, simd, backward_range_avx512, backward_range_avx2,
+                          backward_range_default);
   // The per-shape partial sums, added in batch order.
   for (i64 b = 0; b < d.batch; ++b) {
     const float* p = dw_partial.data() + b * w.dw_stride;
@@ -538,8 +800,8 @@ void sparse_pool(const CsrView& M, std::int64_t batch, std::int64_t channels, co
   if (batch == 0 || M.rows == 0 || channels == 0) return;
   const PoolWork w{M, channels, x, y};
   const double flops = 2.0 * batch * channels * (M.rows > 0 ? M.outer[M.rows] : 0);
-  run_batch<PoolWork>(w, batch, flops, simd, pool_shape_avx512, pool_shape_avx2,
-                      pool_shape_default);
+  run_batch<PoolWork>(w, batch, flops, simd, pool_range_avx512, pool_range_avx2,
+                      pool_range_default);
 }
 
 }  // namespace arapd::learn

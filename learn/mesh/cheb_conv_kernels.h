@@ -51,19 +51,40 @@ struct ChebConvDims {
   int K = 1;               // Chebyshev terms (>= 1)
 };
 
+// Mesh resampling fused into a convolution, where it saves the dense products most of the work
+// is in (the K C_in C_out multiply-adds per row):
+//  - up: the convolution's input is U x for x (B, m, C_in), m = U.cols, n = U.rows (the decoder's
+//    up-sampling, COMA's U). Since U x W_k = U (x W_k), the dense product runs on the m coarse
+//    rows and the sparse work on the fine ones: s = sum_k T_k(L) U (x W_k) + b by Clenshaw, and
+//    in the backward dW_k = x^T U^T T_k(L) g, dx = U^T sum_k T_k(L) g W_k^T.
+//  - keep: the output is s at the rows keep[0 .. kept) only (COMA's down-sampling D, which
+//    selects vertices): the K terms are expanded on all n rows, the dense product runs on the
+//    kept rows, and the backward's dx scatters the kept rows' g W_k^T before Clenshaw.
+// Either may be used alone (not both); {} is the plain convolution.
+struct ChebResampling {
+  const CsrView* up = nullptr;    // U (n x m): x holds m rows per shape
+  const CsrView* up_t = nullptr;  // U^T (m x n), for the backward
+  const int* keep = nullptr;      // kept row indices, each in [0, n)
+  std::int64_t kept = 0;          // rows of y per shape
+};
+
 // y (B, n, C_out) = act(s), s = sum_k T_k(L) x W_k + b, act = ELU (alpha 1) when `elu`, else
 // identity. x (B, n, C_in), weight (K, C_in, C_out) and bias (C_out), all contiguous. With ELU,
-// `pre` (B, n, C_out; may be null) receives s for the backward. y must not alias x.
+// `pre` (B, n, C_out; may be null) receives s for the backward. y must not alias x. With `r`,
+// x is (B, m, C_in) (r.up) or y and pre are (B, r.kept, C_out) (r.keep).
 void cheb_conv_forward(const ChebConvDims& d, const CsrView& L, const float* x, const float* weight,
-                       const float* bias, bool elu, float* y, float* pre, geometry::SimdLevel simd);
+                       const float* bias, bool elu, float* y, float* pre, geometry::SimdLevel simd,
+                       const ChebResampling& r = {});
 
 // Gradients of the forward above for the output gradient dy (B, n, C_out); with ELU, `pre` is
 // the forward's s (ELU'(s) = 1 for s > 0, exp(s) otherwise: from s rather than from y = e^s - 1,
 // which has lost the digits of e^s where s << 0). dx (B, n, C_in) may be null (not needed);
-// dweight (K, C_in, C_out) and dbias (C_out) are overwritten.
+// dweight (K, C_in, C_out) and dbias (C_out) are overwritten. `r` as in the forward (x, dx
+// and dy, pre take its row counts).
 void cheb_conv_backward(const ChebConvDims& d, const CsrView& L, const float* x,
                         const float* weight, const float* pre, bool elu, const float* dy, float* dx,
-                        float* dweight, float* dbias, geometry::SimdLevel simd);
+                        float* dweight, float* dbias, geometry::SimdLevel simd,
+                        const ChebResampling& r = {});
 
 // y (B, M.rows, C) = M x per shape for x (B, M.cols, C): the mesh pooling of COMA (down- or
 // up-sampling). The backward is the same product with M^T.

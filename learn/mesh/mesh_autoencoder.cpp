@@ -73,6 +73,7 @@ MeshAutoencoderImpl::MeshAutoencoderImpl(const AutoencoderConfig& config,
     for (int l = 0; l < levels; ++l) {
       down_.push_back(SparseOperator(hierarchy.down[l], device));
       up_.push_back(SparseOperator(hierarchy.up[l], device));
+      selections_.push_back(fused_ ? vertex_selection(down_.back()) : std::nullopt);
     }
     const std::vector<int>& c = config.channels;
     for (int l = 0; l < levels; ++l)
@@ -108,9 +109,16 @@ torch::Tensor MeshAutoencoderImpl::features(const torch::Tensor& vertices) {
     for (std::size_t l = 0; l < encoder_convs_.size(); ++l) {
       // The network's input is checked once for finite values; inner features are not (a
       // diverged weight is reported by the training loop's loss check, naming step and term).
-      x = cheb_conv(x, encoder_convs_[l]->weight, encoder_convs_[l]->bias, laplacians_[l],
-                    ChebActivation::kElu, /*check_finite=*/l == 0);
-      x = mesh_pool(x, down_[l]);
+      // Down-sampling selects vertices: the convolution runs on the kept ones only.
+      const ChebConv& conv = encoder_convs_[l];
+      if (selections_[l]) {
+        x = cheb_conv_selected(x, conv->weight, conv->bias, laplacians_[l], *selections_[l],
+                               ChebActivation::kElu, /*check_finite=*/l == 0);
+      } else {
+        x = cheb_conv(x, conv->weight, conv->bias, laplacians_[l], ChebActivation::kElu,
+                      /*check_finite=*/l == 0);
+        x = mesh_pool(x, down_[l]);
+      }
     }
     return x.reshape({batch, -1});
   }
@@ -149,9 +157,8 @@ torch::Tensor MeshAutoencoderImpl::decode(const torch::Tensor& z) {
     x = decoder_fc_->forward(z).view({batch, level_sizes_[levels], -1});
     for (int i = 0; i < levels; ++i) {
       const int l = levels - 1 - i;  // up-sample from level l + 1 to level l
-      x = mesh_pool(x, up_[l]);
-      x = cheb_conv(x, decoder_convs_[i]->weight, decoder_convs_[i]->bias, laplacians_[l],
-                    ChebActivation::kElu, /*check_finite=*/false);
+      x = cheb_conv_upsampled(x, decoder_convs_[i]->weight, decoder_convs_[i]->bias, up_[l],
+                              laplacians_[l], ChebActivation::kElu);
     }
     x = cheb_conv(x, decoder_convs_[levels]->weight, decoder_convs_[levels]->bias, laplacians_[0],
                   ChebActivation::kNone, /*check_finite=*/false);

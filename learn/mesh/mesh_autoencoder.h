@@ -21,6 +21,7 @@
 
 #include "learn/common/config.h"
 #include "learn/common/tensor_convert.h"
+#include "learn/mesh/cheb_conv.h"
 #include "learn/mesh/mesh_hierarchy.h"
 
 namespace arapd::learn {
@@ -74,6 +75,9 @@ class MeshAutoencoderImpl : public torch::nn::Module {
   std::vector<std::int64_t> level_sizes_;
   std::vector<ChebConv> encoder_convs_, decoder_convs_;
   bool fused_ = false;  // config.kernel == kFused on a CPU device
+  // The fused kernel's down-samplings as vertex selections (each level's encoder convolution
+  // then runs on the kept rows only); nullopt where a down matrix is not a selection.
+  std::vector<std::optional<VertexSelection>> selections_;
   torch::nn::Linear encoder_fc_{nullptr}, decoder_fc_{nullptr};
   torch::nn::Linear logvar_fc_{nullptr};  // variational only: features -> log-variance
   torch::Tensor features(const torch::Tensor& vertices);  // what the mean head reads
