@@ -162,23 +162,27 @@ ARAPD_CHEB_INLINE void gemm_nn_tile(i64 m, i64 p, const float* A, i64 lda, const
 // ldb >= round8(p) floats, zero past p.
 ARAPD_CHEB_INLINE void gemm_nn(i64 rows, i64 m, i64 p, const float* A, i64 lda, const float* B,
                                i64 ldb, const float* init, float* C, i64 ldc) {
-  for (i64 j0 = 0; j0<p; j0 += p - j0> 16 && p - j0 <= 24 ? 24 : 16) {
+  for (i64 j0 = 0; j0 < p;) {
+    const i64 left = p - j0;
     i64 r = 0;
-    if (p - j0 > 16 && p - j0 <= 24) {  // e.g. K 6 x 3 channels: one pass of 24 columns
+    if (left > 16 && left <= 24) {  // e.g. K 6 x 3 channels: one pass of 24 columns
       for (; r + 4 <= rows; r += 4)
         gemm_nn_tile<4, 3>(m, p, A + r * lda, lda, B, ldb, init, C + r * ldc, ldc, j0);
       for (; r < rows; ++r)
         gemm_nn_tile<1, 3>(m, p, A + r * lda, lda, B, ldb, init, C + r * ldc, ldc, j0);
-    } else if (p - j0 > 8) {
+      j0 += 24;
+    } else if (left > 8) {
       for (; r + 4 <= rows; r += 4)
         gemm_nn_tile<4, 2>(m, p, A + r * lda, lda, B, ldb, init, C + r * ldc, ldc, j0);
       for (; r < rows; ++r)
         gemm_nn_tile<1, 2>(m, p, A + r * lda, lda, B, ldb, init, C + r * ldc, ldc, j0);
+      j0 += 16;
     } else {
       for (; r + 4 <= rows; r += 4)
         gemm_nn_tile<4, 1>(m, p, A + r * lda, lda, B, ldb, init, C + r * ldc, ldc, j0);
       for (; r < rows; ++r)
         gemm_nn_tile<1, 1>(m, p, A + r * lda, lda, B, ldb, init, C + r * ldc, ldc, j0);
+      j0 += 8;
     }
   }
 }

@@ -202,7 +202,8 @@ TEST_P(ShippedConfig, ParsesAndDocumentsEveryField) {
   }
 }
 
-INSTANTIATE_TEST_SUITE_P(Config, ShippedConfig, ::testing::Values("tiny", "demo", "paper"));
+INSTANTIATE_TEST_SUITE_P(Config, ShippedConfig,
+                         ::testing::Values("tiny", "demo", "quality", "paper"));
 
 // The values the configs are meant to have, field by field; paper's are the header defaults.
 TEST(Config, ShippedValues) {
@@ -266,6 +267,13 @@ TEST(Config, ShippedValues) {
   demo.regularizer.samples_per_epoch = 256;
   demo.regularizer.directions = 6;
   EXPECT_EQ(read_config(dir + "demo.toml"), demo);
+
+  // The demo's network trained longer on ~10x the shapes (issue 15 part 2, docs/results.md).
+  Config quality = demo;
+  quality.run.checkpoint_every = 10;
+  quality.autoencoder.epochs = 400;
+  quality.diffusion.epochs = 60;
+  EXPECT_EQ(read_config(dir + "quality.toml"), quality);
 
   // Paper appendix "Hyper Parameters": 200 + 200 epochs, the header's defaults.
   Config paper;

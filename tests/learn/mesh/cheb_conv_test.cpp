@@ -277,6 +277,27 @@ TEST(ChebConvFused, RejectsBadShapesAndNonFiniteInputNamingTheTensor) {
   EXPECT_NE(message.find("shape 1, vertex 4, channel 2"), std::string::npos) << message;
   // Unchecked, a NaN only propagates (the training loop's loss check reports it).
   EXPECT_TRUE(torch::isnan(cheb_conv(x, w, b, L, a, /*check_finite=*/false)).any().item<bool>());
+
+  // The fused resamplings name what does not fit: x against the coarse level, the up-sampling
+  // against the Laplacian, a selected vertex outside the level; the selection checks finiteness.
+  const SparseOperator up(random_resampling(7, 3, 1), torch::kCPU);
+  const SparseOperator bad_up(random_resampling(6, 3, 1), torch::kCPU);
+  EXPECT_NE(error_of([&] {
+              cheb_conv_upsampled(torch::zeros({2, 7, 3}), w, b, up, L, a);
+            }).find("x must be (B, 3, C_in) for this up-sampling's coarse level"),
+            std::string::npos);
+  EXPECT_NE(error_of([&] {
+              cheb_conv_upsampled(torch::zeros({2, 3, 3}), w, b, bad_up, L, a);
+            }).find("the up-sampling has 6 rows, the Laplacian 7"),
+            std::string::npos);
+  EXPECT_NE(error_of([&] {
+              cheb_conv_selected(torch::zeros({2, 7, 3}), w, b, L, VertexSelection{{1, 7}}, a);
+            }).find("selected vertex 7 is outside the level's 7 vertices"),
+            std::string::npos);
+  EXPECT_NE(error_of([&] {
+              cheb_conv_selected(x, w, b, L, VertexSelection{{1, 2}}, a);
+            }).find("shape 1, vertex 4, channel 2"),
+            std::string::npos);
 }
 
 }  // namespace
