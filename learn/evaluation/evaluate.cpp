@@ -165,8 +165,9 @@ void measure_reconstruction(const EvaluateOptions& options, EvaluatedRun& run, E
   for (std::int64_t i : data.split.test) test.push_back(data.shapes.shape(i).cast<double>());
   auto phase = Clock::now();
   const Eigen::MatrixXd codes = encode_in_chunks(run.model, test);
-  ev.e_r = available(mean_vertex_error(decode_in_chunks(run.model, codes), test), ev.test_shapes,
-                     seconds_since(phase));
+  const std::vector<MatrixX3d> reconstructed = decode_in_chunks(run.model, codes);
+  ev.e_r = available(mean_vertex_error(reconstructed, test), ev.test_shapes, seconds_since(phase));
+  ev.e_r_max = available(max_vertex_error(reconstructed, test), ev.test_shapes, 0.0);
   say(options, "e_r: " + std::to_string(ev.test_shapes) + " test shapes in " +
                    fixed(ev.e_r.seconds, 2) + " s");
   if (options.optimize_iterations == 0) {

@@ -85,6 +85,8 @@ struct Evaluation {
   // e_t of the real test shapes (fitted the same way, from their closest training shape): the
   // floor of e_t for shapes the body model made, so e_t of generated shapes reads against it.
   Metric e_t_test;
+  // The largest vertex error of e_r's reconstructions (one vertex of one test shape).
+  Metric e_r_max;
   double optimize_lr = 0;             // the absolute Adam rate of e_r opt (latent units)
   double load_seconds = 0;            // loading the run and the data
   double sample_seconds = 0;          // sampling and decoding the N shapes

@@ -2,6 +2,7 @@
 
 #include <omp.h>
 
+#include <algorithm>
 #include <chrono>
 #include <exception>
 #include <numeric>
@@ -15,21 +16,39 @@ using geometry::Index;
 using geometry::InputError;
 using geometry::MatrixX3d;
 
-double mean_vertex_error(const std::vector<MatrixX3d>& a, const std::vector<MatrixX3d>& b) {
+namespace {
+
+void check_corresponding(const char* what, const std::vector<MatrixX3d>& a,
+                         const std::vector<MatrixX3d>& b) {
   if (a.empty() || a.size() != b.size())
-    throw InputError("mean_vertex_error: " + std::to_string(a.size()) + " and " +
+    throw InputError(std::string(what) + ": " + std::to_string(a.size()) + " and " +
                      std::to_string(b.size()) + " shapes, expected the same non-zero count");
+  for (std::size_t s = 0; s < a.size(); ++s)
+    if (a[s].rows() != b[s].rows() || a[s].rows() == 0)
+      throw InputError(std::string(what) + ": shape " + std::to_string(s) + " has " +
+                       std::to_string(a[s].rows()) + " and " + std::to_string(b[s].rows()) +
+                       " vertices, expected the same non-zero count");
+}
+
+}  // namespace
+
+double mean_vertex_error(const std::vector<MatrixX3d>& a, const std::vector<MatrixX3d>& b) {
+  check_corresponding("mean_vertex_error", a, b);
   double sum = 0;
   std::int64_t count = 0;
   for (std::size_t s = 0; s < a.size(); ++s) {
-    if (a[s].rows() != b[s].rows() || a[s].rows() == 0)
-      throw InputError("mean_vertex_error: shape " + std::to_string(s) + " has " +
-                       std::to_string(a[s].rows()) + " and " + std::to_string(b[s].rows()) +
-                       " vertices, expected the same non-zero count");
     sum += (a[s] - b[s]).rowwise().norm().sum();
     count += a[s].rows();
   }
   return sum / static_cast<double>(count);
+}
+
+double max_vertex_error(const std::vector<MatrixX3d>& a, const std::vector<MatrixX3d>& b) {
+  check_corresponding("max_vertex_error", a, b);
+  double largest = 0;
+  for (std::size_t s = 0; s < a.size(); ++s)
+    largest = std::max(largest, (a[s] - b[s]).rowwise().norm().maxCoeff());
+  return largest;
 }
 
 geometry::ShapeStack to_shape_stack(const std::vector<MatrixX3d>& shapes) {

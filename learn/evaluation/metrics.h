@@ -23,6 +23,11 @@ namespace arapd::learn {
 double mean_vertex_error(const std::vector<geometry::MatrixX3d>& a,
                          const std::vector<geometry::MatrixX3d>& b);
 
+// The largest per-vertex L2 distance over all corresponding shapes and vertices (hands and
+// feet, where the mean hides them), data units; the same checks as mean_vertex_error.
+double max_vertex_error(const std::vector<geometry::MatrixX3d>& a,
+                        const std::vector<geometry::MatrixX3d>& b);
+
 // Shapes (each n by 3, equal n) as a float32 (S, n, 3) stack, the layout the kernels read.
 geometry::ShapeStack to_shape_stack(const std::vector<geometry::MatrixX3d>& shapes);
 

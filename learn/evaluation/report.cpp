@@ -18,7 +18,8 @@ std::string fixed(double value, int digits) {
 
 double report_scale(const Evaluation& evaluation, const std::string& metric) {
   if (!evaluation.paper_units) return 1.0;
-  if (metric == "e_r" || metric == "e_r_opt" || metric == "e_t" || metric == "e_t_test")
+  if (metric == "e_r" || metric == "e_r_opt" || metric == "e_r_max" || metric == "e_t" ||
+      metric == "e_t_test")
     return 1000.0;
   if (metric == "d_W" || metric == "d_n") return 100.0;
   return 1.0;
@@ -103,6 +104,11 @@ std::string format_table(const std::vector<Evaluation>& evaluations) {
         << " training shapes, e_r over " << ev.test_shapes << " test shapes, data " << ev.data_dir
         << "\n";
   for (const Evaluation& ev : evaluations)
+    if (ev.e_r_max.available)
+      out << run_name(ev.run_dir) << ": largest vertex error of e_r's reconstructions "
+          << fixed(ev.e_r_max.value * report_scale(ev, "e_r_max"), 1) << " "
+          << report_unit(ev, "e_r_max") << "\n";
+  for (const Evaluation& ev : evaluations)
     if (ev.e_t_test.available)
       out << run_name(ev.run_dir) << ": e_t of the " << ev.e_t_test.count
           << " real test shapes (same fit): "
@@ -128,9 +134,9 @@ std::string evaluation_json(const std::vector<Evaluation>& evaluations,
   for (const Evaluation& ev : evaluations) {
     json metrics;
     const std::pair<const char*, const Metric*> all[] = {
-        {"e_r", &ev.e_r},           {"e_r_opt", &ev.e_r_opt},  {"e_t", &ev.e_t},
-        {"d_W", &ev.d_w},           {"d_n", &ev.d_n},          {"pearson", &ev.pearson},
-        {"spearman", &ev.spearman}, {"e_t_test", &ev.e_t_test}};
+        {"e_r", &ev.e_r},           {"e_r_opt", &ev.e_r_opt},   {"e_t", &ev.e_t},
+        {"d_W", &ev.d_w},           {"d_n", &ev.d_n},           {"pearson", &ev.pearson},
+        {"spearman", &ev.spearman}, {"e_t_test", &ev.e_t_test}, {"e_r_max", &ev.e_r_max}};
     for (const auto& [name, m] : all) {
       json entry = {{"available", m->available},
                     {"count", m->count},

@@ -72,6 +72,19 @@ TEST(Evaluate, LatentOptimizationReducesTheErrorOfTheEncodersCodes) {
   EXPECT_THROW(model.optimize_codes(test, 5, -1.0), geometry::InputError);
 }
 
+// The largest vertex error is one vertex's distance; the mean spreads it over all vertices.
+TEST(Evaluate, MaxVertexErrorIsTheLargestDistance) {
+  MatrixX3d a = MatrixX3d::Zero(4, 3), b = MatrixX3d::Zero(4, 3), c = MatrixX3d::Zero(4, 3);
+  b(2, 1) = 0.5;              // shape 0: one vertex 0.5 away
+  c.row(3) << 0.3, 0.4, 0.0;  // shape 1: one vertex 0.5 away along two axes, another 0.1
+  c(0, 2) = 0.1;
+  EXPECT_DOUBLE_EQ(max_vertex_error({a, a}, {b, c}), 0.5);
+  EXPECT_DOUBLE_EQ(mean_vertex_error({a, a}, {b, c}), (0.5 + 0.5 + 0.1) / 8);
+  EXPECT_DOUBLE_EQ(max_vertex_error({a}, {a}), 0.0);
+  EXPECT_THROW(max_vertex_error({a}, {MatrixX3d::Zero(3, 3)}), geometry::InputError);
+  EXPECT_THROW(max_vertex_error({}, {}), geometry::InputError);
+}
+
 TEST(Evaluate, EvaluatesATinyRunWithTheExpectedCounts) {
   EvaluateOptions options;
   options.run_dir = tiny_run();
@@ -125,6 +138,12 @@ TEST(Evaluate, EvaluatesATinyRunWithTheExpectedCounts) {
   EXPECT_EQ(run["samples"], 10);
   EXPECT_EQ(run["metrics"]["e_t"]["unit"], "mm");
   EXPECT_NEAR(run["metrics"]["d_W"]["value"].get<double>(), 100.0 * ev.d_w.value, 1e-9);
+  // The largest vertex error bounds the mean, in mm like e_r, and is printed under the table.
+  ASSERT_TRUE(ev.e_r_max.available);
+  EXPECT_GE(ev.e_r_max.value, ev.e_r.value);
+  EXPECT_NEAR(run["metrics"]["e_r_max"]["value"].get<double>(), 1000.0 * ev.e_r_max.value, 1e-9);
+  EXPECT_NE(table.find("largest vertex error of e_r's reconstructions"), std::string::npos)
+      << table;
   EXPECT_EQ(run["per_shape"]["e_t_data_units"].size(), 4u);
 
   // Same options, same numbers (seeded sampling, deterministic fits).
