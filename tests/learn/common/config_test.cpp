@@ -268,10 +268,14 @@ TEST(Config, ShippedValues) {
   demo.regularizer.directions = 6;
   EXPECT_EQ(read_config(dir + "demo.toml"), demo);
 
-  // The demo's network trained longer on ~10x the shapes (issue 15 part 2, docs/results.md).
+  // The demo's network, twice as wide, trained longer on ~10x the shapes (issue 15 part 2,
+  // docs/results.md).
   Config quality = demo;
   quality.run.checkpoint_every = 10;
-  quality.autoencoder.epochs = 400;
+  quality.autoencoder.latent_dim = 64;
+  quality.autoencoder.channels = {32, 32, 32, 64};
+  quality.autoencoder.epochs = 500;
+  quality.autoencoder.lr_decay = 0.991;
   quality.diffusion.epochs = 60;
   EXPECT_EQ(read_config(dir + "quality.toml"), quality);
 
