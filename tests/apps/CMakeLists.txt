@@ -195,6 +195,16 @@ arapd_data_test(tiny PREFIX train_ PROGRAM arapd-train SETUP train_run REQUIRES 
                 CLEAN "${work}/train-run"
                 ARGS --config "${tiny}" --data "${work}/train-data" --out "${work}/train-run"
                 REGEX "stage I autoencoder: done, 3 epochs.*sigma_data = .*stage I done")
+# The shipped quality and paper configs (networks of their own sizes) run on the CPU for a
+# step or two: one epoch of each phase on the small collection.
+foreach(config quality paper)
+  arapd_data_test(${config}_config PREFIX train_ PROGRAM arapd-train REQUIRES train_data
+                  CLEAN "${work}/train-${config}"
+                  ARGS --config "${PROJECT_SOURCE_DIR}/configs/${config}.toml"
+                       --data "${work}/train-data" --out "${work}/train-${config}"
+                       --set autoencoder.epochs=1 --set diffusion.epochs=1 --set diffusion.repeats=1
+                  REGEX "stage I autoencoder: done, 1 epoch .*stage I done")
+endforeach()
 arapd_data_test(resume_finished PREFIX train_ PROGRAM arapd-train REQUIRES train_run
                 ARGS --resume --out "${work}/train-run" REGEX "resuming .* at done")
 arapd_data_test(unknown_field PREFIX train_ PROGRAM arapd-train REQUIRES train_data
