@@ -409,6 +409,24 @@ ARAPD_CHEB_INLINE void output_gradient(const BackwardWork& w, i64 b, float* G, i
   }
 }
 
+// V (n rows, stride ld) = g W_k^T (m = K C_in columns) for dx's Clenshaw: on all rows, or with
+// r.keep computed on the kept rows (into tmp, kept x ld) and scattered, zero elsewhere; a row
+// kept twice gets both gradients.
+ARAPD_CHEB_INLINE void input_terms(const BackwardWork& w, const float* g, i64 ldg, i64 m, i64 ld,
+                                   float* tmp, float* V) {
+  const ChebConvDims& d = w.d;
+  if (!w.r.keep) {
+    gemm_nn(d.n, d.c_out, m, g, ldg, w.wt, w.ldwt, nullptr, V, ld);
+    return;
+  }
+  gemm_nn(w.r.kept, d.c_out, m, g, ldg, w.wt, w.ldwt, nullptr, tmp, ld);
+  std::fill(V, V + d.n * ld, 0.f);
+  for (i64 j = 0; j < w.r.kept; ++j) {
+    float* v = V + static_cast<i64>(w.r.keep[j]) * ld;
+    for (i64 q = 0; q < m; ++q) v[q] += tmp[j * ld + q];
+  }
+}
+
 ARAPD_CHEB_INLINE void backward_shape(const BackwardWork& w, i64 b) {
   const ChebConvDims& d = w.d;
   const i64 x_rows = input_rows(d, w.r), y_rows = output_rows(d, w.r);
@@ -450,16 +468,7 @@ ARAPD_CHEB_INLINE void backward_shape(const BackwardWork& w, i64 b) {
     gemm_tn(y_rows, m, d.c_out, kept ? kept : E, ld, g, ldg, dw, ldg);
     if (dx) {
       float* V = scratch(2, d.n * ld);
-      if (kept) {
-        gemm_nn(y_rows, d.c_out, m, g, ldg, w.wt, w.ldwt, nullptr, kept, ld);
-        std::fill(V, V + d.n * ld, 0.f);
-        for (i64 i = 0; i < w.r.kept; ++i) {  // added: a row kept twice gets both gradients
-          float* v = V + static_cast<i64>(w.r.keep[i]) * ld;
-          for (i64 q = 0; q < m; ++q) v[q] += kept[i * ld + q];
-        }
-      } else {
-        gemm_nn(d.n, d.c_out, m, g, ldg, w.wt, w.ldwt, nullptr, V, ld);
-      }
+      input_terms(w, g, ldg, m, ld, kept, V);
       clenshaw(w.L, d.K, d.c_in, V, ld, dx, d.c_in);
     }
   }
@@ -600,18 +609,8 @@ ARAPD_CHEB_INLINE void backward_wide(const BackwardWork& w, i64 b0, i64 G) {
       if (!w.dx) continue;
       // dx = sum_k T_k(L) (g W_k^T) per shape, as backward_shape does.
       float* V = scratch(3, d.n * ld);
-      float* dx = w.dx + b * d.n * C;
-      if (w.r.keep) {
-        gemm_nn(y_rows, d.c_out, m, gr, ldg, w.wt, w.ldwt, nullptr, E, ld);
-        std::fill(V, V + d.n * ld, 0.f);
-        for (i64 j = 0; j < w.r.kept; ++j) {
-          float* v = V + static_cast<i64>(w.r.keep[j]) * ld;
-          for (i64 q = 0; q < m; ++q) v[q] += E[j * ld + q];
-        }
-      } else {
-        gemm_nn(d.n, d.c_out, m, gr, ldg, w.wt, w.ldwt, nullptr, V, ld);
-      }
-      clenshaw(w.L, d.K, C, V, ld, dx, C);
+      input_terms(w, gr, ldg, m, ld, E, V);  // E is free again: its rows went into dW
+      clenshaw(w.L, d.K, C, V, ld, w.dx + b * d.n * C, C);
     }
   } else {
     // G_k = T_k(L) g side by side (no r.keep: the selection takes the other path).
