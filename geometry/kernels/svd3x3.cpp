@@ -14,11 +14,13 @@
 namespace arapd::geometry {
 namespace {
 
-// The kernel is written once over a "lane" type V: float (one matrix), f8 or f16, GCC vectors of
-// 8 or 16 floats (one matrix per lane). Every step is branch-free: conditions become lane masks
-// and selects (`mask ? a : b` works on all of them). The kernel is force-inlined into each
-// dispatch target: f16 compiles to AVX-512 (32 zmm registers, mask-register selects) in the
-// avx512 entry point, f8 to AVX2 in the avx2 one and to SSE pairs in the default one.
+// The kernel is written once over a "lane" type V: float (one matrix), or Twin<f16> / Twin<f8> /
+// Twin<f4>, two GCC vectors of 16, 8 or 4 floats side by side (one matrix per lane). Every step
+// is branch-free: conditions become lane masks and select(mask, a, b). The kernel is
+// force-inlined into each dispatch target: Twin<f16> compiles to AVX-512 (32 zmm registers,
+// mask-register selects) in the avx512 entry point, Twin<f8> to AVX2 in the avx2 one, Twin<f4>
+// to SSE2 in the default one.
+using f4 = float __attribute__((vector_size(16)));
 using f8 = float __attribute__((vector_size(32)));
 using f16 = float __attribute__((vector_size(64)));
 // The lane-mask type of V (what `V < V` yields): int32 lanes of the same width.
@@ -26,6 +28,66 @@ template <class V>
 using IntLanes = decltype(V{} < V{});
 
 #define ARAPD_SVD_INLINE inline __attribute__((always_inline))
+
+// Two vectors of one register each, every operation applied to both. The kernel is one long
+// chain of dependent steps, so one register per step leaves the FP pipes idle on latency; two
+// independent halves fill them. A GCC vector wider than the target's registers is no substitute:
+// GCC lowers its selects to scalar code. 1M fits, one thread, AMD EPYC (Zen 4), issue 17:
+// AVX-512 f16 33 -> Twin<f16> 41 M/s; AVX2 f8 14.5 -> Twin<f8> 22.4 (f16: 3.8); SSE2 f8 4.1 ->
+// Twin<f4> 10.7.
+template <class H>
+struct Twin {
+  H lo, hi;
+};
+template <class H>
+struct TwinMask {
+  IntLanes<H> lo, hi;
+};
+#define ARAPD_TWIN_OP(op)                                                    \
+  template <class H>                                                         \
+  ARAPD_SVD_INLINE Twin<H> operator op(const Twin<H>& a, const Twin<H>& b) { \
+    return {a.lo op b.lo, a.hi op b.hi};                                     \
+  }                                                                          \
+  template <class H>                                                         \
+  ARAPD_SVD_INLINE Twin<H> operator op(const Twin<H>& a, float b) {          \
+    return {a.lo op b, a.hi op b};                                           \
+  }                                                                          \
+  template <class H>                                                         \
+  ARAPD_SVD_INLINE Twin<H> operator op(float a, const Twin<H>& b) {          \
+    return {a op b.lo, a op b.hi};                                           \
+  }                                                                          \
+  template <class H>                                                         \
+  ARAPD_SVD_INLINE Twin<H>& operator op##=(Twin<H>& a, const Twin<H>& b) {   \
+    a = a op b;                                                              \
+    return a;                                                                \
+  }
+ARAPD_TWIN_OP(+)
+ARAPD_TWIN_OP(-)
+ARAPD_TWIN_OP(*)
+ARAPD_TWIN_OP(/)
+#undef ARAPD_TWIN_OP
+template <class H>
+ARAPD_SVD_INLINE Twin<H> operator-(const Twin<H>& a) {
+  return {-a.lo, -a.hi};
+}
+template <class H>
+ARAPD_SVD_INLINE TwinMask<H> operator<(const Twin<H>& a, const Twin<H>& b) {
+  return {a.lo < b.lo, a.hi < b.hi};
+}
+template <class H>
+ARAPD_SVD_INLINE TwinMask<H> operator>(const Twin<H>& a, const Twin<H>& b) {
+  return {a.lo > b.lo, a.hi > b.hi};
+}
+
+// mask ? a : b, lane by lane (a bool for the scalar type).
+template <class M, class V>
+ARAPD_SVD_INLINE V select(const M& mask, const V& a, const V& b) {
+  return mask ? a : b;
+}
+template <class H>
+ARAPD_SVD_INLINE Twin<H> select(const TwinMask<H>& mask, const Twin<H>& a, const Twin<H>& b) {
+  return {mask.lo ? a.lo : b.lo, mask.hi ? a.hi : b.hi};
+}
 
 constexpr float kGamma = 5.828427124746190f;  // (1 + sqrt 2)^2 = cot^2(pi/8)
 constexpr float kCStar = 0.923879532511287f;  // cos(pi/8)
@@ -50,10 +112,14 @@ template <class V>
 ARAPD_SVD_INLINE V vabs(const V& x) {
   return (V)((IntLanes<V>)x & 0x7fffffff);
 }
+template <class H>
+ARAPD_SVD_INLINE Twin<H> vabs(const Twin<H>& x) {
+  return {vabs(x.lo), vabs(x.hi)};
+}
 
 template <class V>
 ARAPD_SVD_INLINE V vmax(const V& a, const V& b) {
-  return a > b ? a : b;
+  return select(a > b, a, b);
 }
 
 // Reciprocal square root without a sqrt instruction (so it vectorizes under any target): bit-level
@@ -69,6 +135,10 @@ ARAPD_SVD_INLINE float rsqrt_seed(float x) {
 template <class V>
 ARAPD_SVD_INLINE V rsqrt_seed(const V& x) {
   return (V)(0x5f375a86 - ((IntLanes<V>)x >> 1));
+}
+template <class H>
+ARAPD_SVD_INLINE Twin<H> rsqrt_seed(const Twin<H>& x) {
+  return {rsqrt_seed(x.lo), rsqrt_seed(x.hi)};
 }
 
 template <class V>
@@ -111,11 +181,11 @@ ARAPD_SVD_INLINE void jacobi_conjugate(V& spp, V& sqq, V& spq, V& sqk, V& skp, V
   V sh = spq;
   const auto approx_ok = kGamma * sh * sh < ch * ch;
   const V w = rsqrt_fast(ch * ch + sh * sh);
-  ch = approx_ok ? w * ch : splat<V>(kCStar);
-  sh = approx_ok ? w * sh : splat<V>(kSStar);
+  ch = select(approx_ok, w * ch, splat<V>(kCStar));
+  sh = select(approx_ok, w * sh, splat<V>(kSStar));
   const auto done = spq * spq < splat<V>(kTiny);  // already diagonal in this plane
-  ch = done ? splat<V>(1.f) : ch;
-  sh = done ? splat<V>(0.f) : sh;
+  ch = select(done, splat<V>(1.f), ch);
+  sh = select(done, splat<V>(0.f), sh);
   const V c = ch * ch - sh * sh;
   const V s = 2.f * ch * sh;
   const V cc = c * c, ss = s * s, cs = c * s;
@@ -160,15 +230,15 @@ ARAPD_SVD_INLINE void cond_swap_columns(const Mask& mask, int i, int j, V (&b)[9
                                         V& rho_i, V& rho_j) {
   for (int r = 0; r < 3; ++r) {
     const V bi = b[3 * r + i], bj = b[3 * r + j];
-    b[3 * r + i] = mask ? bj : bi;
-    b[3 * r + j] = mask ? -bi : bj;
+    b[3 * r + i] = select(mask, bj, bi);
+    b[3 * r + j] = select(mask, -bi, bj);
     const V vi = v[3 * r + i], vj = v[3 * r + j];
-    v[3 * r + i] = mask ? vj : vi;
-    v[3 * r + j] = mask ? -vi : vj;
+    v[3 * r + i] = select(mask, vj, vi);
+    v[3 * r + j] = select(mask, -vi, vj);
   }
   const V ri = rho_i, rj = rho_j;
-  rho_i = mask ? rj : ri;
-  rho_j = mask ? ri : rj;
+  rho_i = select(mask, rj, ri);
+  rho_j = select(mask, ri, rj);
 }
 
 // Half-angle (ch, sh) of the Givens rotation that maps (a1, a2) to (|(a1, a2)|, 0)
@@ -177,11 +247,11 @@ template <class V>
 ARAPD_SVD_INLINE void qr_givens(const V& a1, const V& a2, V& ch, V& sh) {
   const V r2 = a1 * a1 + a2 * a2;
   const V rho = r2 * rsqrt_accurate(vmax(r2, splat<V>(kTiny)));
-  const V h = r2 > splat<V>(kTiny) ? a2 : splat<V>(0.f);
+  const V h = select(r2 > splat<V>(kTiny), a2, splat<V>(0.f));
   const V g = vabs(a1) + vmax(rho, splat<V>(1e-15f));
   const auto neg = a1 < splat<V>(0.f);
-  ch = neg ? h : g;
-  sh = neg ? g : h;
+  ch = select(neg, h, g);
+  sh = select(neg, g, h);
   // Accurate normalization: rows touched by earlier rotations must not carry a different scale
   // from untouched rows, or the next rotation angle is off by that scale error.
   const V w = rsqrt_accurate(ch * ch + sh * sh);
@@ -215,9 +285,9 @@ ARAPD_SVD_INLINE void hestenes_rotate(int i, int j, V (&b)[9], V (&v)[9]) {
   const V d = alpha - beta;
   const V h2 = d * d + 4.f * gamma * gamma;
   const V h = h2 * rsqrt_accurate(vmax(h2, splat<V>(kTiny)));
-  const V num = d < splat<V>(0.f) ? -2.f * gamma : 2.f * gamma;
+  const V num = select(d < splat<V>(0.f), -2.f * gamma, 2.f * gamma);
   const V den = vabs(d) + h;
-  const V t = den > splat<V>(kTiny) ? num / vmax(den, splat<V>(kTiny)) : splat<V>(0.f);
+  const V t = select(den > splat<V>(kTiny), num / vmax(den, splat<V>(kTiny)), splat<V>(0.f));
   const V c = rsqrt_accurate(1.f + t * t);
   const V s = c * t;
   for (int r = 0; r < 3; ++r) {
@@ -235,7 +305,7 @@ ARAPD_SVD_INLINE void svd_kernel(const V (&a_in)[9], V (&u)[9], V (&sigma)[3], V
   // Scale by the largest entry: keeps A^T A (4th powers of the input scale) inside float range.
   V amax = vabs(a_in[0]);
   for (int k = 1; k < 9; ++k) amax = vmax(amax, vabs(a_in[k]));
-  const V scale = amax > splat<V>(1e-35f) ? amax : splat<V>(1.f);
+  const V scale = select(amax > splat<V>(1e-35f), amax, splat<V>(1.f));
   const V inv_scale = 1.f / scale;
   V a[9];
   for (int k = 0; k < 9; ++k) a[k] = a_in[k] * inv_scale;
@@ -338,18 +408,18 @@ ARAPD_SVD_INLINE void svd_batch(std::int64_t count, const float* const a[9], flo
 __attribute__((target("avx512f,avx512dq,avx512vl,avx512bw,fma"))) void svd_batch_avx512(
     std::int64_t count, const float* const a[9], float* const u[9], float* const sigma[3],
     float* const v[9]) {
-  svd_batch<f16>(count, a, u, sigma, v);
+  svd_batch<Twin<f16>>(count, a, u, sigma, v);
 }
 
 __attribute__((target("avx2,fma"))) void svd_batch_avx2(std::int64_t count, const float* const a[9],
                                                         float* const u[9], float* const sigma[3],
                                                         float* const v[9]) {
-  svd_batch<f8>(count, a, u, sigma, v);
+  svd_batch<Twin<f8>>(count, a, u, sigma, v);
 }
 
 void svd_batch_default(std::int64_t count, const float* const a[9], float* const u[9],
                        float* const sigma[3], float* const v[9]) {
-  svd_batch<f8>(count, a, u, sigma, v);
+  svd_batch<Twin<f4>>(count, a, u, sigma, v);
 }
 
 }  // namespace
