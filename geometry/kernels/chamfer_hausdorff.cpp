@@ -68,12 +68,22 @@ struct QueryBlock {
   int count;
 };
 
+// A set queried many times (the shapes of a cost matrix) has the points inside each leaf ordered
+// by midpoint splits down to kOrderLeaf points, so that W consecutive points in leaf order, a
+// query block, are spatial neighbours at that grain and their box is tight. (Unordered, the W
+// points of a block were any W of a 64-point leaf, with the leaf's box: the 100 x 100 cost matrix
+// scanned ~20 % more target points and took 1.3-1.5x longer. The ordering costs about a fifth of
+// a tree's build, more than it saves for a set queried once, as in a single pair. Splitting the
+// nanoflann tree itself down to 8 points ordered the same and doubled its build. Issue 17.)
+constexpr std::uint32_t kOrderLeaf = 8;
+
 // One point set with its KD-tree. nanoflann builds the tree (midpoint split of the widest
-// dimension, leaves of at most leaf_size points); it is then flattened with tight per-node boxes
-// and the points are stored in leaf order, which is also the order of the set as a query batch.
+// dimension, leaves of at most leaf_size points); it is then flattened with tight per-node
+// boxes, and the points are stored in leaf order (ordered inside each leaf with order_leaves),
+// which is also the order of the set as a query batch.
 class IndexedShape {
  public:
-  IndexedShape(PointSpan p, int leaf_size) {
+  IndexedShape(PointSpan p, int leaf_size, bool order_leaves) : order_leaves_(order_leaves) {
     const CloudAdaptor adaptor{p};
     const KdTree tree(3, adaptor, nanoflann::KDTreeSingleIndexAdaptorParams(leaf_size));
     const std::size_t n = p.size;
@@ -86,7 +96,7 @@ class IndexedShape {
       y_[k] = q[1];
       z_[k] = q[2];
     }
-    flatten(tree.root_node);
+    flatten(tree.root_node, 1);
   }
   IndexedShape(const IndexedShape&) = delete;
   IndexedShape& operator=(const IndexedShape&) = delete;
@@ -96,17 +106,56 @@ class IndexedShape {
   const float* y() const { return y_.data(); }
   const float* z() const { return z_.data(); }
   const FlatNode* nodes() const { return nodes_.data(); }
+  // Nodes on the longest root-to-leaf path: bounds a depth-first traversal's pending nodes.
+  int depth() const { return depth_; }
 
  private:
-  // Appends the subtree of a nanoflann node (pre-order) and returns its index.
+  // Orders the points [begin, end) by median splits of the widest extent down to kOrderLeaf.
+  void order_leaf(std::uint32_t begin, std::uint32_t end) {
+    if (end - begin <= kOrderLeaf) return;
+    std::vector<OrderPoint>& p = order_scratch_;
+    p.resize(end - begin);
+    for (std::uint32_t k = begin; k < end; ++k) p[k - begin] = {{x_[k], y_[k], z_[k]}};
+    order_range(p.data(), p.data() + p.size());
+    for (std::uint32_t k = begin; k < end; ++k) {
+      x_[k] = p[k - begin].c[0];
+      y_[k] = p[k - begin].c[1];
+      z_[k] = p[k - begin].c[2];
+    }
+  }
+  struct OrderPoint {
+    float c[3];
+  };
+  static void order_range(OrderPoint* first, OrderPoint* last) {
+    if (last - first <= std::ptrdiff_t(kOrderLeaf)) return;
+    float lo[3] = {first->c[0], first->c[1], first->c[2]}, hi[3] = {lo[0], lo[1], lo[2]};
+    for (const OrderPoint* q = first + 1; q < last; ++q) {
+      for (int d = 0; d < 3; ++d) {
+        lo[d] = std::min(lo[d], q->c[d]);
+        hi[d] = std::max(hi[d], q->c[d]);
+      }
+    }
+    int w = 0;
+    for (int d = 1; d < 3; ++d) w = hi[d] - lo[d] > hi[w] - lo[w] ? d : w;
+    const float cut = 0.5f * (lo[w] + hi[w]);
+    OrderPoint* middle =
+        std::partition(first, last, [w, cut](const OrderPoint& q) { return q.c[w] < cut; });
+    if (middle == first || middle == last) return;  // all on one side: coincident points
+    order_range(first, middle);
+    order_range(middle, last);
+  }
+
+  // Appends the subtree of a nanoflann node at `level` (root 1), pre-order; returns its index.
   template <class Node>
-  std::int32_t flatten(const Node* n) {
+  std::int32_t flatten(const Node* n, int level) {
     const auto id = std::int32_t(nodes_.size());
     nodes_.emplace_back();
+    depth_ = std::max(depth_, level);
     if (n->child1 == nullptr && n->child2 == nullptr) {
       FlatNode& f = nodes_[id];
       f.begin = std::uint32_t(n->node_type.lr.left);
       f.end = std::uint32_t(n->node_type.lr.right);
+      if (order_leaves_) order_leaf(f.begin, f.end);
       f.child1 = f.child2 = -1;
       f.lo[0] = f.hi[0] = x_[f.begin];
       f.lo[1] = f.hi[1] = y_[f.begin];
@@ -121,8 +170,8 @@ class IndexedShape {
       }
       return id;
     }
-    const std::int32_t c1 = flatten(n->child1);
-    const std::int32_t c2 = flatten(n->child2);
+    const std::int32_t c1 = flatten(n->child1, level + 1);
+    const std::int32_t c2 = flatten(n->child2, level + 1);
     FlatNode& f = nodes_[id];
     const FlatNode &a = nodes_[c1], &b = nodes_[c2];
     f.child1 = c1;
@@ -137,7 +186,10 @@ class IndexedShape {
   }
 
   std::vector<float> x_, y_, z_;  // coordinates in leaf order
-  std::vector<FlatNode> nodes_;   // nodes_[0] is the root
+  std::vector<OrderPoint> order_scratch_;
+  bool order_leaves_;
+  std::vector<FlatNode> nodes_;  // nodes_[0] is the root
+  int depth_ = 0;
 };
 
 // Squared distance between two axis-aligned boxes (0 when they overlap).
@@ -249,21 +301,38 @@ __attribute__((always_inline)) inline void scan_leaf(QueryBlock<W>& b, const Ind
   b.index = index;
 }
 
+// The pending nodes of a depth-first traversal (box distance, node) in a fixed buffer: a pop
+// pushes at most two children, so depth + 1 entries suffice. (A std::vector's emplace_back, not
+// inlined, was 3 % of the cost matrix and its traversal ~25 % slower. Issue 17.)
+class NodeStack {
+ public:
+  void reserve(int depth) {
+    if (int(item_.size()) < depth + 1) item_.resize(std::size_t(depth + 1));
+  }
+  void clear() { size_ = 0; }
+  bool empty() const { return size_ == 0; }
+  void push(float d_sq, std::int32_t id) { item_[std::size_t(size_++)] = {d_sq, id}; }
+  std::pair<float, std::int32_t> pop() { return item_[std::size_t(--size_)]; }
+
+ private:
+  std::vector<std::pair<float, std::int32_t>> item_;
+  int size_ = 0;
+};
+
 // Exact nearest neighbour in t of every lane of b: depth-first over the tree, nearer child first;
 // a subtree is pruned when its box is farther from the block's box than the worst lane's best
 // (cheap, scalar), or farther from every lane than that lane's best (exact, one vector test).
 template <int W>
-__attribute__((always_inline)) inline void nearest(
-    QueryBlock<W>& b, const IndexedShape& t, std::vector<std::pair<float, std::int32_t>>& stack) {
+__attribute__((always_inline)) inline void nearest(QueryBlock<W>& b, const IndexedShape& t,
+                                                   NodeStack& stack) {
   b.best = typename Lanes<W>::F{} + std::numeric_limits<float>::infinity();
   b.index = typename Lanes<W>::I{};
   const FlatNode* nodes = t.nodes();
   float worst = std::numeric_limits<float>::infinity();
   stack.clear();
-  stack.emplace_back(0.0f, 0);
+  stack.push(0.0f, 0);
   while (!stack.empty()) {
-    const auto [d_sq, id] = stack.back();
-    stack.pop_back();
+    const auto [d_sq, id] = stack.pop();
     if (d_sq >= worst) continue;
     const FlatNode& node = nodes[id];
     if (!any_lane_reaches(b, node)) continue;
@@ -278,11 +347,11 @@ __attribute__((always_inline)) inline void nearest(
     const float d2 = box_distance_sq(b.lo, b.hi, c2.lo, c2.hi);
     // Push the farther child first so the nearer one is searched first.
     if (d1 <= d2) {
-      if (d2 < worst) stack.emplace_back(d2, node.child2);
-      if (d1 < worst) stack.emplace_back(d1, node.child1);
+      if (d2 < worst) stack.push(d2, node.child2);
+      if (d1 < worst) stack.push(d1, node.child1);
     } else {
-      if (d1 < worst) stack.emplace_back(d1, node.child1);
-      if (d2 < worst) stack.emplace_back(d2, node.child2);
+      if (d1 < worst) stack.push(d1, node.child1);
+      if (d2 < worst) stack.push(d2, node.child2);
     }
   }
 }
@@ -294,8 +363,8 @@ __attribute__((always_inline)) inline DirectedDistanceSums query_points_body(
     const IndexedShape& target, const IndexedShape& queries, std::size_t begin, std::size_t end) {
   DirectedDistanceSums s;
   QueryBlock<W> b;
-  std::vector<std::pair<float, std::int32_t>> stack;
-  stack.reserve(64);
+  NodeStack stack;
+  stack.reserve(target.depth());
   const float* tx = target.x();
   const float* ty = target.y();
   const float* tz = target.z();
@@ -392,9 +461,10 @@ int thread_count(const ChamferHausdorffOptions& o) {
   return o.num_threads > 0 ? o.num_threads : omp_get_max_threads();
 }
 
-// Builds trees for the sets marked in `needed` (all when empty), in parallel.
+// Builds trees for the sets marked in `needed` (all when empty), in parallel; order_leaves for
+// sets that will be queried more than once (see kOrderLeaf).
 Shapes build(const std::vector<PointSpan>& sets, const std::vector<char>& needed,
-             const ChamferHausdorffOptions& o, const std::string& what) {
+             const ChamferHausdorffOptions& o, const std::string& what, bool order_leaves) {
   if (o.leaf_size < 1) throw InputError("ChamferHausdorffOptions::leaf_size must be >= 1");
   const auto n = static_cast<std::int64_t>(sets.size());
   for (std::int64_t k = 0; k < n; ++k) {
@@ -403,7 +473,8 @@ Shapes build(const std::vector<PointSpan>& sets, const std::vector<char>& needed
   Shapes out(sets.size());
 #pragma omp parallel for schedule(dynamic, 1) num_threads(thread_count(o))
   for (std::int64_t k = 0; k < n; ++k) {
-    if (needed.empty() || needed[k]) out[k] = std::make_unique<IndexedShape>(sets[k], o.leaf_size);
+    if (needed.empty() || needed[k])
+      out[k] = std::make_unique<IndexedShape>(sets[k], o.leaf_size, order_leaves);
   }
   return out;
 }
@@ -474,8 +545,9 @@ struct ChamferHausdorffSolver::Impl {
   Shapes reference;
   std::vector<PointSpan> reference_input;  // where the reference came from (to spot A = B)
 
+  // A precomputed collection serves many solves, so its leaves are ordered.
   void precompute(const std::vector<PointSpan>& sets) {
-    reference = build(sets, {}, options, "reference collection");
+    reference = build(sets, {}, options, "reference collection", true);
     reference_input = sets;
   }
 
@@ -499,7 +571,9 @@ struct ChamferHausdorffSolver::Impl {
       }
       needed[p.a] = 1;
     }
-    const Shapes queries = build(A, needed, options, "query collection");
+    // Order the query sets when they are used twice on average.
+    const auto used = std::size_t(std::count(needed.begin(), needed.end(), 1));
+    const Shapes queries = build(A, needed, options, "query collection", pairs.size() >= 2 * used);
     std::vector<Job> jobs;
     for (const ShapePair& p : pairs) {
       jobs.push_back({queries[p.a].get(), reference[p.b].get()});
@@ -540,7 +614,7 @@ struct ChamferHausdorffSolver::Impl {
 
   RowMatrixXd all_pairs(const std::vector<PointSpan>& A, ChamferMeasure measure) const {
     if (is_reference(A)) return self_pairs(measure);
-    const Shapes queries = build(A, {}, options, "query collection");
+    const Shapes queries = build(A, {}, options, "query collection", reference.size() > 1);
     const std::size_t sa = queries.size(), sb = reference.size();
     // Grouped by tree: first every A shape against each B tree, then every B shape against
     // each A tree.
@@ -613,9 +687,12 @@ RowMatrixXd ChamferHausdorffSolver::solve(const std::vector<MatrixX3f>& A,
 ChamferHausdorff chamfer_hausdorff(const Eigen::Ref<const MatrixX3f>& A,
                                    const Eigen::Ref<const MatrixX3f>& B,
                                    const ChamferHausdorffOptions& options) {
-  ChamferHausdorffSolver solver(options);
-  solver.precompute(B);
-  return solver.solve(A, 0);
+  // Each set is queried once: no leaf ordering (see kOrderLeaf).
+  const Shapes b = build({span(B)}, {}, options, "reference collection", false);
+  const Shapes a = build({span(A)}, {}, options, "query collection", false);
+  const std::vector<DirectedDistanceSums> sums =
+      run({{a[0].get(), b[0].get()}, {b[0].get(), a[0].get()}}, options);
+  return chamfer_hausdorff_from_sums(sums[0], sums[1]);
 }
 
 std::vector<ChamferHausdorff> chamfer_hausdorff(const ShapeStackView& A, const ShapeStackView& B,

@@ -115,6 +115,23 @@ TEST(ChamferHausdorff, MatchesBruteForceOnAwkwardSizes) {
   }
 }
 
+// Points at 2^-i along a line (and a copy off it): each midpoint split of the KD-tree cuts one
+// point off, so the tree is ~200 levels deep, far more than a balanced tree's; the traversal's
+// pending-node buffer must follow the depth (issue 17 sized it from the tree, not a constant).
+TEST(ChamferHausdorff, DeepTreeOfExponentiallySpacedPointsMatchesBruteForce) {
+  MatrixX3f a(220, 3), b(150, 3);
+  for (Eigen::Index i = 0; i < a.rows(); ++i) a.row(i) << std::ldexp(1.0f, -int(i % 110)), 0, 0;
+  for (Eigen::Index i = 0; i < b.rows(); ++i)
+    b.row(i) << std::ldexp(1.0f, -int(i)), std::ldexp(1.0f, -int(i) - 3), 0;
+  for (int leaf : {1, 8, 64}) {
+    SCOPED_TRACE(::testing::Message() << "leaf " << leaf);
+    ChamferHausdorffOptions o;
+    o.leaf_size = leaf;
+    expect_matches(chamfer_hausdorff(a, b, o),
+                   chamfer_hausdorff_reference(to_double(a), to_double(b)));
+  }
+}
+
 TEST(ChamferHausdorff, LeafSizeAndThreadsDoNotChangeTheResult) {
   std::mt19937_64 rng(5);
   const MatrixX3f a = deformed_sphere(3000, rng), b = deformed_sphere(2500, rng);
@@ -175,7 +192,9 @@ TEST(ChamferHausdorff, CostMatrixEntriesEqualSinglePairs) {
         const double want = m == ChamferMeasure::kChamfer          ? r.chamfer
                             : m == ChamferMeasure::kChamferSquared ? r.chamfer_squared
                                                                    : r.hausdorff;
-        EXPECT_DOUBLE_EQ(C(a, b), want) << a << "," << b;
+        // Equal up to the order of the double sums: a matrix orders the points inside each
+        // leaf of a set it queries many times, a single pair does not (kOrderLeaf, issue 17).
+        EXPECT_NEAR(C(a, b), want, 1e-13 * want) << a << "," << b;
       }
     }
   }
