@@ -98,24 +98,55 @@ FlowSolution solve_flow(const Eigen::Ref<const RowMatrixXd>& C, const ArcSet* ar
 }
 
 // Initial arc set: the k cheapest sinks of each source, the k cheapest sources of each sink,
-// and the north-west-corner plan (a feasible flow, so every subproblem is feasible).
+// and the north-west-corner plan (a feasible flow, so every subproblem is feasible). Ties at the
+// k-th cost may add a few more; any superset is as exact. Both passes read C row by row: a source
+// takes its k-th smallest cost from a copy of its row, and every sink keeps its k cheapest
+// sources so far (sorted, with their k-th cost in one array the row pass compares against).
+// (Per-source index sorts with indirect compares and a column-by-column pass over C took 73 ms of
+// a 0.39 s solve at 2000 x 2000; issue 17.)
 std::vector<std::vector<int>> initial_arcs(const Eigen::Ref<const RowMatrixXd>& C, int k,
                                            int supply, int demand) {
   const int n = int(C.rows()), m = int(C.cols());
   std::vector<std::vector<int>> rows(static_cast<std::size_t>(n));
-  std::vector<int> order;
-  for (int i = 0; i < n; ++i) {
-    order.resize(std::size_t(m));
-    std::iota(order.begin(), order.end(), 0);
-    std::nth_element(order.begin(), order.begin() + (k - 1), order.end(),
-                     [&](int a, int b) { return C(i, a) < C(i, b); });
-    rows[i].assign(order.begin(), order.begin() + k);
+#pragma omp parallel
+  {
+    std::vector<double> row(static_cast<std::size_t>(m));
+#pragma omp for schedule(static)
+    for (int i = 0; i < n; ++i) {
+      const double* c = C.data() + std::int64_t(i) * C.outerStride();
+      std::copy(c, c + m, row.begin());
+      std::nth_element(row.begin(), row.begin() + (k - 1), row.end());
+      const double kth = row[std::size_t(k - 1)];
+      for (int j = 0; j < m; ++j) {
+        if (c[j] <= kth) rows[std::size_t(i)].push_back(j);
+      }
+    }
   }
-  std::vector<std::pair<double, int>> column(static_cast<std::size_t>(n));
+  // Sink j's k cheapest sources so far: costs best[j k ..] ascending, sources in who[j k ..].
+  const double inf = std::numeric_limits<double>::infinity();
+  std::vector<double> best(std::size_t(m) * std::size_t(k), inf), kth(std::size_t(m), inf);
+  std::vector<int> who(std::size_t(m) * std::size_t(k), -1);
+  for (int i = 0; i < n; ++i) {
+    const double* c = C.data() + std::int64_t(i) * C.outerStride();
+    for (int j = 0; j < m; ++j) {
+      if (!(c[j] < kth[std::size_t(j)])) continue;
+      double* b = best.data() + std::size_t(j) * std::size_t(k);
+      int* w = who.data() + std::size_t(j) * std::size_t(k);
+      int r = k - 1;
+      for (; r > 0 && b[r - 1] > c[j]; --r) {
+        b[r] = b[r - 1];
+        w[r] = w[r - 1];
+      }
+      b[r] = c[j];
+      w[r] = i;
+      kth[std::size_t(j)] = b[k - 1];
+    }
+  }
   for (int j = 0; j < m; ++j) {
-    for (int i = 0; i < n; ++i) column[std::size_t(i)] = {C(i, j), i};
-    std::nth_element(column.begin(), column.begin() + (k - 1), column.end());
-    for (int r = 0; r < k; ++r) rows[column[std::size_t(r)].second].push_back(j);
+    for (int r = 0; r < k; ++r) {
+      const int i = who[std::size_t(j) * std::size_t(k) + std::size_t(r)];
+      if (i >= 0) rows[std::size_t(i)].push_back(j);
+    }
   }
   // North-west corner: walk the plan matrix from (0, 0), exhausting a source or a sink per step.
   int i = 0, j = 0;
@@ -190,16 +221,17 @@ OptimalTransport optimal_transport(const Eigen::Ref<const RowMatrixXd>& C,
     throw InputError("optimal_transport: cost matrix is " + std::to_string(n) + " by " +
                      std::to_string(m) + " (expected at least one row and one column)");
   }
-  double max_abs = 0;
-  for (std::int64_t i = 0; i < n; ++i) {
-    for (std::int64_t j = 0; j < m; ++j) {
-      if (!std::isfinite(C(i, j))) {
-        throw InputError("optimal_transport: non-finite cost C(" + std::to_string(i) + ", " +
-                         std::to_string(j) + ")");
+  if (!C.allFinite()) {
+    for (std::int64_t i = 0; i < n; ++i) {
+      for (std::int64_t j = 0; j < m; ++j) {
+        if (!std::isfinite(C(i, j))) {
+          throw InputError("optimal_transport: non-finite cost C(" + std::to_string(i) + ", " +
+                           std::to_string(j) + ")");
+        }
       }
-      max_abs = std::max(max_abs, std::abs(C(i, j)));
     }
   }
+  const double max_abs = C.cwiseAbs().maxCoeff();
   if (options.candidates < 0 || options.added_per_source < 1 || !(options.pricing_tolerance >= 0)) {
     throw InputError(
         "OptimalTransportOptions: candidates must be >= 0, added_per_source >= 1 and "
