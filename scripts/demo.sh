@@ -1,11 +1,12 @@
 #!/usr/bin/env bash
 # Installs what is missing, builds, and runs the main job:
-#   1. arapd-data makes the built-in `human` and `animal` collections (200 shapes each, ~1500
-#      vertices), their point-cloud variants, and exports a few shapes as PLY for any viewer;
+#   1. arapd-data makes the built-in `human` and `animal` collections (2200 shapes each: 1980
+#      train / 220 test, 1500 vertices), their point-cloud variants, and exports a few shapes as
+#      PLY for any viewer;
 #   2. arapd-train runs ARAPDiffusion (`--stage all`: Stage I, mesh autoencoder + EDM latent
 #      diffusion, then the rounds of Stage II decoder and Stage III diffusion refinement) on
-#      `human` with configs/demo.toml (about 10 minutes on 2 cores); a finished run is kept, a
-#      killed one resumed;
+#      `human` with configs/demo.toml (about 13 minutes on one core: e_r ~9.6 mm; issue 15); a
+#      finished run is kept, a killed one resumed;
 #   3. arapd-sample draws 8 random shapes, interpolates between two training shapes and
 #      reconstructs a test shape with its per-vertex error;
 #   4. arapd-eval measures the run: e_r on the test shapes, e_t, d_W, d_n and the r_deform
@@ -22,7 +23,7 @@ out="${1:-$root/out/demo}"
 bin="${ARAPD_BUILD_DIR:-$root/build}/apps"
 mkdir -p "$out"
 for family in human animal; do
-  "$bin/arapd-data" make "$family" --count 200 --vertices 1500 --seed 1 --out "$out/$family" --overwrite
+  "$bin/arapd-data" make "$family" --count 2200 --vertices 1500 --seed 1 --out "$out/$family" --overwrite
   "$bin/arapd-data" validate "$out/$family"
   "$bin/arapd-data" points --in "$out/$family" --out "$out/$family-points" --points 2048 --seed 1 --overwrite
   "$bin/arapd-data" export "$out/$family" --format ply --shapes 0,50,100,150 --out "$out/$family-ply" --overwrite

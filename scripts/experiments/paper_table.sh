@@ -1,8 +1,9 @@
 #!/usr/bin/env bash
 # The paper's Table 1 on our data (issue #5): trains and evaluates ARAPDiffusion, the four
 # ablations (NoReg, NoDeReg, NoLaReg, AlterDiff) and the ARAPReg baseline on the built-in
-# `human` and `animal` families with configs/demo.toml, then the data-efficiency runs (50% /
-# 100% / 200% of the training shapes, NoReg vs ARAPDiffusion), and writes docs/results.md.
+# `human` and `animal` families with configs/small.toml (the ~200-shape recipe, named demo.toml
+# until issue 15), then the data-efficiency runs (50% / 100% / 200% of the training shapes,
+# NoReg vs ARAPDiffusion), and writes docs/results.md.
 #
 # Resumable: a finished run or evaluation is kept, a killed run is resumed, so the script can be
 # stopped at any time and started again (e.g. in the background: nohup ... &). Everything goes
@@ -13,7 +14,7 @@
 #   SEEDS="1 2" SAMPLES=500 JOBS=2 scripts/experiments/paper_table.sh
 #   EFFICIENCY=0 scripts/experiments/paper_table.sh  skip the data-efficiency runs
 #
-# JOBS runs that many trainings at once (each uses run.threads = 1 of demo.toml).
+# JOBS runs that many trainings at once (each uses run.threads = 1 of small.toml).
 set -euo pipefail
 root=$(cd "$(dirname "$0")/../.." && pwd)
 build="${ARAPD_BUILD_DIR:-$root/build}"
@@ -25,7 +26,7 @@ samples="${SAMPLES:-500}"
 et_samples="${ET_SAMPLES:-100}"
 jobs="${JOBS:-1}"
 efficiency="${EFFICIENCY:-1}"
-config="${CONFIG:-$root/configs/demo.toml}"
+config="${CONFIG:-$root/configs/small.toml}"
 
 "$root/scripts/install-deps.sh"
 "$root/scripts/build.sh" arapd-data arapd-train arapd-eval >/dev/null

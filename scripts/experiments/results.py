@@ -98,7 +98,7 @@ def main():
     results = load(experiments)
     out = ["# Results: the paper's Table 1 on our data", "",
            "Written by `scripts/experiments/results.py` from the evaluations of "
-           "`scripts/experiments/paper_table.sh` (configs/demo.toml; built-in families of "
+           "`scripts/experiments/paper_table.sh` (configs/small.toml, named demo.toml until issue 15; built-in families of "
            "1500 vertices, 220 shapes, 198 train / 22 test, dataset seed 1). Units as the "
            "paper's Table 1: e_r and e_t in mm, d_W and d_n in cm; corr is Spearman's "
            "correlation of r_deform with the per-shape e_t. Metric definitions and protocol: "

@@ -203,7 +203,7 @@ TEST_P(ShippedConfig, ParsesAndDocumentsEveryField) {
 }
 
 INSTANTIATE_TEST_SUITE_P(Config, ShippedConfig,
-                         ::testing::Values("tiny", "demo", "quality", "paper"));
+                         ::testing::Values("tiny", "small", "demo", "quality", "paper"));
 
 // The values the configs are meant to have, field by field; paper's are the header defaults.
 TEST(Config, ShippedValues) {
@@ -245,32 +245,45 @@ TEST(Config, ShippedValues) {
   tiny.scoring.sampler_steps = 4;
   EXPECT_EQ(read_config(dir + "tiny.toml"), tiny);
 
-  Config demo;
-  demo.run.checkpoint_every = 20;
-  demo.run.threads = 1;
-  demo.autoencoder.latent_dim = 32;
-  demo.autoencoder.channels = {16, 16, 16, 32};
-  demo.autoencoder.epochs = 100;
-  demo.diffusion.width = 64;
-  demo.diffusion.depth = 3;
-  demo.diffusion.ff_width = 128;
-  demo.diffusion.epochs = 400;
-  demo.diffusion.repeats = 4;
-  demo.diffusion.lr = 5e-4;
-  // 4 rounds of 6 + 20 epochs: --stage all in about 10 minutes here (docs/benchmarks.md).
-  demo.stages.rounds = 4;
-  demo.stages.autoencoder_epochs = 6;
-  demo.stages.diffusion_epochs = 20;
-  demo.stages.eval_samples = 64;
-  demo.stages.eval_fits = 16;
-  demo.regularizer.samples_per_step = 4;
-  demo.regularizer.samples_per_epoch = 256;
-  demo.regularizer.directions = 6;
+  // The recipe for ~200 shapes (the demo config until issue 15; docs/results.md's Table 1).
+  Config small;
+  small.run.checkpoint_every = 20;
+  small.run.threads = 1;
+  small.autoencoder.latent_dim = 32;
+  small.autoencoder.channels = {16, 16, 16, 32};
+  small.autoencoder.epochs = 100;
+  small.diffusion.width = 64;
+  small.diffusion.depth = 3;
+  small.diffusion.ff_width = 128;
+  small.diffusion.epochs = 400;
+  small.diffusion.repeats = 4;
+  small.diffusion.lr = 5e-4;
+  // 4 rounds of 6 + 20 epochs: --stage all in about 5 minutes here.
+  small.stages.rounds = 4;
+  small.stages.autoencoder_epochs = 6;
+  small.stages.diffusion_epochs = 20;
+  small.stages.eval_samples = 64;
+  small.stages.eval_fits = 16;
+  small.regularizer.samples_per_step = 4;
+  small.regularizer.samples_per_epoch = 256;
+  small.regularizer.directions = 6;
+  EXPECT_EQ(read_config(dir + "small.toml"), small);
+
+  // The small config's network, twice as wide, on ~10x the shapes: demo trains it for 150
+  // epochs with rounds of 1 + 2 epochs (--stage all in ~13 minutes, e_r 9.6 mm; issue 15),
+  // quality for 500 epochs of Stage I (e_r 4.8 mm; docs/results.md).
+  Config demo = small;
+  demo.run.checkpoint_every = 10;
+  demo.autoencoder.latent_dim = 64;
+  demo.autoencoder.channels = {32, 32, 32, 64};
+  demo.autoencoder.epochs = 150;
+  demo.autoencoder.lr_decay = 0.97;
+  demo.diffusion.epochs = 40;
+  demo.stages.autoencoder_epochs = 1;
+  demo.stages.diffusion_epochs = 2;
   EXPECT_EQ(read_config(dir + "demo.toml"), demo);
 
-  // The demo's network, twice as wide, trained longer on ~10x the shapes (issue 15 part 2,
-  // docs/results.md).
-  Config quality = demo;
+  Config quality = small;
   quality.run.checkpoint_every = 10;
   quality.autoencoder.latent_dim = 64;
   quality.autoencoder.channels = {32, 32, 32, 64};
