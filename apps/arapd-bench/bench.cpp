@@ -8,8 +8,12 @@
 
 namespace arapd::bench {
 
-Bench::Bench(bool quick, gpu::Backend& backend, std::vector<std::string> only)
-    : quick_(quick), backend_(backend), backend_name_(backend.name()), only_(std::move(only)) {}
+Bench::Bench(bool quick, gpu::Backend& backend, std::vector<std::string> only, int cost_matrix)
+    : quick_(quick),
+      cost_matrix_(cost_matrix),
+      backend_(backend),
+      backend_name_(backend.name()),
+      only_(std::move(only)) {}
 
 double Bench::time(const std::function<void()>& fn, int repeats) const {
   using clock = std::chrono::steady_clock;

@@ -31,10 +31,12 @@ class Bench {
  public:
   // backend: the kernel backend the rows time (families that go through gpu::Backend use it;
   // the others call geometry/ directly and run for the cpu backend only).
-  Bench(bool quick, gpu::Backend& backend, std::vector<std::string> only);
+  Bench(bool quick, gpu::Backend& backend, std::vector<std::string> only, int cost_matrix = 0);
 
   // Small sizes and fewer repeats (the whole --quick run stays under a minute on 2 cores).
   bool quick() const { return quick_; }
+  // --cost-matrix S: the distances family also times one S x S Chamfer cost matrix (0: not).
+  int cost_matrix() const { return cost_matrix_; }
   const std::string& backend_name() const { return backend_name_; }
   gpu::Backend& backend() const { return backend_; }
 
@@ -52,6 +54,7 @@ class Bench {
 
  private:
   bool quick_;
+  int cost_matrix_;
   gpu::Backend& backend_;
   std::string backend_name_;
   std::vector<std::string> only_;

@@ -141,6 +141,12 @@ int main(int argc, char** argv) {
   bool list = false;
   app.add_flag("--list", list, "list the kernel families and exit");
   app.add_option("--threads", threads, "OpenMP threads (default: all hardware threads)");
+  int cost_matrix = 0;
+  app.add_option("--cost-matrix", cost_matrix,
+                 "distances: also time one S x S squared-Chamfer cost matrix of S shapes of 2048 "
+                 "points, one collection against itself, in a single untimed-warm-up call (the "
+                 "paper's d_W protocol: 2000)")
+      ->check(CLI::NonNegativeNumber);
   bool validate = false;
   app.add_flag("--validate", validate,
                "check every row's max_abs_err against the kernel's documented tolerance "
@@ -181,7 +187,7 @@ int main(int argc, char** argv) {
       std::cerr << "arapd-bench: --gpu-backend " << backend << ": " << e.what() << "\n";
       return 2;
     }
-    arapd::bench::Bench bench(quick, *be, only_list);
+    arapd::bench::Bench bench(quick, *be, only_list, cost_matrix);
     std::printf("# backend %s (%s), %d threads%s\n", be->name().c_str(), be->device_name().c_str(),
                 nthreads, quick ? ", quick" : "");
     std::printf("# %s\n", be->selection_message().c_str());

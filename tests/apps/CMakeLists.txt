@@ -344,6 +344,12 @@ add_test(NAME apps.isa_bad_value COMMAND arapd-sample --run "${work}/train-run" 
 set_tests_properties(apps.isa_bad_value PROPERTIES ENVIRONMENT ARAPD_ISA=avx1024
                      FIXTURES_REQUIRED train_run
                      PASS_REGULAR_EXPRESSION "ARAPD_ISA='avx1024': expected generic, avx2 or avx512")
+# --cost-matrix S times one S x S matrix (issue 17: the d_W protocol's 2000 x 2000), checked
+# against the brute-force reference like every row (--validate).
+add_test(NAME apps.bench_cost_matrix_once
+         COMMAND arapd-bench --quick --only distances --cost-matrix 7 --validate)
+set_tests_properties(apps.bench_cost_matrix_once PROPERTIES
+                     PASS_REGULAR_EXPRESSION "chamfer_costmatrix +cpu +7x7 N=2048 once")
 add_test(NAME apps.isa_bench_header COMMAND arapd-bench --quick --only percentile)
 set_tests_properties(apps.isa_bench_header PROPERTIES ENVIRONMENT ARAPD_ISA=generic
                      PASS_REGULAR_EXPRESSION "# cpu: .*; ISA path generic \\(CPU (generic|avx2|avx512), ARAPD_ISA=generic\\)")
