@@ -87,8 +87,10 @@ int main(int argc, char** argv) {
       "protocol)\n"
       "  e_t      Hausdorff distance of a generated shape to its body-model fit, started from the "
       "closest training shape's parameters (mean over --et-samples; n/a without a body model)\n"
-      "  d_W      exact Wasserstein distance between --samples generated shapes and the training "
-      "shapes, Chamfer ground metric\n"
+      "  d_W      exact Wasserstein distance between --samples generated shapes and --reference "
+      "fresh shapes drawn from the dataset's family generator (the paper's protocol; built-in "
+      "families only), Chamfer ground metric\n"
+      "  d_W train  the same against the training shapes (any dataset; rewards memorization)\n"
       "  d_n      Hausdorff distance of a generated shape to its closest training shape (mean; "
       "memorization)\n"
       "  corr     Pearson/Spearman correlation of r_deform with e_t over the e_t samples (paper "
@@ -106,6 +108,14 @@ int main(int argc, char** argv) {
                  "CPU-heavy)")
       ->check(arapd::apps::kNonNegative);
   app.add_option("--seed", o.seed, "sampler seed")->capture_default_str();
+  app.add_option("--reference", o.reference_shapes,
+                 "R shapes drawn from the dataset's family generator for d_W (0: none; d_W "
+                 "train only)")
+      ->check(arapd::apps::kNonNegative)
+      ->capture_default_str();
+  app.add_option("--reference-seed", o.reference_seed,
+                 "seed of the reference draw (0: the dataset's seed + 1)")
+      ->capture_default_str();
   app.add_option("--checkpoint", o.checkpoint,
                  "checkpoint name in RUN/checkpoints without .pt (default: final, else stage1)");
   app.add_option("--sampler-steps", o.sampler_steps,

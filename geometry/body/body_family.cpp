@@ -89,6 +89,60 @@ std::string number(double x) {
 
 }  // namespace
 
+BodyFamilyOptions family_options(const CollectionManifest& mf, Index vertices) {
+  BodyFamilyOptions o;
+  if (mf.family == "human") {
+    o.family = FamilyKind::kHuman;
+  } else if (mf.family == "animal") {
+    o.family = FamilyKind::kAnimal;
+  } else {
+    throw InputError("manifest family \"" + mf.family +
+                     "\" is not a built-in family (human or animal): no generator to draw from");
+  }
+  auto attribute = [&](const std::string& key) -> const std::string& {
+    const auto it = mf.attributes.find(key);
+    if (it == mf.attributes.end())
+      throw InputError("manifest attributes: no \"" + key + "\" (the " + mf.family +
+                       " generator needs it)");
+    return it->second;
+  };
+  auto number_of = [&](const std::string& key) {
+    const std::string& text = attribute(key);
+    std::size_t used = 0;
+    double value = 0;
+    try {
+      value = std::stod(text, &used);
+    } catch (const std::exception&) {
+      used = 0;
+    }
+    if (used == 0 || used != text.size())
+      throw InputError("manifest attributes: \"" + key + "\" is \"" + text +
+                       "\", expected a number");
+    return value;
+  };
+  const std::string& poses = attribute("poses");
+  if (poses == "motion") {
+    o.poses = PoseSource::kMotion;
+  } else if (poses == "random") {
+    o.poses = PoseSource::kRandom;
+  } else {
+    throw InputError("manifest attributes: \"poses\" is \"" + poses +
+                     "\", expected motion or random");
+  }
+  const double seed = number_of("seed");
+  if (!(seed >= 0) || seed != std::floor(seed))
+    throw InputError("manifest attributes: \"seed\" is " + attribute("seed") +
+                     ", expected a non-negative integer");
+  o.seed = static_cast<std::uint64_t>(std::stoull(attribute("seed")));
+  o.shape_sigma = number_of("shape_sigma");
+  if (o.family == FamilyKind::kHuman) {
+    o.bvh_path = attribute("bvh");
+    o.height = number_of("height");
+  }
+  o.vertices = vertices;
+  return o;
+}
+
 BodyModel make_body_model(const BodyFamilyOptions& options) {
   return make_rig(options).model;
 }

@@ -72,6 +72,15 @@ BodyModel make_body_model(const BodyFamilyOptions& options);
 // written with the collection (see write_body_family), so read_body_model can rebuild it.
 ShapeCollection make_body_family(const BodyFamilyOptions& options, BodyModel* model = nullptr);
 
+// The options that drew a built-in collection, read back from its manifest (family, and the
+// attributes "poses", "seed", "shape_sigma", and for human "bvh" and "height"); `vertices` is
+// the template's vertex count. What a caller redraws from the same generator, e.g. a fresh
+// reference set for d_W (issue 16: against the distribution, not the training shapes) with
+// another seed and count. Throws InputError naming the field when the manifest is not a
+// built-in family's or an attribute is missing or malformed. The manifest stores height and
+// shape_sigma to 6 decimals: a caller should check that the redrawn template matches.
+BodyFamilyOptions family_options(const CollectionManifest& manifest, Index vertices);
+
 // Writes the collection and its model into dir (atomically, like write_shape_collection): the
 // model lives in body_model.json (skeleton, shape parameters) and skin_joints.npy /
 // skin_weights.npy (#V x 4); the template is template.ply.

@@ -190,19 +190,74 @@ void measure_reconstruction(const EvaluateOptions& options, EvaluatedRun& run, E
                    " Adam steps on the test codes in " + fixed(ev.e_r_opt.seconds, 2) + " s");
 }
 
-// d_W, and d_n against the closest training shapes (by Chamfer) of d_W's cost matrix; returns
-// those closest shapes (indices into run.training), which e_t starts from.
+// d_W's reference set: R fresh shapes of the dataset's family, from its generator (paper
+// Sec. 4: the training distribution "resampled for evaluation"), or why there is none. The
+// generator is rebuilt from the manifest and must give back the dataset's template exactly.
+// (For `human` with motion poses the frames are spread evenly over the clip for any count, so
+// the poses of a fresh draw interleave the training ones; its shape parameters are new draws.)
+Metric draw_reference(const EvaluateOptions& options, const EvaluatedRun& run, Evaluation& ev,
+                      geometry::ShapeStack& reference) {
+  if (options.reference_shapes == 0) return unavailable("--reference is 0");
+  const auto phase = Clock::now();
+  geometry::BodyFamilyOptions family;
+  try {
+    family = geometry::family_options(run.data.manifest, static_cast<Index>(ev.vertices));
+  } catch (const InputError& e) {
+    return unavailable(std::string("no generator for a fresh reference set: ") + e.what());
+  }
+  family.count = options.reference_shapes;
+  family.seed = options.reference_seed != 0 ? options.reference_seed : family.seed + 1;
+  const geometry::ShapeCollection drawn = geometry::make_body_family(family);
+  const geometry::TriMesh& mine = run.data.template_mesh;
+  const geometry::TriMesh& theirs = drawn.template_mesh;
+  const bool same = mine.V.rows() == theirs.V.rows() && mine.F.rows() == theirs.F.rows() &&
+                    mine.F == theirs.F && (mine.V - theirs.V).cwiseAbs().maxCoeff() <= 1e-6;
+  if (!same)
+    return unavailable("the " + run.data.manifest.family +
+                       " generator rebuilt from manifest.json gives another template than "
+                       "template.ply (other options than the manifest records?)");
+  reference = drawn.shapes;
+  ev.reference_shapes = family.count;
+  ev.reference_seed = family.seed;
+  ev.reference_seconds = seconds_since(phase);
+  Metric m;
+  m.available = true;
+  return m;
+}
+
+// d_W against a fresh reference set and against the training shapes, and d_n against the
+// closest training shapes (by Chamfer) of the latter's cost matrix; returns those closest shapes
+// (indices into run.training), which e_t starts from.
 std::vector<Index> measure_distribution(const EvaluateOptions& options, EvaluatedRun& run,
                                         const geometry::ShapeStack& generated, Evaluation& ev) {
   auto phase = Clock::now();
   const WassersteinResult w =
       wasserstein_distance(*run.backend, generated.view(), run.training.view());
-  ev.d_w = available(w.distance, ev.samples, seconds_since(phase));
+  ev.d_w_train = available(w.distance, ev.samples, seconds_since(phase));
   ev.cost_matrix_seconds = w.cost_seconds;
   ev.ot_seconds = w.ot_seconds;
-  say(options, "d_W: " + std::to_string(ev.samples) + " x " + std::to_string(ev.train_shapes) +
-                   " Chamfer costs in " + fixed(w.cost_seconds, 2) + " s, exact OT in " +
-                   fixed(w.ot_seconds, 2) + " s");
+  say(options, "d_W train: " + std::to_string(ev.samples) + " x " +
+                   std::to_string(ev.train_shapes) + " Chamfer costs in " +
+                   fixed(w.cost_seconds, 2) + " s, exact OT in " + fixed(w.ot_seconds, 2) + " s");
+
+  phase = Clock::now();
+  geometry::ShapeStack reference;
+  ev.d_w = draw_reference(options, run, ev, reference);
+  if (ev.d_w.available) {
+    const WassersteinResult r =
+        wasserstein_distance(*run.backend, generated.view(), reference.view());
+    ev.d_w = available(r.distance, ev.samples, seconds_since(phase));
+    ev.cost_matrix_seconds += r.cost_seconds;
+    ev.ot_seconds += r.ot_seconds;
+    say(options, "d_W: " + std::to_string(ev.reference_shapes) + " fresh " +
+                     run.data.manifest.family + " shapes (seed " +
+                     std::to_string(ev.reference_seed) + ") drawn in " +
+                     fixed(ev.reference_seconds, 2) + " s; " + std::to_string(ev.samples) + " x " +
+                     std::to_string(ev.reference_shapes) + " Chamfer costs in " +
+                     fixed(r.cost_seconds, 2) + " s, exact OT in " + fixed(r.ot_seconds, 2) + " s");
+  } else {
+    say(options, "d_W n/a: " + ev.d_w.reason);
+  }
 
   phase = Clock::now();
   ev.d_n_per_shape =
@@ -326,6 +381,9 @@ Evaluation evaluate(const EvaluateOptions& options) {
   const auto start = Clock::now();
   if (options.samples < 1)
     throw InputError("--samples is " + std::to_string(options.samples) + ", expected >= 1");
+  if (options.reference_shapes < 0)
+    throw InputError("--reference is " + std::to_string(options.reference_shapes) +
+                     ", expected >= 0");
   if (options.optimize_iterations < 0 || !(options.optimize_lr > 0))
     throw InputError("latent optimization: iterations must be >= 0 and the rate > 0");
 

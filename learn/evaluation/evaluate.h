@@ -8,10 +8,14 @@
 //            encode-decode reconstruction, averaged over the test shapes;
 //   e_r opt  the same after latent optimization with the decoder frozen (ARAPReg's protocol,
 //            TrainedModel::optimize_codes), starting from the encoder's codes;
-//   d_W      exact Wasserstein distance (W1, uniform weights) between N generated shapes and the
-//            training shapes, ground metric the symmetric Chamfer distance (mean
+//   d_W      exact Wasserstein distance (W1, uniform weights) between N generated shapes and R
+//            fresh shapes drawn from the dataset's family generator (paper Sec. 4: the
+//            distance to the training *distribution*, resampled for evaluation; built-in
+//            families only), ground metric the symmetric Chamfer distance (mean
 //            nearest-neighbour L2, geometry/kernels/chamfer_hausdorff.h), exact OT by network
 //            simplex;
+//   d_W train  the same against the training shapes (every collection; rewards memorizing
+//            them, so it is the fallback for imports, not the paper's d_W);
 //   d_n      mean over generated shapes of the symmetric Hausdorff distance to the closest
 //            training shape (closest by the Chamfer cost of d_W): memorization;
 //   e_t      mean over the first K generated shapes of the symmetric Hausdorff distance between
@@ -41,9 +45,14 @@ struct EvaluateOptions {
   std::string checkpoint;  // RUN/checkpoints/<name>.pt; "" = TrainedModel::load's default
   // Where kernels (gpu/backend.h) and networks run (learn/common/placement.h decides).
   gpu::BackendKind gpu_backend = gpu::BackendKind::kCpu;
-  std::int64_t samples = 2000;    // N generated shapes for d_W and d_n (the paper's 2000)
-  std::int64_t et_samples = -1;   // K: e_t and corr on the first K samples; < 0 = min(N, 200)
-  std::uint64_t seed = 0;         // sampler seed of the N codes
+  std::int64_t samples = 2000;   // N generated shapes for d_W and d_n (the paper's 2000)
+  std::int64_t et_samples = -1;  // K: e_t and corr on the first K samples; < 0 = min(N, 200)
+  std::uint64_t seed = 0;        // sampler seed of the N codes
+  // R: d_W's reference set, this many shapes drawn from the dataset's family generator
+  // (geometry::family_options; the paper's 2000); 0 = none (d_W n/a, d_W train only).
+  std::int64_t reference_shapes = 2000;
+  // Seed of the reference draw; 0 = the dataset's seed + 1 (another draw of the same family).
+  std::uint64_t reference_seed = 0;
   int sampler_steps = 0;          // Heun steps; 0 = the run's config
   int optimize_iterations = 200;  // e_r opt: Adam steps per test shape (0: skip e_r opt)
   double optimize_lr = 0.05;      // e_r opt: Adam rate in units of the training codes' std
@@ -82,6 +91,10 @@ struct Evaluation {
   std::uint64_t seed = 0;
   std::int64_t train_shapes = 0, test_shapes = 0, vertices = 0;
   Metric e_r, e_r_opt, e_t, d_w, d_n, pearson, spearman;
+  Metric d_w_train;                   // d_W against the training shapes
+  std::int64_t reference_shapes = 0;  // R drawn for d_W (0 when d_W is n/a)
+  std::uint64_t reference_seed = 0;   // their seed
+  double reference_seconds = 0;       // drawing them (inside d_w.seconds)
   // e_t of the real test shapes (fitted the same way, from their closest training shape): the
   // floor of e_t for shapes the body model made, so e_t of generated shapes reads against it.
   Metric e_t_test;

@@ -21,7 +21,7 @@ double report_scale(const Evaluation& evaluation, const std::string& metric) {
   if (metric == "e_r" || metric == "e_r_opt" || metric == "e_r_max" || metric == "e_t" ||
       metric == "e_t_test")
     return 1000.0;
-  if (metric == "d_W" || metric == "d_n") return 100.0;
+  if (metric == "d_W" || metric == "d_W_train" || metric == "d_n") return 100.0;
   return 1.0;
 }
 
@@ -58,18 +58,19 @@ std::string format_table(const std::vector<Evaluation>& evaluations) {
   std::ostringstream out;
   if (evaluations.empty()) return "";
   const Evaluation& head = evaluations.front();
-  const char* keys[] = {"e_r", "e_r_opt", "e_t", "d_W", "d_n"};
-  const char* labels[] = {"e_r", "e_r opt", "e_t", "d_W", "d_n"};
+  const char* keys[] = {"e_r", "e_r_opt", "e_t", "d_W", "d_W_train", "d_n"};
+  const char* labels[] = {"e_r", "e_r opt", "e_t", "d_W", "d_W train", "d_n"};
+  constexpr int kColumns = 6;
   std::vector<std::string> header = {"run"};
-  for (int k = 0; k < 5; ++k)
+  for (int k = 0; k < kColumns; ++k)
     header.push_back(std::string(labels[k]) + " (" + report_unit(head, keys[k]) + ")");
   header.push_back("corr P/S");
   std::vector<std::vector<std::string>> rows;
   for (const Evaluation& ev : evaluations) {
     const bool same_units = ev.units == head.units;
     std::vector<std::string> row = {run_name(ev.run_dir) + " [" + ev.checkpoint + "]"};
-    const Metric* metrics[] = {&ev.e_r, &ev.e_r_opt, &ev.e_t, &ev.d_w, &ev.d_n};
-    for (int k = 0; k < 5; ++k) {
+    const Metric* metrics[] = {&ev.e_r, &ev.e_r_opt, &ev.e_t, &ev.d_w, &ev.d_w_train, &ev.d_n};
+    for (int k = 0; k < kColumns; ++k) {
       std::string text = cell(*metrics[k], report_scale(ev, keys[k]));
       if (!same_units && metrics[k]->available) text += " " + report_unit(ev, keys[k]);
       row.push_back(text);
@@ -100,6 +101,11 @@ std::string format_table(const std::vector<Evaluation>& evaluations) {
   out << "N = " << head.samples << " samples (seed " << head.seed << ") for d_W and d_n; e_t and "
       << "corr (Pearson/Spearman of r_deform with e_t) over the first " << head.et_samples << ".\n";
   for (const Evaluation& ev : evaluations)
+    if (ev.d_w.available)
+      out << run_name(ev.run_dir) << ": d_W against " << ev.reference_shapes
+          << " fresh shapes of the family's generator (seed " << ev.reference_seed
+          << "), d_W train against the " << ev.train_shapes << " training shapes\n";
+  for (const Evaluation& ev : evaluations)
     out << run_name(ev.run_dir) << ": checkpoint " << ev.checkpoint << ", " << ev.train_shapes
         << " training shapes, e_r over " << ev.test_shapes << " test shapes, data " << ev.data_dir
         << "\n";
@@ -119,7 +125,7 @@ std::string format_table(const std::vector<Evaluation>& evaluations) {
         << "\"; mm/cm are used only for datasets in metres).\n";
   for (const Evaluation& ev : evaluations) {
     const std::pair<const char*, const Metric*> notes[] = {
-        {"e_r", &ev.e_r}, {"e_t", &ev.e_t}, {"corr", &ev.pearson}};
+        {"e_r", &ev.e_r}, {"e_t", &ev.e_t}, {"d_W", &ev.d_w}, {"corr", &ev.pearson}};
     for (const auto& [name, metric] : notes)
       if (!metric->available)
         out << run_name(ev.run_dir) << ": " << name << " n/a: " << metric->reason << "\n";
@@ -134,9 +140,10 @@ std::string evaluation_json(const std::vector<Evaluation>& evaluations,
   for (const Evaluation& ev : evaluations) {
     json metrics;
     const std::pair<const char*, const Metric*> all[] = {
-        {"e_r", &ev.e_r},           {"e_r_opt", &ev.e_r_opt},   {"e_t", &ev.e_t},
-        {"d_W", &ev.d_w},           {"d_n", &ev.d_n},           {"pearson", &ev.pearson},
-        {"spearman", &ev.spearman}, {"e_t_test", &ev.e_t_test}, {"e_r_max", &ev.e_r_max}};
+        {"e_r", &ev.e_r},         {"e_r_opt", &ev.e_r_opt},     {"e_t", &ev.e_t},
+        {"d_W", &ev.d_w},         {"d_W_train", &ev.d_w_train}, {"d_n", &ev.d_n},
+        {"pearson", &ev.pearson}, {"spearman", &ev.spearman},   {"e_t_test", &ev.e_t_test},
+        {"e_r_max", &ev.e_r_max}};
     for (const auto& [name, m] : all) {
       json entry = {{"available", m->available},
                     {"count", m->count},
@@ -160,6 +167,7 @@ std::string evaluation_json(const std::vector<Evaluation>& evaluations,
         {"samples", ev.samples},
         {"et_samples", ev.et_samples},
         {"seed", ev.seed},
+        {"reference", {{"shapes", ev.reference_shapes}, {"seed", ev.reference_seed}}},
         {"counts",
          {{"train", ev.train_shapes}, {"test", ev.test_shapes}, {"vertices", ev.vertices}}},
         {"metrics", metrics},
@@ -170,6 +178,8 @@ std::string evaluation_json(const std::vector<Evaluation>& evaluations,
           {"e_r", ev.e_r.seconds},
           {"e_r_opt", ev.e_r_opt.seconds},
           {"d_W", ev.d_w.seconds},
+          {"d_W_train", ev.d_w_train.seconds},
+          {"d_W_reference_draw", ev.reference_seconds},
           {"d_W_cost_matrix", ev.cost_matrix_seconds},
           {"d_W_ot", ev.ot_seconds},
           {"d_n", ev.d_n.seconds},

@@ -284,7 +284,7 @@ arapd_data_test(runs PREFIX eval_ PROGRAM arapd-eval SETUP eval_json REQUIRES tr
                 CLEAN "${work}/eval.json"
                 ARGS --run "${work}/train-run" --samples 12 --et-samples 4 --opt-iterations 10
                      --json "${work}/eval.json"
-                REGEX "e_r \\(mm\\) +e_r opt \\(mm\\) +e_t \\(mm\\) +d_W \\(cm\\) +d_n \\(cm\\) +corr P/S.*train-run \\[stage1\\] +[0-9].*wrote .*eval\\.json")
+                REGEX "e_r \\(mm\\) +e_r opt \\(mm\\) +e_t \\(mm\\) +d_W \\(cm\\) +d_W train \\(cm\\) +d_n \\(cm\\) +corr P/S.*train-run \\[stage1\\] +[0-9].*d_W against 2000 fresh shapes.*wrote .*eval\\.json")
 add_test(NAME apps.eval_wrote_json COMMAND ${CMAKE_COMMAND} -E cat "${work}/eval.json")
 set_tests_properties(apps.eval_wrote_json PROPERTIES FIXTURES_REQUIRED eval_json
                      PASS_REGULAR_EXPRESSION "\"d_W\": {.*\"seconds\".*\"unit\": \"cm\".*\"value\": [0-9]")

@@ -11,6 +11,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "geometry/body/body_family.h"
 #include "geometry/core/error.h"
 #include "geometry/mesh/adjacency.h"
 #include "gpu/make_backend.h"
@@ -91,6 +92,7 @@ TEST(Evaluate, EvaluatesATinyRunWithTheExpectedCounts) {
   options.samples = 10;
   options.et_samples = 4;
   options.optimize_iterations = 10;
+  options.reference_shapes = 30;
   std::ostringstream progress;
   options.progress = &progress;
   const Evaluation ev = evaluate(options);
@@ -102,7 +104,7 @@ TEST(Evaluate, EvaluatesATinyRunWithTheExpectedCounts) {
   EXPECT_EQ(ev.et_samples, 4);
   EXPECT_EQ(ev.train_shapes, static_cast<std::int64_t>(data.split.train.size()));
   EXPECT_EQ(ev.test_shapes, static_cast<std::int64_t>(data.split.test.size()));
-  for (const Metric* m : {&ev.e_r, &ev.e_r_opt, &ev.e_t, &ev.d_w, &ev.d_n}) {
+  for (const Metric* m : {&ev.e_r, &ev.e_r_opt, &ev.e_t, &ev.d_w, &ev.d_w_train, &ev.d_n}) {
     EXPECT_TRUE(m->available) << m->reason;
     EXPECT_TRUE(std::isfinite(m->value));
     EXPECT_GE(m->value, 0.0);
@@ -110,6 +112,9 @@ TEST(Evaluate, EvaluatesATinyRunWithTheExpectedCounts) {
   EXPECT_LE(ev.e_r_opt.value, ev.e_r.value * 1.01);
   EXPECT_EQ(ev.e_r.count, ev.test_shapes);
   EXPECT_EQ(ev.d_w.count, 10);
+  EXPECT_EQ(ev.d_w_train.count, 10);
+  EXPECT_EQ(ev.reference_shapes, 30);
+  EXPECT_EQ(ev.reference_seed, 4u);  // the dataset's seed 3, plus 1
   EXPECT_EQ(ev.d_n.count, 10);
   EXPECT_EQ(ev.e_t.count, 4);
   EXPECT_EQ(ev.d_n_per_shape.size(), 10u);
@@ -131,6 +136,8 @@ TEST(Evaluate, EvaluatesATinyRunWithTheExpectedCounts) {
   const std::string table = format_table({ev, ev});
   EXPECT_NE(table.find("e_r (mm)"), std::string::npos) << table;
   EXPECT_NE(table.find("d_W (cm)"), std::string::npos) << table;
+  EXPECT_NE(table.find("d_W train (cm)"), std::string::npos) << table;
+  EXPECT_NE(table.find("d_W against 30 fresh shapes"), std::string::npos) << table;
   EXPECT_EQ(std::count(table.begin(), table.end(), '['), 2) << table;
   const nlohmann::json json = nlohmann::json::parse(evaluation_json({ev}, options));
   ASSERT_EQ(json["runs"].size(), 1u);
@@ -138,6 +145,8 @@ TEST(Evaluate, EvaluatesATinyRunWithTheExpectedCounts) {
   EXPECT_EQ(run["samples"], 10);
   EXPECT_EQ(run["metrics"]["e_t"]["unit"], "mm");
   EXPECT_NEAR(run["metrics"]["d_W"]["value"].get<double>(), 100.0 * ev.d_w.value, 1e-9);
+  EXPECT_NEAR(run["metrics"]["d_W_train"]["value"].get<double>(), 100.0 * ev.d_w_train.value, 1e-9);
+  EXPECT_EQ(run["reference"]["shapes"], 30);
   // The largest vertex error bounds the mean, in mm like e_r, and is printed under the table.
   ASSERT_TRUE(ev.e_r_max.available);
   EXPECT_GE(ev.e_r_max.value, ev.e_r.value);
@@ -167,8 +176,12 @@ TEST(Evaluate, EvaluatesATinyRunWithTheExpectedCounts) {
   EXPECT_NE(format_table({no_model}).find("n/a"), std::string::npos);
   fs::remove_all(imported);
 
-  // Bad input: not a run, an unknown checkpoint, cuda without a CUDA LibTorch.
+  // Bad input: not a run, an unknown checkpoint, cuda without a CUDA LibTorch, R < 0.
   EvaluateOptions bad;
+  bad.run_dir = tiny_run();
+  bad.reference_shapes = -1;
+  EXPECT_THROW(evaluate(bad), geometry::InputError);
+  bad.reference_shapes = 2000;
   bad.run_dir = (fs::path(tiny_run()) / "nowhere").string();
   EXPECT_THROW(evaluate(bad), geometry::InputError);
   bad.run_dir = tiny_run();
@@ -179,6 +192,62 @@ TEST(Evaluate, EvaluatesATinyRunWithTheExpectedCounts) {
     bad.gpu_backend = gpu::BackendKind::kCuda;
     EXPECT_THROW(evaluate(bad), geometry::InputError);
   }
+}
+
+// d_W's reference set comes from the family's generator (issue 16; paper Sec. 4): rebuilt from
+// the manifest with the dataset's own seed it gives back the dataset's shapes bit for bit, so a
+// fresh seed draws from the very distribution the training shapes came from. A collection
+// without a generator has d_W n/a, with the reason, and d_W train.
+TEST(Evaluate, DWReferenceIsDrawnFromTheDatasetsOwnGenerator) {
+  const auto& data = testing::small_human();
+  geometry::BodyFamilyOptions family =
+      geometry::family_options(data.manifest, static_cast<Index>(data.shapes.num_points));
+  EXPECT_EQ(family.seed, 3u);
+  family.count = data.shapes.num_shapes;
+  const geometry::ShapeCollection again = geometry::make_body_family(family);
+  ASSERT_EQ(again.shapes.num_shapes, data.shapes.num_shapes);
+  ASSERT_EQ(again.shapes.num_points, data.shapes.num_points);
+  double largest = 0;
+  for (std::int64_t k = 0; k < data.shapes.num_shapes; ++k)
+    largest = std::max(
+        largest, double((again.shapes.shape(k) - data.shapes.shape(k)).cwiseAbs().maxCoeff()));
+  EXPECT_EQ(largest, 0.0);
+  EXPECT_EQ(again.template_mesh.F, data.template_mesh.F);
+
+  // A fresh draw is another sample of that distribution: the generated shapes of the tiny run
+  // are about as far from it as from the training shapes, not 0 and not orders away.
+  EvaluateOptions options;
+  options.run_dir = tiny_run();
+  options.samples = 10;
+  options.et_samples = 0;
+  options.optimize_iterations = 0;
+  options.reference_shapes = 40;
+  options.reference_seed = 11;
+  const Evaluation ev = evaluate(options);
+  ASSERT_TRUE(ev.d_w.available) << ev.d_w.reason;
+  EXPECT_EQ(ev.reference_seed, 11u);
+  EXPECT_GT(ev.d_w.value, 0.0);
+  EXPECT_LT(ev.d_w.value, 10.0 * ev.d_w_train.value);
+  EXPECT_GT(ev.d_w.value, 0.1 * ev.d_w_train.value);
+
+  // An imported collection (no built-in family): d_W n/a with the reason, d_W train measured.
+  const fs::path imported = testing::fresh_folder("_no_family");
+  fs::copy(testing::small_human_dir(), imported, fs::copy_options::recursive);
+  {
+    std::ifstream in(imported / "manifest.json");
+    nlohmann::json manifest = nlohmann::json::parse(in);
+    manifest["family"] = "scans";
+    std::ofstream(imported / "manifest.json") << manifest.dump(2);
+  }
+  options.data_dir = imported.string();
+  const Evaluation none = evaluate(options);
+  EXPECT_FALSE(none.d_w.available);
+  EXPECT_NE(none.d_w.reason.find("not a built-in family"), std::string::npos) << none.d_w.reason;
+  EXPECT_TRUE(none.d_w_train.available);
+  EXPECT_EQ(none.d_w_train.value, ev.d_w_train.value);
+  EXPECT_NE(format_table({none}).find("d_W n/a: no generator"), std::string::npos)
+      << format_table({none});
+  fs::remove_all(imported);
 }
 
 // corr's r_deform is scored as Stage III scores: with the run's scoring.p_c, fit and top_k
