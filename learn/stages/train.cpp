@@ -3,9 +3,11 @@
 #include <chrono>
 #include <cstdio>
 #include <filesystem>
+#include <fstream>
 #include <iostream>
 #include <optional>
 #include <sstream>
+#include <string>
 
 #include <ATen/CPUGeneratorImpl.h>
 #include <nlohmann/json.hpp>
@@ -489,6 +491,32 @@ void Session::rounds(const torch::Tensor& shapes, const geometry::ShapeCollectio
   }
 }
 
+// The measures of round `round` (1-based) that log.jsonl holds so far: the last Stage II and the
+// last Stage III epoch's. A run resumed inside a round has them only there (issue 16: before,
+// the round's line logged l_reg 0 after a resume past Stage II).
+namespace {
+RoundMeasures logged_round_measures(const std::string& log_path, int round) {
+  RoundMeasures m;
+  std::ifstream in(log_path);
+  std::string text;
+  while (std::getline(in, text)) {
+    const nlohmann::json j = nlohmann::json::parse(text, nullptr, /*allow_exceptions=*/false);
+    if (!j.is_object() || !j.contains("epoch") || j.value("round", -1) != round) continue;
+    const std::string stage = j.value("stage", "");
+    if (stage == "II" && j.contains("l_reg")) {
+      m.l_reg = j.value("l_reg", 0.0);
+      m.reconstruction = j.value("reconstruction", 0.0);
+    } else if (stage == "III" && j.contains("mean_w")) {
+      m.data_loss = j.value("loss", 0.0);
+      m.synthetic_loss = j.value("synthetic_loss", 0.0);
+      m.mean_weight = j.value("mean_w", 0.0);
+      m.mean_score = j.value("mean_r_deform", 0.0);
+    }
+  }
+  return m;
+}
+}  // namespace
+
 // One round from wherever the state stands in it: Stage II, the scores of Stage III, Stage III,
 // then round_NN.pt and the round's estimates.
 void Session::round(const AlternationData& alternation, const torch::Tensor& shapes,
@@ -501,6 +529,7 @@ void Session::round(const AlternationData& alternation, const torch::Tensor& sha
   };
   const std::string round_label =
       "round " + std::to_string(state_.round + 1) + "/" + std::to_string(st.rounds);
+  round_measures_ = logged_round_measures(log_.path(), state_.round + 1);
   if (state_.phase == Phase::kDecoder) {
     if (st.decoder_regularizer) {
       start_progress("stage II " + round_label, st.autoencoder_epochs, "shapes");

@@ -201,7 +201,32 @@ TEST(StageAll, RoundsCheckpointsLogAndResumeEqualsUninterrupted) {
   EXPECT_EQ(decoder_rows, 2);  // 1 epoch per round in tiny
   EXPECT_EQ(latent_rows, 2);
 
-  // Killed inside round 2 (epochs: 3 AE + 3 LD of Stage I, then II, III, II ...), resumed.
+  // Killed in round 2's Stage III (epochs: 3 AE + 3 LD of Stage I, then II, III, II, III), after
+  // the "stage II done" checkpoint, resumed: Stage II is not run again, and the round's line
+  // still has its l_reg, read back from the log (issue 16: it logged 0).
+  {
+    const fs::path run = testing::fresh_folder("_killed_in_III");
+    TrainOptions killed = all_options(run, out);
+    killed.stop_after_epochs = 10;
+    EXPECT_THROW(train(killed), TrainingStopped);
+    TrainOptions resumed;
+    resumed.run_dir = run.string();
+    resumed.resume = true;
+    resumed.out = &out;
+    train(resumed);
+    int rounds = 0;
+    for (const auto& row : read_log(run)) {
+      if (row.value("event", "") != "round") continue;
+      ++rounds;
+      EXPECT_GT(row["l_reg"].get<double>(), 0.0) << row.dump();
+      EXPECT_GT(row["reconstruction"].get<double>(), 0.0) << row.dump();
+      EXPECT_GT(row["mean_w"].get<double>(), 0.0) << row.dump();
+    }
+    EXPECT_EQ(rounds, 2);
+    fs::remove_all(run);
+  }
+
+  // Killed inside round 2, resumed: the same weights as the uninterrupted run.
   const fs::path run = testing::fresh_folder("_killed");
   TrainOptions killed = all_options(run, out);
   killed.stop_after_epochs = 8;
