@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <ctime>
 #include <filesystem>
 #include <limits>
 #include <memory>
@@ -110,6 +111,25 @@ EvaluatedRun open_run(const EvaluateOptions& options, Evaluation& ev) {
     ev.checkpoint = fs::is_regular_file(fs::path(options.run_dir) / "checkpoints" / "final.pt")
                         ? "final"
                         : "stage1";
+  ev.provenance.path = model.checkpoint_path();
+  ev.provenance.bytes = fs::file_size(ev.provenance.path);
+  {
+    // file_clock to system_clock without C++20's clock_cast: the offset between the two now.
+    const auto written = fs::last_write_time(ev.provenance.path);
+    const auto as_system = std::chrono::time_point_cast<std::chrono::system_clock::duration>(
+        written - fs::file_time_type::clock::now() + std::chrono::system_clock::now());
+    const std::time_t t = std::chrono::system_clock::to_time_t(as_system);
+    std::tm utc{};
+    gmtime_r(&t, &utc);
+    char text[32];
+    std::strftime(text, sizeof text, "%Y-%m-%dT%H:%M:%SZ", &utc);
+    ev.provenance.modified_utc = text;
+  }
+  const TrainedModel::Provenance held = model.provenance();
+  ev.provenance.phase = held.phase;
+  ev.provenance.round = held.round;
+  ev.provenance.epoch = held.epoch;
+  ev.provenance.step = held.step;
   ev.data_dir = !options.data_dir.empty() ? options.data_dir : model.data_dir();
   if (ev.data_dir.empty())
     throw InputError("--run '" + options.run_dir +

@@ -82,7 +82,17 @@ struct Metric {
 struct Evaluation {
   std::string run_dir;
   std::string data_dir;
-  std::string checkpoint;       // name of the checkpoint used ("stage1", "final", ...)
+  std::string checkpoint;  // name of the checkpoint used ("stage1", "final", ...)
+  // Which file that was and where it stands in training (issue 16: every evaluation says what
+  // it measured): its path, size and modification time (UTC), and the state it holds.
+  struct Provenance {
+    std::string path;
+    std::uintmax_t bytes = 0;
+    std::string modified_utc;  // "YYYY-MM-DDTHH:MM:SSZ"
+    std::string phase;         // "done" (Stage I), "finished" (every round), ...
+    int round = 0, epoch = 0;
+    std::int64_t step = 0;
+  } provenance;
   std::string backend;          // kernel backend used and its device
   std::string units;            // the manifest's units
   bool paper_units = false;     // units == "m": e_r, e_t in mm and d_W, d_n in cm

@@ -106,6 +106,12 @@ const std::string& TrainedModel::checkpoint_note() const {
   return state_->checkpoint_note;
 }
 
+TrainedModel::Provenance TrainedModel::provenance() const {
+  const RunState& s = state_->stage;
+  return {phase_name(s.phase), static_cast<int>(s.round), static_cast<int>(s.epoch),
+          static_cast<std::int64_t>(s.step)};
+}
+
 Eigen::MatrixXd TrainedModel::sample_codes(std::int64_t count, std::uint64_t seed,
                                            int sampler_steps) {
   at::Generator generator = at::make_generator<at::CPUGeneratorImpl>(seed);

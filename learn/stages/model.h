@@ -48,6 +48,16 @@ class TrainedModel {
   // stage1.pt when final.pt is absent: "final.pt absent: Stage I only"); "" otherwise.
   const std::string& checkpoint_path() const;
   const std::string& checkpoint_note() const;
+  // Where the loaded checkpoint stands in training (what arapd-eval records as its provenance):
+  // the phase ("done": Stage I finished; "finished": every round), the rounds completed, the
+  // epoch inside the phase and the optimizer steps so far.
+  struct Provenance {
+    std::string phase;
+    int round = 0;
+    int epoch = 0;
+    std::int64_t step = 0;
+  };
+  Provenance provenance() const;
 
   // `count` latent codes (count by d) from the run's generator, seeded: the EMA denoiser through
   // EDM's Heun sampler (or rectified flow's Euler steps), or N(0, I) for the ARAPReg baseline's

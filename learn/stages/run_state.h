@@ -28,6 +28,25 @@ enum class Phase : std::int64_t {
   kFinished = 5,     // every round of the alternation finished
 };
 
+// The phase's name in log.jsonl and the eval JSON ("autoencoder", ..., "finished").
+inline const char* phase_name(Phase phase) {
+  switch (phase) {
+    case Phase::kAutoencoder:
+      return "autoencoder";
+    case Phase::kDiffusion:
+      return "diffusion";
+    case Phase::kDone:
+      return "done";
+    case Phase::kDecoder:
+      return "decoder";
+    case Phase::kLatent:
+      return "latent";
+    case Phase::kFinished:
+      return "finished";
+  }
+  return "?";
+}
+
 struct RunState {
   Config config;
   torch::Device device{torch::kCPU};

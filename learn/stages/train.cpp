@@ -94,24 +94,6 @@ InputError occupied(const RunFolder& run) {
                     "folder");
 }
 
-const char* phase_name(Phase phase) {
-  switch (phase) {
-    case Phase::kAutoencoder:
-      return "autoencoder";
-    case Phase::kDiffusion:
-      return "diffusion";
-    case Phase::kDone:
-      return "done";
-    case Phase::kDecoder:
-      return "decoder";
-    case Phase::kLatent:
-      return "latent";
-    case Phase::kFinished:
-      return "finished";
-  }
-  return "?";
-}
-
 // The training shapes of a mesh collection as (S_train, n, 3) on `device`.
 torch::Tensor training_shapes(const geometry::ShapeCollection& data, const torch::Device& device) {
   return to_tensor(data.shapes, data.split.train, device);

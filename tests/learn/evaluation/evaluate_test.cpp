@@ -147,6 +147,14 @@ TEST(Evaluate, EvaluatesATinyRunWithTheExpectedCounts) {
   EXPECT_NEAR(run["metrics"]["d_W"]["value"].get<double>(), 100.0 * ev.d_w.value, 1e-9);
   EXPECT_NEAR(run["metrics"]["d_W_train"]["value"].get<double>(), 100.0 * ev.d_w_train.value, 1e-9);
   EXPECT_EQ(run["reference"]["shapes"], 30);
+  // Provenance: the Stage I checkpoint of a finished Stage I (tiny: 3 + 3 epochs).
+  const auto& from = run["checkpoint_provenance"];
+  EXPECT_EQ(fs::path(from["path"].get<std::string>()).filename(), "stage1.pt") << from.dump();
+  EXPECT_EQ(from["phase"], "done") << from.dump();
+  EXPECT_EQ(from["round"], 0) << from.dump();
+  EXPECT_GT(from["step"].get<std::int64_t>(), 0) << from.dump();
+  EXPECT_EQ(from["bytes"].get<std::uintmax_t>(), fs::file_size(from["path"].get<std::string>()));
+  EXPECT_EQ(from["modified_utc"].get<std::string>().size(), 20u) << from.dump();
   // The largest vertex error bounds the mean, in mm like e_r, and is printed under the table.
   ASSERT_TRUE(ev.e_r_max.available);
   EXPECT_GE(ev.e_r_max.value, ev.e_r.value);
