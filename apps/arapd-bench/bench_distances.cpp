@@ -43,51 +43,42 @@ std::vector<float> shape_stack(int S, Eigen::Index n, std::mt19937_64& rng,
 }
 
 // The all-pairs squared-Chamfer matrix of S shapes through the backend (both backends run this
-// row, so the ratio table compares them); entry (1, 2) checked against the double reference.
-void bench_cost_matrix_backend(Bench& bench, int S) {
-  std::mt19937_64 rng(78);
+// row, so the ratio table compares them), checked on entry (1, 2) against the double reference.
+// once (--cost-matrix S): a single call, no warm-up and no repeats (the d_W protocol's
+// 2000 x 2000 at 2048 points takes minutes), checked on two entries.
+void bench_cost_matrix_backend(Bench& bench, int S, bool once = false) {
+  std::mt19937_64 rng(once ? 79 : 78);
   const Eigen::Index n = 2048;
   std::vector<MatrixX3f> shapes;
   const std::vector<float> stack = shape_stack(S, n, rng, shapes);
   const geometry::ShapeStackView view{stack.data(), S, n};
   geometry::RowMatrixXd C;
-  const double t = bench.time(
-      [&] {
-        C = bench.backend().chamfer_hausdorff(view, view,
-                                              geometry::ChamferMeasure::kChamferSquared);
-      },
-      3);
-  const auto e = geometry::chamfer_hausdorff_reference(shapes[1].cast<double>().eval(),
-                                                       shapes[2].cast<double>().eval());
-  bench.add("chamfer_costmatrix",
-            std::to_string(S) + "x" + std::to_string(S) + " N=" + std::to_string(n) + " backend", t,
-            double(S) * S, "shape-pairs/s", std::abs(C(1, 2) - e.chamfer_squared),
-            "chamfer_sq through gpu::Backend; err on entry (1, 2)");
-}
-
-// --cost-matrix S: one call of the S x S matrix of one collection against itself (the d_W
-// protocol's 2000 x 2000 at 2048 points takes minutes, so no warm-up and no repeats), checked
-// on two entries against the brute-force reference.
-void bench_cost_matrix_once(Bench& bench, int S) {
-  std::mt19937_64 rng(79);
-  const Eigen::Index n = 2048;
-  std::vector<MatrixX3f> shapes;
-  const std::vector<float> stack = shape_stack(S, n, rng, shapes);
-  const geometry::ShapeStackView view{stack.data(), S, n};
-  const auto start = std::chrono::steady_clock::now();
-  const geometry::RowMatrixXd C =
-      bench.backend().chamfer_hausdorff(view, view, geometry::ChamferMeasure::kChamferSquared);
-  const double t = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  const auto call = [&] {
+    C = bench.backend().chamfer_hausdorff(view, view, geometry::ChamferMeasure::kChamferSquared);
+  };
+  double t = 0;
+  if (once) {
+    const auto start = std::chrono::steady_clock::now();
+    call();
+    t = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  } else {
+    t = bench.time(call, 3);
+  }
+  const std::vector<std::pair<int, int>> checked =
+      once ? std::vector<std::pair<int, int>>{{0, S - 1}, {S / 2, S / 3}}
+           : std::vector<std::pair<int, int>>{{1, 2}};
   double err = 0;
-  for (const auto& [a, b] : {std::pair<int, int>{0, S - 1}, {S / 2, S / 3}}) {
+  for (const auto& [a, b] : checked) {
     const auto e = geometry::chamfer_hausdorff_reference(shapes[a].cast<double>().eval(),
                                                          shapes[b].cast<double>().eval());
     err = std::max(err, std::abs(C(a, b) - e.chamfer_squared));
   }
   bench.add("chamfer_costmatrix",
-            std::to_string(S) + "x" + std::to_string(S) + " N=" + std::to_string(n) + " once", t,
-            double(S) * S, "shape-pairs/s", err,
-            "--cost-matrix: one call, trees built in it; err on 2 entries");
+            std::to_string(S) + "x" + std::to_string(S) + " N=" + std::to_string(n) +
+                (once ? " once" : " backend"),
+            t, double(S) * S, "shape-pairs/s", err,
+            once ? "--cost-matrix: one call, trees built in it; err on 2 entries"
+                 : "chamfer_sq through gpu::Backend; err on entry (1, 2)");
 }
 
 // The rows a non-cpu backend runs through gpu::Backend (one pair at both sizes; the cost
@@ -107,7 +98,7 @@ void bench_distances_backend(Bench& bench) {
   }
   // cuda: issue 7's target, the 2000 x 2000 matrix at 2048 points (~3.4e13 point pairs).
   bench_cost_matrix_backend(bench, bench.quick() ? 6 : bench.backend_name() == "cuda" ? 2000 : 30);
-  if (bench.cost_matrix() > 0) bench_cost_matrix_once(bench, bench.cost_matrix());
+  if (bench.cost_matrix() > 0) bench_cost_matrix_backend(bench, bench.cost_matrix(), true);
 }
 
 void bench_distances(Bench& bench) {
@@ -166,7 +157,7 @@ void bench_distances(Bench& bench) {
       bench.time([&] { C = solver.solve(view, geometry::ChamferMeasure::kChamferSquared); }, 5);
   bench.add("chamfer_costmatrix", size + " precomp", t2, double(S) * S, "shape-pairs/s", 0.0,
             "reference trees prebuilt (solver.precompute)");
-  if (bench.cost_matrix() > 0) bench_cost_matrix_once(bench, bench.cost_matrix());
+  if (bench.cost_matrix() > 0) bench_cost_matrix_backend(bench, bench.cost_matrix(), true);
 }
 
 }  // namespace
