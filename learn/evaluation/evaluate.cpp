@@ -11,7 +11,10 @@
 #include <ostream>
 #include <stdexcept>
 #include <string>
+#include <thread>
 #include <vector>
+
+#include <omp.h>
 
 #include "geometry/body/body_family.h"
 #include "geometry/collection/shape_collection.h"
@@ -210,6 +213,21 @@ void measure_reconstruction(const EvaluateOptions& options, EvaluatedRun& run, E
                    " Adam steps on the test codes in " + fixed(ev.e_r_opt.seconds, 2) + " s");
 }
 
+// OpenMP threads for the kernels of a scope (`threads`, 0 = all cores), restored after it.
+class KernelThreads {
+ public:
+  explicit KernelThreads(int threads) : saved_(omp_get_max_threads()) {
+    omp_set_num_threads(threads > 0 ? threads
+                                    : std::max(1, int(std::thread::hardware_concurrency())));
+  }
+  ~KernelThreads() { omp_set_num_threads(saved_); }
+  KernelThreads(const KernelThreads&) = delete;
+  KernelThreads& operator=(const KernelThreads&) = delete;
+
+ private:
+  int saved_;
+};
+
 // d_W's reference set: R fresh shapes of the dataset's family, from its generator (paper
 // Sec. 4: the training distribution "resampled for evaluation"), or why there is none. The
 // generator is rebuilt from the manifest and must give back the dataset's template exactly.
@@ -250,6 +268,7 @@ Metric draw_reference(const EvaluateOptions& options, const EvaluatedRun& run, E
 // (indices into run.training), which e_t starts from.
 std::vector<Index> measure_distribution(const EvaluateOptions& options, EvaluatedRun& run,
                                         const geometry::ShapeStack& generated, Evaluation& ev) {
+  const KernelThreads threads(options.threads);
   auto phase = Clock::now();
   const WassersteinResult w =
       wasserstein_distance(*run.backend, generated.view(), run.training.view());

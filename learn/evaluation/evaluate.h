@@ -66,7 +66,10 @@ struct EvaluateOptions {
     f.lambda = 1e-4;
     return f;
   }();
-  int threads = 0;                   // e_t: OpenMP threads over shapes; 0 = all
+  // OpenMP threads of e_t's fits (over shapes) and of the d_W / d_n kernels; 0 = all cores.
+  // (Loading the run sets LibTorch's threads to its run.threads, which OpenMP shares; the
+  // kernels would otherwise run on one thread: the 2000 x 1980 Chamfer matrix, 361 s.)
+  int threads = 0;
   std::ostream* progress = nullptr;  // progress lines (nullptr: none)
 };
 
