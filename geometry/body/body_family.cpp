@@ -129,11 +129,16 @@ BodyFamilyOptions family_options(const CollectionManifest& mf, Index vertices) {
     throw InputError("manifest attributes: \"poses\" is \"" + poses +
                      "\", expected motion or random");
   }
-  const double seed = number_of("seed");
-  if (!(seed >= 0) || seed != std::floor(seed))
-    throw InputError("manifest attributes: \"seed\" is " + attribute("seed") +
-                     ", expected a non-negative integer");
-  o.seed = static_cast<std::uint64_t>(std::stoull(attribute("seed")));
+  const std::string& seed = attribute("seed");
+  std::size_t used = 0;  // stays 0 when stoull throws (not a number, or past 64 bits)
+  try {
+    o.seed = std::stoull(seed, &used);
+  } catch (const std::exception&) {
+  }
+  if (seed.empty() || seed.find_first_not_of("0123456789") != std::string::npos ||
+      used != seed.size())
+    throw InputError("manifest attributes: \"seed\" is \"" + seed +
+                     "\", expected a non-negative 64-bit integer");
   o.shape_sigma = number_of("shape_sigma");
   if (o.family == FamilyKind::kHuman) {
     o.bvh_path = attribute("bvh");
