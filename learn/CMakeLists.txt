@@ -12,5 +12,5 @@ target_link_libraries(arapd_learn PRIVATE OpenMP::OpenMP_CXX)  # Eigen's paralle
 target_precompile_headers(arapd_learn PRIVATE <torch/torch.h>)
 set_source_files_properties(
   "${CMAKE_CURRENT_SOURCE_DIR}/common/config.cpp" "${CMAKE_CURRENT_SOURCE_DIR}/common/progress.cpp"
-  "${CMAKE_CURRENT_SOURCE_DIR}/common/json_log.cpp" "${CMAKE_CURRENT_SOURCE_DIR}/mesh/mesh_hierarchy.cpp"
+  "${CMAKE_CURRENT_SOURCE_DIR}/common/json_log.cpp" "${CMAKE_CURRENT_SOURCE_DIR}/common/variant.cpp" "${CMAKE_CURRENT_SOURCE_DIR}/mesh/mesh_hierarchy.cpp"
   PROPERTIES SKIP_PRECOMPILE_HEADERS ON)

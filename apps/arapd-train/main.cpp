@@ -27,11 +27,11 @@ int main(int argc, char** argv) {
       "The run folder gets config.toml (a copy of --config), run.json, log.jsonl (one JSON "
       "object per epoch and per round) and checkpoints/ (last.pt, stage1.pt, round_NN.pt, "
       "final.pt). Shipped configs: configs/tiny.toml (seconds), configs/demo.toml (minutes on 2 "
-      "cores), configs/paper.toml (paper scale, a GPU). Ablations and the ARAPReg baseline are "
-      "config settings, e.g. --set stages.rounds=0 (NoReg), --set "
-      "stages.decoder_regularizer=false (NoDeReg), --set stages.latent_weighting=false "
-      "(NoLaReg), --set diffusion.generator=rectified_flow (AlterDiff); docs/training.md lists "
-      "them.\nExit codes: 0 success, 2 bad input or usage, 1 other failures.");
+      "cores), configs/paper.toml (paper scale, a GPU). The ablations and the ARAPReg baseline of "
+      "the paper's Table 1 are --variant NoReg | NoDeReg | NoLaReg | AlterDiff | ARAPReg: the "
+      "config's changes that make each (with the epochs of the skipped rounds given to Stage "
+      "I, so every variant trains as long); docs/training.md lists them.\nExit codes: 0 success, 2 "
+      "bad input or usage, 1 other failures.");
   l::TrainOptions options;
   std::string stage;
   bool plain = false;
@@ -50,6 +50,9 @@ int main(int argc, char** argv) {
   app.add_option("--set", options.overrides,
                  "section.field=value over the config (repeatable), e.g. stages.rounds=2; the "
                  "run's config.toml records the result");
+  app.add_option("--variant", options.variant,
+                 "ARAPDiffusion (default) | NoReg | NoDeReg | NoLaReg | AlterDiff | ARAPReg: a "
+                 "Table 1 variant of the config, with equal epochs (docs/training.md)");
   app.add_flag("--resume", options.resume, "continue the run from checkpoints/last.pt");
   arapd::apps::add_backend_option(
       app, options.gpu_backend,

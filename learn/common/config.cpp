@@ -271,6 +271,8 @@ constexpr std::pair<const char*, Generator> kGenerators[] = {
     {"edm", Generator::kEdm},
     {"rectified_flow", Generator::kRectifiedFlow},
     {"prior", Generator::kPrior}};
+constexpr std::pair<const char*, EmaPolicy> kEmaPolicies[] = {{"carry", EmaPolicy::kCarry},
+                                                              {"restart", EmaPolicy::kRestart}};
 constexpr std::pair<const char*, geometry::FitMode> kScoreFits[] = {
     {"rigid", geometry::FitMode::kRigid},
     {"similarity", geometry::FitMode::kSimilarity},
@@ -308,6 +310,8 @@ void read_autoencoder(SectionReader& r, AutoencoderConfig& c) {
   r.real("kl_weight", c.kl_weight, non_negative());
   r.choice("kernel", c.kernel,
            {{"fused", AutoencoderKernel::kFused}, {"reference", AutoencoderKernel::kReference}});
+  r.real("arap_weight", c.arap_weight, non_negative());
+  r.integer("arap_samples", c.arap_samples, 1);
 }
 
 void read_diffusion(SectionReader& r, DiffusionConfig& c) {
@@ -345,6 +349,7 @@ void read_stages(SectionReader& r, StagesConfig& c) {
   r.integer("diffusion_epochs", c.diffusion_epochs, 0);
   r.boolean("decoder_regularizer", c.decoder_regularizer);
   r.boolean("latent_weighting", c.latent_weighting);
+  r.choice("ema", c.ema, kEmaPolicies);
   r.integer("eval_samples", c.eval_samples, 0);
   r.integer("eval_fits", c.eval_fits, 0);
 }
@@ -401,6 +406,12 @@ void check_cross_fields(const Config& c, const std::string& source) {
                      ": diffusion.generator = \"prior\" samples z ~ N(0, I), which only a "
                      "variational autoencoder is trained for; set autoencoder.variational = true");
   }
+  if (ae.arap_weight > 0 && !ae.variational) {
+    throw InputError(source +
+                     ": autoencoder.arap_weight > 0 regularizes codes z ~ N(0, I) (ARAPReg), "
+                     "which only a variational autoencoder is trained for; set "
+                     "autoencoder.variational = true");
+  }
   if (c.stages.eval_fits > c.stages.eval_samples) {
     throw InputError(source + ": stages.eval_fits = " + std::to_string(c.stages.eval_fits) +
                      " exceeds stages.eval_samples = " + std::to_string(c.stages.eval_samples) +
@@ -433,6 +444,9 @@ const char* name(DenoiserArchitecture a) {
 const char* name(Generator g) {
   return choice_name(kGenerators, g);
 }
+const char* name(EmaPolicy e) {
+  return choice_name(kEmaPolicies, e);
+}
 const char* name(geometry::FitMode f) {
   return choice_name(kScoreFits, f);
 }
@@ -453,7 +467,8 @@ auto fields(const RunConfig& c) {
 auto fields(const AutoencoderConfig& c) {
   return std::tie(c.architecture, c.latent_dim, c.channels, c.pooling, c.cheb_k, c.mlp_hidden,
                   c.loss, c.epochs, c.batch_size, c.lr, c.lr_decay, c.lr_decay_every,
-                  c.weight_decay, c.variational, c.kl_weight, c.kernel);
+                  c.weight_decay, c.variational, c.kl_weight, c.kernel, c.arap_weight,
+                  c.arap_samples);
 }
 auto fields(const DiffusionConfig& c) {
   return std::tie(c.generator, c.architecture, c.tokens, c.width, c.depth, c.heads, c.ff_width,
@@ -463,7 +478,7 @@ auto fields(const DiffusionConfig& c) {
 }
 auto fields(const StagesConfig& c) {
   return std::tie(c.rounds, c.autoencoder_epochs, c.diffusion_epochs, c.decoder_regularizer,
-                  c.latent_weighting, c.eval_samples, c.eval_fits);
+                  c.latent_weighting, c.ema, c.eval_samples, c.eval_fits);
 }
 auto fields(const RegularizerConfig& c) {
   return std::tie(c.weight, c.samples_per_step, c.samples_per_epoch, c.directions, c.fd_step,
@@ -599,6 +614,8 @@ std::string to_toml(const Config& config) {
       << "variational = " << boolean_text(ae.variational) << "\n"
       << "kl_weight = " << format_double(ae.kl_weight) << "\n"
       << "kernel = " << in_quotes(name(ae.kernel)) << "\n"
+      << "arap_weight = " << format_double(ae.arap_weight) << "\n"
+      << "arap_samples = " << ae.arap_samples << "\n"
       << "\n[diffusion]\n"
       << "generator = " << in_quotes(name(dm.generator)) << "\n"
       << "architecture = " << in_quotes(name(dm.architecture)) << "\n"
@@ -631,6 +648,7 @@ std::string to_toml(const Config& config) {
       << "diffusion_epochs = " << st.diffusion_epochs << "\n"
       << "decoder_regularizer = " << boolean_text(st.decoder_regularizer) << "\n"
       << "latent_weighting = " << boolean_text(st.latent_weighting) << "\n"
+      << "ema = " << in_quotes(name(st.ema)) << "\n"
       << "eval_samples = " << st.eval_samples << "\n"
       << "eval_fits = " << st.eval_fits << "\n";
   const RegularizerConfig& rg = config.regularizer;

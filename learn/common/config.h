@@ -92,6 +92,13 @@ struct AutoencoderConfig {
   // plausible prior samples (docs/results.md).
   double kl_weight = 1e-3;
   AutoencoderKernel kernel = AutoencoderKernel::kFused;  // convolution implementation (above)
+  // ARAPReg baseline (Huang et al. 2021; paper eq. Eq:ARAPReg:Training:Loss): Stage I adds
+  // arap_weight * E_{z ~ N(0, I)} sum_i sqrt(lambda_i(J^T Hbar J)) on arap_samples prior codes
+  // per step, throughout training (learn/mesh/arap_regularizer.h arapreg_regularizer; J along
+  // regularizer.directions random directions, step regularizer.fd_step in the prior's unit
+  // scale). 0 = no such term (every variant but ARAPReg) (>= 0).
+  double arap_weight = 0.0;
+  int arap_samples = 4;  // prior codes per step in that term (>= 1)
 };
 
 // What generates latent codes.
@@ -131,14 +138,27 @@ struct DiffusionConfig {
   double s_noise = 1.0;      // noise inflation of churn (> 0)
 };
 
+// What the sampled (EMA) denoiser is at the start of each Stage III (issue 16 item 4).
+enum class EmaPolicy {
+  // "carry": the EMA of Stage I runs on through the rounds at diffusion.ema_decay (after a
+  // round of a few hundred steps at 0.999 most of its weight is still Stage I's).
+  kCarry,
+  // "restart": each Stage III re-seeds the EMA with the live denoiser and averages at
+  // min(ema_decay, 1 - 10 / S) for a stage of S steps, so it follows the stage it samples for.
+  kRestart,
+};
+
 // The alternation after Stage I (paper appendix "Hyper Parameters": 10 rounds of 50 AE + 100 LD
 // epochs).
 struct StagesConfig {
-  int rounds = 10;                  // K rounds of (Stage II, Stage III) (>= 0; 0 = NoReg)
-  int autoencoder_epochs = 50;      // Stage II epochs per round (>= 0)
-  int diffusion_epochs = 100;       // Stage III epochs per round (>= 0)
-  bool decoder_regularizer = true;  // Stage II l_reg on p_sync (false = NoDeReg: no Stage II)
-  bool latent_weighting = true;     // Stage III weighted p_sync term (false = NoLaReg)
+  int rounds = 10;              // K rounds of (Stage II, Stage III) (>= 0; 0 = NoReg)
+  int autoencoder_epochs = 50;  // Stage II epochs per round (>= 0)
+  int diffusion_epochs = 100;   // Stage III epochs per round (>= 0)
+  // Stage II l_reg on p_sync (false = NoDeReg: Stage II keeps its epochs, reconstruction only,
+  // so the decoder trains as long as in every other variant).
+  bool decoder_regularizer = true;
+  bool latent_weighting = true;       // Stage III weighted p_sync term (false = NoLaReg)
+  EmaPolicy ema = EmaPolicy::kCarry;  // the EMA at each Stage III: "carry" or "restart" (above)
   // The paper's convergence plot: after every round, d_W between this many sampled shapes and
   // the training shapes, and e_t over the first eval_fits of them (datasets with a body
   // model), logged as estimates (>= 0; 0 = not measured). Drawn from their own seeded stream,

@@ -1,5 +1,7 @@
 #include "learn/mesh/arap_regularizer.h"
 
+#include <algorithm>
+
 namespace arapd::learn {
 
 torch::Tensor directed_edges(const geometry::Adjacency& adj, const torch::Device& device) {
@@ -57,6 +59,13 @@ torch::Tensor normalized_arap_regularizer(const torch::Tensor& p, const torch::T
   // trace(E^-1 H) through a Cholesky solve (E is symmetric positive definite).
   const torch::Tensor L = torch::linalg::cholesky(E);
   return torch::cholesky_solve(H, L).trace();
+}
+
+torch::Tensor arapreg_regularizer(const torch::Tensor& p, const torch::Tensor& J,
+                                  const torch::Tensor& edges) {
+  const torch::Tensor lambda = torch::linalg::eigvalsh(arap_latent_hessian(p, J, edges), "L");
+  const double floor = std::max(lambda.detach().max().item<double>(), 1e-300) * 1e-12;
+  return lambda.clamp_min(floor).sqrt().sum();
 }
 
 std::pair<torch::Tensor, torch::Tensor> decoder_jacobian(

@@ -38,6 +38,16 @@ torch::Tensor arap_latent_hessian(const torch::Tensor& p, const torch::Tensor& J
 torch::Tensor normalized_arap_regularizer(const torch::Tensor& p, const torch::Tensor& J,
                                           const torch::Tensor& edges, double delta = 1e-6);
 
+// ARAPReg's l_reg (Huang et al. 2021; paper eq. Eq:ARAPReg:Training:Loss and appendix
+// "Details of ARAPReg"): a norm of the pull-back metric H = J^T Hbar(p) J without the
+// normalization by J^T J, sum_i sqrt(max(lambda_i(H), 0)) over the eigenvalues of H (the
+// Schatten-1/2 choice of ARAPReg's robust norm). It grows linearly with the scale of J, so it
+// also shrinks the decoder's latent Jacobian, which the normalized form does not. Eigenvalues
+// below 1e-12 of the largest are clamped there before the square root (its derivative at 0 is
+// unbounded). A 0-d double tensor; gradients reach J and p.
+torch::Tensor arapreg_regularizer(const torch::Tensor& p, const torch::Tensor& J,
+                                  const torch::Tensor& edges);
+
 // m(z) and J = dm/dz at one code z (d) by forward finite differences along the columns of
 // `directions` (d by k: the identity for all d directions, or k random unit vectors as ARAPReg
 // does), with step h in latent units (the caller scales it to the latent spread):

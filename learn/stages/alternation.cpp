@@ -54,45 +54,24 @@ AlternationData make_alternation_data(const RunState& state, const torch::Tensor
 
 torch::Tensor mean_regularizer(RunState& state, const AlternationData& data,
                                const torch::Tensor& codes, at::Generator& generator) {
-  const RegularizerConfig& c = state.config.regularizer;
-  const std::int64_t B = codes.size(0), d = codes.size(1);
-  const std::int64_t k = c.directions == 0 ? d : c.directions;
-  const double h = c.fd_step * state.sigma_data;
-  // Directions (B, k, d): the identity, or k random unit vectors per code.
-  torch::Tensor U;
-  if (c.directions == 0) {
-    U = torch::eye(d).unsqueeze(0).expand({B, d, d});
-  } else {
-    U = torch::randn({B, k, d}, generator, torch::TensorOptions().dtype(torch::kFloat));
-    U = U / U.norm(2, /*dim=*/2, /*keepdim=*/true);
-  }
-  const torch::Tensor z = codes.to(torch::kCPU, torch::kFloat).unsqueeze(1);  // (B, 1, d)
-  const torch::Tensor all = torch::cat({z, z + h * U}, 1).reshape({B * (k + 1), d});
-  const torch::Tensor shapes =
-      state.autoencoder->decode(all.to(state.device)).view({B, k + 1, -1, 3});
-  torch::Tensor total = torch::zeros({}, torch::TensorOptions().dtype(torch::kDouble));
-  total = total.to(state.device);
-  for (std::int64_t b = 0; b < B; ++b) {
-    const torch::Tensor p = shapes[b][0];
-    const torch::Tensor J = ((shapes[b].narrow(0, 1, k) - p) / h).reshape({k, -1}).t();
-    // delta relative to the mean squared column norm of J, so it means the same in any units.
-    const double scale = J.detach().square().sum().item<double>() / static_cast<double>(k);
-    total = total + normalized_arap_regularizer(p, J, data.edges, c.delta * std::max(scale, 1e-30));
-  }
-  return total / static_cast<double>(B);
+  return mean_latent_regularizer(state, data.edges, codes,
+                                 state.config.regularizer.fd_step * state.sigma_data,
+                                 LatentRegularizer::kNormalized, generator);
 }
 
 void train_decoder_stage(RunState& state, const AlternationData& data,
                          const AlternationCallback& on_epoch) {
   const AutoencoderConfig& ae = state.config.autoencoder;
   const RegularizerConfig& c = state.config.regularizer;
+  const bool regularized = state.config.stages.decoder_regularizer;
   const std::int64_t count = data.training_shapes.size(0);
   set_learning_rate(*state.autoencoder_optimizer, c.lr);
   while (state.epoch < state.config.stages.autoencoder_epochs) {
     const auto start = std::chrono::steady_clock::now();
-    // p_sync of this epoch, from the current (EMA) latent model.
+    // p_sync of this epoch, from the current (EMA) latent model (none for NoDeReg).
     const torch::Tensor pool =
-        draw_codes(state, c.samples_per_epoch, c.sampler_steps, state.generator);
+        regularized ? draw_codes(state, c.samples_per_epoch, c.sampler_steps, state.generator)
+                    : torch::Tensor();
     state.autoencoder->train();
     const torch::Tensor order = torch::randperm(count, state.generator, torch::kLong);
     RoundMeasures m;
@@ -100,16 +79,21 @@ void train_decoder_stage(RunState& state, const AlternationData& data,
       const std::int64_t size = std::min<std::int64_t>(ae.batch_size, count - begin);
       const torch::Tensor batch =
           data.training_shapes.index_select(0, order.narrow(0, begin, size).to(state.device));
-      const torch::Tensor picks =
-          torch::randint(pool.size(0), {c.samples_per_step}, state.generator, torch::kLong);
       state.autoencoder_optimizer->zero_grad();
       const AutoencoderLoss terms = autoencoder_loss(state, batch);
-      const torch::Tensor l_reg =
-          mean_regularizer(state, data, pool.index_select(0, picks), state.generator);
-      const double recon = terms.reconstruction.item<double>(), reg = l_reg.item<double>();
+      const double recon = terms.reconstruction.item<double>();
       check_finite(recon, "stage II decoder", "reconstruction", state.step, state.epoch);
-      check_finite(reg, "stage II decoder", "l_reg (normalized ARAP)", state.step, state.epoch);
-      torch::Tensor loss = terms.reconstruction + c.weight * l_reg.to(torch::kFloat);
+      torch::Tensor loss = terms.reconstruction;
+      double reg = 0.0;
+      if (regularized) {
+        const torch::Tensor picks =
+            torch::randint(pool.size(0), {c.samples_per_step}, state.generator, torch::kLong);
+        const torch::Tensor l_reg =
+            mean_regularizer(state, data, pool.index_select(0, picks), state.generator);
+        reg = l_reg.item<double>();
+        check_finite(reg, "stage II decoder", "l_reg (normalized ARAP)", state.step, state.epoch);
+        loss = loss + c.weight * l_reg.to(torch::kFloat);
+      }
       if (ae.variational) loss = loss + ae.kl_weight * terms.kl;
       loss.backward();
       state.autoencoder_optimizer->step();
@@ -145,6 +129,22 @@ void begin_latent_stage(RunState& state, const AlternationData& data) {
                              "; the weights w(z) need eta > 0 (identical training shapes?)");
   state.phase = Phase::kLatent;
   state.epoch = 0;
+  // stages.ema = "restart" (issue 16 item 4): the sampled EMA starts the stage as the live
+  // denoiser, so p_sync and the stage's result are this stage's model, not mostly Stage I's.
+  if (state.config.stages.ema == EmaPolicy::kRestart) {
+    torch::NoGradGuard no_grad;
+    auto to = state.denoiser_ema->parameters();
+    auto from = state.denoiser->parameters();
+    for (std::size_t i = 0; i < to.size(); ++i) to[i].copy_(from[i]);
+  }
+}
+
+double latent_stage_ema_decay(const Config& config, std::int64_t training_codes) {
+  const DiffusionConfig& dm = config.diffusion;
+  if (config.stages.ema == EmaPolicy::kCarry) return dm.ema_decay;
+  const std::int64_t steps = std::int64_t(config.stages.diffusion_epochs) * dm.repeats *
+                             ((training_codes + dm.batch_size - 1) / dm.batch_size);
+  return std::min(dm.ema_decay, 1.0 - 10.0 / std::max<std::int64_t>(steps, 20));
 }
 
 void train_latent_stage(RunState& state, const AlternationData& data,
@@ -157,6 +157,7 @@ void train_latent_stage(RunState& state, const AlternationData& data,
   const std::int64_t M = weighting ? sc.synthetic_factor * N : 0;
   const std::int64_t steps_per_epoch = dm.repeats * ((N + dm.batch_size - 1) / dm.batch_size);
   const std::int64_t per_step = (M + steps_per_epoch - 1) / steps_per_epoch;
+  const double ema_decay = latent_stage_ema_decay(state.config, N);
   set_learning_rate(*state.denoiser_optimizer, dm.lr);
   while (state.epoch < state.config.stages.diffusion_epochs) {
     const auto start = std::chrono::steady_clock::now();
@@ -213,7 +214,7 @@ void train_latent_stage(RunState& state, const AlternationData& data,
         loss.backward();
         state.denoiser_optimizer->step();
         ++state.step;
-        update_ema(*state.denoiser_ema, *state.denoiser, dm.ema_decay, state.step);
+        update_ema(*state.denoiser_ema, *state.denoiser, ema_decay, state.step);
         m.data_loss += data_value * size;
         seen += size;
       }

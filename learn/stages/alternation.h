@@ -4,11 +4,12 @@
 // Stage II epochs on the autoencoder, then Stage III epochs on the denoiser. Internal to learn/
 // and its tests; programs use learn/stages/train.h.
 //
-// Stage II (eq. Eq:AE:Finetuning): per step, a batch of training shapes gives the reconstruction
-// (plus KL for a variational encoder) and regularizer.samples_per_step codes of the epoch's
-// p_sync pool give weight * mean l_reg(m(z)) (learn/mesh/arap_regularizer.h; J by forward
-// differences of step fd_step * sigma_data along all d or `directions` random unit directions).
-// The pool (samples_per_epoch codes) is drawn from the EMA denoiser at the start of each epoch.
+// Stage II (eq. Eq:AE:Finetuning; NoDeReg: the same epochs, reconstruction only): per step, a batch
+// of training shapes gives the reconstruction (plus KL for a variational encoder) and
+// regularizer.samples_per_step codes of the epoch's p_sync pool give weight * mean l_reg(m(z))
+// (learn/mesh/arap_regularizer.h; J by forward differences of step fd_step * sigma_data along all d
+// or `directions` random unit directions). The pool (samples_per_epoch codes) is drawn from the EMA
+// denoiser at the start of each epoch.
 //
 // Stage III (eq. Eq:DM:Loss2): at the start of a round the training set is re-encoded
 // (p_data; latent_mean and sigma_data stay those of Stage I, which the denoiser's
@@ -66,8 +67,13 @@ void train_decoder_stage(RunState& state, const AlternationData& data,
                          const AlternationCallback& on_epoch);
 
 // Starts Stage III of a round: re-encodes p_data, measures eta and sigma_0 (phase kLatent,
-// epoch 0).
+// epoch 0); with stages.ema = "restart" the EMA is re-seeded with the live denoiser.
 void begin_latent_stage(RunState& state, const AlternationData& data);
+
+// The EMA decay of Stage III's steps: diffusion.ema_decay ("carry"), or for "restart"
+// min(ema_decay, 1 - 10 / S) for a stage of S optimizer steps (S = diffusion_epochs * repeats *
+// ceil(training_codes / batch_size), at least 20), an average over about its last tenth.
+double latent_stage_ema_decay(const Config& config, std::int64_t training_codes);
 
 // r_deform of raw codes (M, d): decode, closest training codes in latent space, scores.
 // exclude_self when `codes` are the training codes themselves.

@@ -62,8 +62,9 @@ struct RunState {
   double sigma_data = 0.0;    // std of the centred codes (EDM's sigma_data)
   at::Generator generator;    // every random draw of training (batches, sigma, noise)
   Phase phase = Phase::kAutoencoder;
-  int epoch = 0;          // completed epochs of `phase`
-  std::int64_t step = 0;  // optimizer steps of `phase`
+  int epoch = 0;             // completed epochs of `phase`
+  std::int64_t step = 0;     // optimizer steps of `phase`
+  double epoch_l_reg = 0.0;  // Stage I ARAPReg term of the last epoch (for the log; not saved)
 
   // The alternation (Stages II and III; learn/stages/alternation.h).
   int round = 0;         // completed rounds

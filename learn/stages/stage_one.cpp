@@ -2,12 +2,14 @@
 
 #include <ATen/CPUGeneratorImpl.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <limits>
 
 #include "learn/common/optimizer_utils.h"
 #include "learn/diffusion/denoising_loss.h"
+#include "learn/mesh/arap_regularizer.h"
 
 namespace arapd::learn {
 
@@ -88,13 +90,22 @@ void train_autoencoder(RunState& state, const torch::Tensor& training_shapes,
                        const EpochCallback& on_epoch) {
   const AutoencoderConfig& c = state.config.autoencoder;
   const std::int64_t count = training_shapes.size(0);
+  // ARAPReg's term (autoencoder.arap_weight > 0): l_reg on prior codes z ~ N(0, I) at every
+  // step, throughout training (paper eq. Eq:ARAPReg:Training:Loss).
+  const bool arapreg = c.arap_weight > 0;
+  torch::Tensor edges;
+  if (arapreg) {
+    const geometry::TriMesh& mesh = state.hierarchy.meshes.front();
+    edges = directed_edges(geometry::adjacency(mesh.F, static_cast<geometry::Index>(mesh.V.rows())),
+                           state.device);
+  }
   state.autoencoder->train();
   while (state.epoch < c.epochs) {
     const auto start = std::chrono::steady_clock::now();
     set_learning_rate(*state.autoencoder_optimizer, autoencoder_learning_rate(c, state.epoch));
     // Seeded batching: a permutation per epoch from the run's generator.
     const torch::Tensor order = torch::randperm(count, state.generator, torch::kLong);
-    double loss_sum = 0.0;
+    double loss_sum = 0.0, reg_sum = 0.0;
     for (std::int64_t begin = 0; begin < count; begin += c.batch_size) {
       const torch::Tensor batch_indices =
           order.narrow(0, begin, std::min<std::int64_t>(c.batch_size, count - begin))
@@ -112,12 +123,24 @@ void train_autoencoder(RunState& state, const torch::Tensor& training_shapes,
         check_finite(terms.kl.item<double>(), "stage I autoencoder", "KL", state.step, state.epoch);
         loss = loss + c.kl_weight * terms.kl;
       }
+      if (arapreg) {
+        const torch::Tensor prior = torch::randn({c.arap_samples, c.latent_dim}, state.generator,
+                                                 torch::TensorOptions().dtype(torch::kFloat));
+        const torch::Tensor l_reg =
+            mean_latent_regularizer(state, edges, prior, state.config.regularizer.fd_step,
+                                    LatentRegularizer::kArapReg, state.generator);
+        const double reg = l_reg.item<double>();
+        check_finite(reg, "stage I autoencoder", "l_reg (ARAPReg)", state.step, state.epoch);
+        loss = loss + c.arap_weight * l_reg.to(torch::kFloat);
+        reg_sum += reg * batch.size(0);
+      }
       loss.backward();
       state.autoencoder_optimizer->step();
       ++state.step;
       loss_sum += value * batch.size(0);
     }
     ++state.epoch;
+    state.epoch_l_reg = reg_sum / count;
     const double seconds =
         std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
     if (on_epoch)
@@ -213,6 +236,40 @@ AutoencoderLoss autoencoder_loss(RunState& state, const torch::Tensor& batch) {
   terms.reconstruction = reconstruction_loss(state.autoencoder->decode(z), batch, c.loss).mean();
   terms.kl = kl_divergence(mean, logvar).mean();
   return terms;
+}
+
+torch::Tensor mean_latent_regularizer(RunState& state, const torch::Tensor& edges,
+                                      const torch::Tensor& codes, double h, LatentRegularizer form,
+                                      at::Generator& generator) {
+  const RegularizerConfig& c = state.config.regularizer;
+  const std::int64_t B = codes.size(0), d = codes.size(1);
+  const std::int64_t k = c.directions == 0 ? d : c.directions;
+  // Directions (B, k, d): the identity, or k random unit vectors per code.
+  torch::Tensor U;
+  if (c.directions == 0) {
+    U = torch::eye(d).unsqueeze(0).expand({B, d, d});
+  } else {
+    U = torch::randn({B, k, d}, generator, torch::TensorOptions().dtype(torch::kFloat));
+    U = U / U.norm(2, /*dim=*/2, /*keepdim=*/true);
+  }
+  const torch::Tensor z = codes.to(torch::kCPU, torch::kFloat).unsqueeze(1);  // (B, 1, d)
+  const torch::Tensor all = torch::cat({z, z + h * U}, 1).reshape({B * (k + 1), d});
+  const torch::Tensor shapes =
+      state.autoencoder->decode(all.to(state.device)).view({B, k + 1, -1, 3});
+  torch::Tensor total = torch::zeros({}, torch::TensorOptions().dtype(torch::kDouble));
+  total = total.to(state.device);
+  for (std::int64_t b = 0; b < B; ++b) {
+    const torch::Tensor p = shapes[b][0];
+    const torch::Tensor J = ((shapes[b].narrow(0, 1, k) - p) / h).reshape({k, -1}).t();
+    if (form == LatentRegularizer::kArapReg) {
+      total = total + arapreg_regularizer(p, J, edges);
+      continue;
+    }
+    // delta relative to the mean squared column norm of J, so it means the same in any units.
+    const double scale = J.detach().square().sum().item<double>() / static_cast<double>(k);
+    total = total + normalized_arap_regularizer(p, J, edges, c.delta * std::max(scale, 1e-30));
+  }
+  return total / static_cast<double>(B);
 }
 
 }  // namespace arapd::learn

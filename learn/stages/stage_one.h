@@ -58,4 +58,19 @@ struct AutoencoderLoss {
 };
 AutoencoderLoss autoencoder_loss(RunState& state, const torch::Tensor& batch);
 
+// Which l_reg a latent regularizer term uses (learn/mesh/arap_regularizer.h).
+enum class LatentRegularizer {
+  kNormalized,  // trace((J^T J + delta I)^-1 J^T Hbar J): ARAPDiffusion's Stage II
+  kArapReg,     // sum_i sqrt(lambda_i(J^T Hbar J)): the ARAPReg baseline's Stage I term
+};
+
+// Mean l_reg of m(z) over the rows of `codes` (B, d raw codes), differentiable with respect to
+// the decoder's weights; J by forward differences of step h (latent units) along all d
+// directions (regularizer.directions == 0) or that many random unit vectors per code drawn
+// from `generator`; delta = regularizer.delta relative to the mean squared column of J.
+// `edges`: directed_edges of the template's 1-ring on the state's device.
+torch::Tensor mean_latent_regularizer(RunState& state, const torch::Tensor& edges,
+                                      const torch::Tensor& codes, double h, LatentRegularizer form,
+                                      at::Generator& generator);
+
 }  // namespace arapd::learn

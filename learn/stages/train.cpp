@@ -23,6 +23,7 @@
 #include "learn/common/progress.h"
 #include "learn/common/tensor_convert.h"
 #include "learn/common/torch_threads.h"
+#include "learn/common/variant.h"
 #include "learn/diffusion/draw_codes.h"
 #include "learn/evaluation/evaluate.h"
 #include "learn/evaluation/metrics.h"
@@ -193,6 +194,9 @@ OpenedRun open_run(const TrainOptions& options) {
                        "checkpoints/last.pt)");
     r.lock.emplace(run.lock().string(), "run folder '" + run.root.string() + "'");
     remove_stale_temporaries(run);
+    if (!options.variant.empty())
+      throw InputError("--resume: --variant cannot change a run's config (" +
+                       run.config().string() + " holds the variant it was started with)");
     if (!options.overrides.empty())
       throw InputError("--resume: --set cannot change a run's config (" + run.config().string() +
                        "); start a new run");
@@ -217,8 +221,13 @@ OpenedRun open_run(const TrainOptions& options) {
     if (options.config_path.empty()) throw InputError("--config: a config file is required");
     if (r.data_dir.empty()) throw InputError("--data: a dataset folder is required");
     r.config = read_config(options.config_path, options.overrides);
+    const Variant variant =
+        options.variant.empty() ? Variant::kArapDiffusion : parse_variant(options.variant);
+    r.config = apply_variant(r.config, variant);
     // The run's config.toml is the merged result, so the run records what it trained with.
-    r.config_text = options.overrides.empty() ? read_text(options.config_path) : to_toml(r.config);
+    r.config_text = options.overrides.empty() && variant == Variant::kArapDiffusion
+                        ? read_text(options.config_path)
+                        : to_toml(r.config);
     if (fs::exists(run.root) && !(fs::is_directory(run.root) && fs::is_empty(run.root)))
       throw occupied(run);
   }
@@ -365,13 +374,13 @@ void Session::on_epoch(Phase phase, int epoch, double loss, double items, double
   const bool autoencoder = phase == Phase::kAutoencoder;
   (autoencoder ? summary_.autoencoder_seconds : summary_.diffusion_seconds) += seconds;
   (autoencoder ? summary_.autoencoder_loss : summary_.diffusion_loss) = loss;
-  log_.write({{"stage", "I"},
-              {"phase", phase_name(phase)},
-              {"epoch", epoch},
-              {"step", state_.step},
-              {"loss", loss},
-              {autoencoder ? "shapes_per_s" : "codes_per_s", items / seconds},
-              {"seconds", seconds}});
+  nlohmann::json line = {
+      {"stage", "I"},      {"phase", phase_name(phase)},
+      {"epoch", epoch},    {"step", state_.step},
+      {"loss", loss},      {autoencoder ? "shapes_per_s" : "codes_per_s", items / seconds},
+      {"seconds", seconds}};
+  if (autoencoder && config_.autoencoder.arap_weight > 0) line["l_reg"] = state_.epoch_l_reg;
+  log_.write(line);
   if (progress_) progress_->update(epoch, loss, items, seconds);
   after_epoch(epoch, autoencoder ? config_.autoencoder.epochs : config_.diffusion.epochs);
 }
@@ -389,7 +398,7 @@ void Session::on_round_epoch(Phase phase, int epoch, const RoundMeasures& m, dou
   if (decoder) {
     summary_.decoder_seconds += seconds;
     line["reconstruction"] = m.reconstruction;
-    line["l_reg"] = m.l_reg;
+    if (config_.stages.decoder_regularizer) line["l_reg"] = m.l_reg;
     line["shapes_per_s"] = items / seconds;
     round_measures_.reconstruction = m.reconstruction;
     round_measures_.l_reg = m.l_reg;
@@ -513,11 +522,13 @@ void Session::round(const AlternationData& alternation, const torch::Tensor& sha
       "round " + std::to_string(state_.round + 1) + "/" + std::to_string(st.rounds);
   round_measures_ = logged_round_measures(log_.path(), state_.round + 1);
   if (state_.phase == Phase::kDecoder) {
-    if (st.decoder_regularizer) {
-      start_progress("stage II " + round_label, st.autoencoder_epochs, "shapes");
-      train_decoder_stage(state_, alternation, callback);
-      progress_->finish();
-    }
+    // NoDeReg (decoder_regularizer = false) keeps Stage II's epochs without l_reg: the decoder
+    // trains as long as in every variant (issue 16: equal budgets).
+    start_progress(
+        std::string(st.decoder_regularizer ? "stage II " : "stage II (no l_reg) ") + round_label,
+        st.autoencoder_epochs, "shapes");
+    train_decoder_stage(state_, alternation, callback);
+    progress_->finish();
     begin_latent_stage(state_, alternation);
     log_.write({{"stage", "III"},
                 {"event", "scored"},

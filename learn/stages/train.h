@@ -37,6 +37,10 @@ struct TrainOptions {
   // "section.field=value" assignments over the config (learn/common/config.h parse_config); a new
   // run's RUN/config.toml holds the merged result. Not allowed with resume.
   std::vector<std::string> overrides;
+  // A Table 1 variant applied to the merged config of a new run (learn/common/variant.h:
+  // "NoReg", "ARAPReg", ...; empty or "ARAPDiffusion": the config as it is). Not allowed with
+  // resume.
+  std::string variant;
   bool resume = false;  // continue from RUN/checkpoints/last.pt
   // Where networks and kernels run (learn/common/placement.h decides; run.json records it).
   gpu::BackendKind gpu_backend = gpu::BackendKind::kCpu;

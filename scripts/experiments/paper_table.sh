@@ -13,7 +13,12 @@
 #   FAMILIES=human VARIANTS="ARAPDiffusion NoReg" scripts/experiments/paper_table.sh
 #   SEEDS="1 2" SAMPLES=500 JOBS=2 scripts/experiments/paper_table.sh
 #   EFFICIENCY=0 scripts/experiments/paper_table.sh  skip the data-efficiency runs
+#   RESULTS=path.md  where the table goes (default docs/results.md)
+#   REFERENCE=2000  fresh shapes of the family generator for d_W (arapd-eval --reference)
 #
+# Each variant is `arapd-train --variant NAME` (learn/common/variant.h): the method's config
+# with the ablation's change and equal epochs (NoReg and ARAPReg train Stage I for the epochs
+# the rounds would use).
 # JOBS runs that many trainings at once (each uses run.threads = 1 of small.toml).
 set -euo pipefail
 root=$(cd "$(dirname "$0")/../.." && pwd)
@@ -27,25 +32,19 @@ et_samples="${ET_SAMPLES:-100}"
 jobs="${JOBS:-1}"
 efficiency="${EFFICIENCY:-1}"
 config="${CONFIG:-$root/configs/small.toml}"
+reference="${REFERENCE:-2000}"
+# SET="a.b=1 c.d=2": --set overrides for every run (e.g. stages.ema=restart); each run's
+# config.toml records them.
+SET_ARGS=""
+for assignment in ${SET:-}; do SET_ARGS+=" --set $assignment"; done
 
-"$root/scripts/install-deps.sh"
-"$root/scripts/build.sh" arapd-data arapd-train arapd-eval >/dev/null
+# NO_BUILD=1: use the programs already in $ARAPD_BUILD_DIR (e.g. a copy, while the source
+# tree builds something else).
+if [[ "${NO_BUILD:-0}" != 1 ]]; then
+  "$root/scripts/install-deps.sh"
+  ARAPD_BUILD_DIR="$build" "$root/scripts/build.sh" arapd-data arapd-train arapd-eval >/dev/null
+fi
 mkdir -p "$out/data" "$out/runs" "$out/eval" "$out/logs"
-
-# The --set arguments of a variant (docs/training.md, "Ablations and the ARAPReg baseline").
-variant_settings() {
-  case "$1" in
-    ARAPDiffusion) ;;
-    NoReg) echo "--set stages.rounds=0" ;;
-    NoDeReg) echo "--set stages.decoder_regularizer=false" ;;
-    NoLaReg) echo "--set stages.latent_weighting=false" ;;
-    AlterDiff) echo "--set diffusion.generator=rectified_flow" ;;
-    ARAPReg)
-      echo "--set autoencoder.variational=true --set diffusion.generator=prior" \
-        "--set stages.latent_weighting=false" ;;
-    *) echo "unknown variant '$1'" >&2; return 2 ;;
-  esac
-}
 
 # make_data NAME FAMILY COUNT: the dataset folder (seed 1, 1500 vertices, 10% test).
 make_data() {
@@ -69,14 +68,14 @@ train_and_eval() {
       rm -rf "$run"
       # shellcheck disable=SC2046
       "$build/apps/arapd-train" --config "$config" --data "$data" --out "$run" --stage all \
-        --set run.seed="$seed" $(variant_settings "$variant") --plain >>"$log" 2>&1
+        --set run.seed="$seed" --variant "$variant" $SET_ARGS --plain >>"$log" 2>&1
     fi
     echo "$name: trained in $((SECONDS - start)) s" | tee -a "$log"
   fi
   if [[ ! -f "$json" || "$json" -ot "$run/checkpoints/final.pt" ]]; then
     start=$SECONDS
     "$build/apps/arapd-eval" --run "$run" --samples "$samples" --et-samples "$et_samples" \
-      --seed "$seed" --json "$json" >>"$log" 2>&1
+      --reference "$reference" --seed "$seed" --json "$json" >>"$log" 2>&1
     echo "$name: evaluated in $((SECONDS - start)) s" | tee -a "$log"
   fi
 }
@@ -112,6 +111,7 @@ for task in "${tasks[@]}"; do
 done
 wait || failed=1
 
-/usr/bin/python3 "$root/scripts/experiments/results.py" "$out" "$root/docs/results.md"
-echo "results: $root/docs/results.md (runs and evaluations under $out)"
+results="${RESULTS:-$root/docs/results.md}"
+/usr/bin/python3 "$root/scripts/experiments/results.py" "$out" "$results"
+echo "results: $results (runs and evaluations under $out)"
 exit "$failed"

@@ -18,7 +18,7 @@ from collections import defaultdict
 
 VARIANTS = ["ARAPDiffusion", "NoReg", "NoDeReg", "NoLaReg", "AlterDiff", "ARAPReg"]
 METRICS = [("e_r", "e_r"), ("e_r opt", "e_r_opt"), ("e_t", "e_t"), ("d_W", "d_W"),
-           ("d_n", "d_n"), ("corr (S)", "spearman")]
+           ("d_W train", "d_W_train"), ("d_n", "d_n"), ("corr (S)", "spearman")]
 
 
 def load(experiments):
@@ -52,11 +52,70 @@ def train_seconds(log):
     return sum(r.get("seconds", 0.0) for r in log if "epoch" in r and "event" not in r)
 
 
+def metric_values(runs, key):
+    return [r["metrics"][key]["value"] for r in runs
+            if key in r["metrics"] and r["metrics"][key]["available"]]
+
+
 def mean_metric(runs, key):
-    values = [r["metrics"][key]["value"] for r in runs if r["metrics"][key]["available"]]
+    values = metric_values(runs, key)
     if not values:
         return None
     return sum(values) / len(values)
+
+
+def std_metric(runs, key):
+    """Sample standard deviation over the seeds (None below two)."""
+    values = metric_values(runs, key)
+    if len(values) < 2:
+        return None
+    m = sum(values) / len(values)
+    return (sum((v - m) ** 2 for v in values) / (len(values) - 1)) ** 0.5
+
+
+def cell(runs, key, digits):
+    m, s = mean_metric(runs, key), std_metric(runs, key)
+    if m is None:
+        return "n/a"
+    return fmt(m, digits) if s is None else f"{fmt(m, digits)} ± {fmt(s, digits)}"
+
+
+def claims(results, families):
+    """The paper's claims, each tested beyond two seed standard deviations (the larger of the
+    two runs' spreads); needs two seeds or more of every variant involved."""
+    lines = []
+
+    def compare(d, better, worse, key):
+        a, b = results.get((d, better), []), results.get((d, worse), [])
+        ma, mb = mean_metric(a, key), mean_metric(b, key)
+        sa, sb = std_metric(a, key), std_metric(b, key)
+        if ma is None or mb is None:
+            return None, "not measured"
+        if sa is None or sb is None:
+            return None, f"{fmt(ma)} vs {fmt(mb)}, fewer than 2 seeds"
+        margin = 2 * max(sa, sb)
+        holds = mb - ma > margin
+        return holds, f"{fmt(ma)} vs {fmt(mb)} (2 std = {fmt(margin)})"
+
+    def verdict(parts):
+        if any(h is None for h, _ in parts):
+            return "undecided"
+        return "holds" if all(h for h, _ in parts) else "fails"
+
+    order = ["ARAPDiffusion", "NoLaReg", "NoDeReg", "NoReg"]
+    for d in families:
+        for key, label in (("e_t", "e_t (mm)"), ("d_W", "d_W (cm)")):
+            parts = [compare(d, order[i], order[i + 1], key) for i in range(3)]
+            lines.append(f"| {d} | ARAPDiff < NoLaReg < NoDeReg < NoReg on {label} | "
+                         f"{verdict(parts)} | " + "; ".join(t for _, t in parts) + " |")
+        for key, label, _ in (("e_r", "e_r", 0), ("e_t", "e_t", 0), ("d_W", "d_W", 0),
+                              ("d_n", "d_n", 0)):
+            part = compare(d, "ARAPDiffusion", "ARAPReg", key)
+            lines.append(f"| {d} | ARAPDiff beats ARAPReg on {label} | {verdict([part])} | "
+                         f"{part[1]} |")
+    if not lines:
+        return ""
+    return "\n".join(["| data | claim | verdict | means (2 std) |", "|---|---|---|---|"] + lines)
 
 
 def fmt(x, digits=2):
@@ -77,7 +136,7 @@ def table(results, datasets, title_units):
             runs = results.get((d, variant), [])
             seeds.append(str(len(runs)))
             for _, key in METRICS:
-                cells.append(fmt(mean_metric(runs, key), 3 if key == "spearman" else 2))
+                cells.append(cell(runs, key, 3 if key == "spearman" else 2))
         if any(n != "0" for n in seeds):
             lines.append(f"| {variant} | " + " | ".join(cells) + " | " + "/".join(seeds) + " |")
     return "\n".join(lines)
@@ -110,7 +169,15 @@ def main():
            "larger than most differences between the diffusion variants.", ""]
     families = [d for d in ("human", "animal") if any(k[0] == d for k in results)]
     if families:
-        out += ["## Table 1 layout", "", table(results, families, True), ""]
+        out += ["## Table 1 layout", "", "Cells are mean ± sample standard deviation over the "
+                "training seeds (the last column counts them; a single seed shows its value).",
+                "", table(results, families, True), ""]
+        tested = claims(results, families)
+        if tested:
+            out += ["## The paper's claims, against the seed spread", "",
+                    "A claim holds here when every difference it asserts exceeds two standard "
+                    "deviations of the seed spread (the larger of the two variants').", "",
+                    tested, ""]
     efficiency = [d for d in ("human-50", "human", "human-200") if any(k[0] == d for k in results)]
     if len(efficiency) > 1:
         out += ["## Data efficiency (human; 50% / 100% / 200% of the training shapes)", "",

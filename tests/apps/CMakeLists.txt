@@ -230,6 +230,18 @@ arapd_data_test(ablation_set PREFIX train_ PROGRAM arapd-train REQUIRES train_da
                 ARGS --config "${tiny}" --data "${work}/train-data" --out "${work}/train-alterdiff"
                      --stage all --set diffusion.generator=rectified_flow --set stages.rounds=1
                 REGEX "round 1/1 done.*alternation done")
+# --variant (issue 16): NoReg gets the rounds' epochs in Stage I (tiny.toml: 3 + 2 x 1); an
+# unknown name is refused naming the accepted ones, before anything is written.
+arapd_data_test(variant_noreg PREFIX train_ PROGRAM arapd-train REQUIRES train_data
+                CLEAN "${work}/train-noreg"
+                ARGS --config "${tiny}" --data "${work}/train-data" --out "${work}/train-noreg"
+                     --stage all --variant NoReg
+                REGEX "stage I autoencoder.* 5/5.*stages.rounds = 0: no alternation")
+arapd_data_test(variant_unknown PREFIX train_ PROGRAM arapd-train REQUIRES train_data
+                ARGS --config "${tiny}" --data "${work}/train-data" --out "${work}/train-bad"
+                     --variant noreg
+                EXPECT 2 REGEX "unknown variant 'noreg' \\(expected one of ARAPDiffusion, NoReg"
+                ABSENT "${work}/train-bad")
 # Stage III's r_deform scoring and the per-round d_W estimate on the Vulkan backend (lavapipe in
 # CI); skipped only where no Vulkan device exists at all.
 add_test(NAME apps.train_stage_all_vulkan

@@ -148,6 +148,12 @@ TEST(Config, EqualityComparesEveryField) {
       [](Config& c) { c.autoencoder.variational = true; },
       [](Config& c) { c.autoencoder.kl_weight = 1e-2; },
       [](Config& c) { c.autoencoder.kernel = AutoencoderKernel::kReference; },
+      [](Config& c) {
+        c.autoencoder.variational = true;
+        c.autoencoder.arap_weight = 0.5;
+      },
+      [](Config& c) { c.autoencoder.arap_samples = 3; },
+      [](Config& c) { c.stages.ema = EmaPolicy::kRestart; },
       [](Config& c) { c.diffusion.generator = Generator::kRectifiedFlow; },
       [](Config& c) { c.stages.rounds = 3; },
       [](Config& c) { c.stages.autoencoder_epochs = 5; },
@@ -464,6 +470,8 @@ TEST(Config, CrossFieldChecks) {
        "diffusion.sigma_max = 2.0 must be greater than diffusion.sigma_min = 2.0"},
       {"[diffusion]\ns_tmin = 3.0\ns_tmax = 1.0\n",
        "diffusion.s_tmax = 1.0 must be at least diffusion.s_tmin = 3.0"},
+      {"[autoencoder]\narap_weight = 0.1\n",
+       "autoencoder.arap_weight > 0 regularizes codes z ~ N(0, I) (ARAPReg)"},
   };
   for (const Case& c : cases) {
     const std::string e = error_of(c.text);

@@ -4,6 +4,8 @@
 
 #include <random>
 
+#include <Eigen/Eigenvalues>
+
 #include "geometry/core/random_shapes.h"
 #include "geometry/kernels/arap_hessian.h"
 #include "geometry/mesh/icosphere.h"
@@ -176,6 +178,70 @@ TEST(DecoderJacobian, GradientReachesTheMeshDecoder) {
   }
   EXPECT_GT(decoder_parameters, 0);
   EXPECT_EQ(with_gradient, decoder_parameters);
+}
+
+// ARAPReg's l_reg is sum_i sqrt(lambda_i(H)) of H = J^T Hbar J: checked against the eigenvalues
+// of the dense J^T Hbar J of geometry's CPU reference (Eigen, double precision).
+TEST(ArapRegRegularizer, IsTheSumOfSquareRootEigenvaluesOfTheReference) {
+  const Fixture f = make_fixture();
+  torch::manual_seed(5);
+  for (int d : {1, 4, 9}) {
+    const torch::Tensor J = torch::randn({f.p.size(0) * 3, d}, torch::kDouble);
+    const Eigen::MatrixXd H =
+        to_eigen(J).transpose() * (geometry::arap_hessian(f.mesh.V, f.adj) * to_eigen(J));
+    const Eigen::VectorXd lambda =
+        Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd>(0.5 * (H + H.transpose())).eigenvalues();
+    const double expected = lambda.cwiseMax(0.0).cwiseSqrt().sum();
+    EXPECT_NEAR(arapreg_regularizer(f.p, J, f.edges).item<double>(), expected, 1e-9 * expected)
+        << "d = " << d;
+  }
+}
+
+// Unlike the normalized form it is not invariant to the latent scale: J -> s J scales it by s,
+// so the baseline's term also shrinks the decoder's latent Jacobian. Rigid columns cost ~0.
+TEST(ArapRegRegularizer, ScalesWithTheJacobianAndRigidMotionIsFree) {
+  const Fixture f = make_fixture();
+  torch::manual_seed(6);
+  const torch::Tensor J = torch::randn({f.p.size(0) * 3, 5}, torch::kDouble);
+  const double base = arapreg_regularizer(f.p, J, f.edges).item<double>();
+  EXPECT_GT(base, 0.0);
+  EXPECT_NEAR(arapreg_regularizer(f.p, 3.0 * J, f.edges).item<double>(), 3.0 * base, 1e-9 * base);
+  const auto n = f.p.size(0);
+  torch::Tensor rigid = torch::zeros({n, 3, 4}, torch::kDouble);
+  for (int c = 0; c < 3; ++c) rigid.select(2, c).select(1, c).fill_(1.0);  // translations
+  rigid.select(2, 3).copy_(torch::cross(
+      torch::tensor({0.0, 0.0, 1.0}, torch::kDouble).expand({n, 3}), f.p, 1));  // rotation about z
+  const double l_rigid =
+      arapreg_regularizer(f.p, rigid.reshape({3 * n, 4}), f.edges).item<double>();
+  EXPECT_LT(l_rigid, 1e-5 * base);
+}
+
+// Its gradient (through eigvalsh) matches central differences, for J and p.
+TEST(ArapRegRegularizer, GradientMatchesFiniteDifferences) {
+  const Fixture f = make_fixture(2);
+  torch::manual_seed(7);
+  torch::Tensor J = torch::randn({f.p.size(0) * 3, 3}, torch::kDouble).requires_grad_(true);
+  torch::Tensor p = f.p.clone().requires_grad_(true);
+  arapreg_regularizer(p, J, f.edges).backward();
+  const torch::Tensor grad_J = J.grad().clone(), grad_p = p.grad().clone();
+  torch::NoGradGuard no_grad;
+  const double h = 1e-6;
+  for (auto [x, grad] : {std::pair{J, grad_J}, std::pair{p, grad_p}}) {
+    torch::Tensor flat = x.view({-1});
+    double worst = 0.0;
+    const double scale = grad.abs().max().item<double>();
+    for (std::int64_t k = 0; k < flat.numel(); k += 11) {
+      const double keep = flat[k].item<double>();
+      flat[k] = keep + h;
+      const double plus = arapreg_regularizer(p, J, f.edges).item<double>();
+      flat[k] = keep - h;
+      const double minus = arapreg_regularizer(p, J, f.edges).item<double>();
+      flat[k] = keep;
+      worst =
+          std::max(worst, std::abs((plus - minus) / (2 * h) - grad.view({-1})[k].item<double>()));
+    }
+    EXPECT_LT(worst, 1e-5 * (1 + scale));
+  }
 }
 
 TEST(ArapLatentHessian, RejectsMismatchedShapes) {

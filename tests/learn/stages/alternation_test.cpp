@@ -17,6 +17,7 @@
 #include "geometry/core/error.h"
 #include "gpu/cpu/cpu_backend.h"
 #include "learn/common/tensor_convert.h"
+#include "learn/common/variant.h"
 #include "learn/diffusion/denoising_loss.h"
 #include "learn/diffusion/draw_codes.h"
 #include "learn/learn_fixtures.h"
@@ -134,6 +135,42 @@ TEST(StageThree, ScoresWeightsAndBoundsAreMeasured) {
   EXPECT_NEAR(measures[0].mean_weight, run.state.synthetic_weights.mean().item<double>(), 1e-6);
   EXPECT_GT(measures[0].synthetic_loss, 0.0);
   EXPECT_TRUE(std::isfinite(measures[0].data_loss));
+}
+
+// stages.ema (issue 16 item 4): "carry" leaves Stage I's EMA as it is at the start of Stage III;
+// "restart" re-seeds it with the live denoiser and averages at a decay matched to the stage.
+TEST(StageThree, EmaIsCarriedOrRestartedPerStage) {
+  auto max_difference = [](EDMPrecond& a, EDMPrecond& b) {
+    double worst = 0.0;
+    auto pa = a->parameters(), pb = b->parameters();
+    for (std::size_t i = 0; i < pa.size(); ++i)
+      worst = std::max(worst, (pa[i] - pb[i]).abs().max().item<double>());
+    return worst;
+  };
+  for (EmaPolicy policy : {EmaPolicy::kCarry, EmaPolicy::kRestart}) {
+    Config config = testing::tiny_config();
+    config.stages.ema = policy;
+    TinyRun run(config);
+    ASSERT_GT(max_difference(run.state.denoiser_ema, run.state.denoiser), 1e-6);
+    run.state.phase = Phase::kDecoder;
+    begin_latent_stage(run.state, run.data);
+    const double after = max_difference(run.state.denoiser_ema, run.state.denoiser);
+    if (policy == EmaPolicy::kRestart)
+      EXPECT_EQ(after, 0.0);
+    else
+      EXPECT_GT(after, 1e-6);
+  }
+  Config c;
+  c.diffusion.ema_decay = 0.999;
+  c.diffusion.repeats = 4;
+  c.diffusion.batch_size = 64;
+  c.stages.diffusion_epochs = 20;
+  EXPECT_EQ(latent_stage_ema_decay(c, 198), 0.999);  // carry
+  c.stages.ema = EmaPolicy::kRestart;
+  // 20 epochs x 4 repeats x ceil(198 / 64) = 320 steps: 1 - 10 / 320.
+  EXPECT_DOUBLE_EQ(latent_stage_ema_decay(c, 198), 1.0 - 10.0 / 320.0);
+  c.stages.diffusion_epochs = 100000;  // a long stage keeps the configured decay
+  EXPECT_EQ(latent_stage_ema_decay(c, 198), 0.999);
 }
 
 TEST(StageThree, TruncatedNoiseLevelsStayBelowSigmaZero) {
@@ -276,47 +313,59 @@ TEST(StageAll, FinishedStageOneRunGoesOnWithStageAll) {
 }
 
 // Every ablation and the baseline are settings; each trains and samples (paper Table 1 rows).
-TEST(StageAll, AblationsAndBaselineTrainAndSample) {
-  const std::vector<std::pair<std::string, std::vector<std::string>>> variants = {
-      {"NoReg", {"stages.rounds=0"}},
-      {"NoDeReg", {"stages.decoder_regularizer=false"}},
-      {"NoLaReg", {"stages.latent_weighting=false"}},
-      {"AlterDiff", {"diffusion.generator=rectified_flow"}},
-      {"ARAPReg",
-       {"autoencoder.variational=true", "diffusion.generator=prior",
-        "stages.latent_weighting=false"}},
-  };
-  for (const auto& [name, overrides] : variants) {
+// Every Table 1 variant through `arapd-train --variant` (issue 16 item 3): each trains, samples,
+// records the variant's config, and runs the autoencoder and the latent model for as many
+// epochs as ARAPDiffusion (tiny.toml: 3 + 2 rounds x 1 of each); ARAPReg's Stage I carries its
+// own l_reg at every epoch, NoDeReg's Stage II epochs carry none.
+TEST(StageAll, AblationsAndBaselineTrainAndSampleWithEqualBudgets) {
+  const Config tiny = read_config(testing::source_path("configs/tiny.toml"));
+  for (const char* name :
+       {"ARAPDiffusion", "NoReg", "NoDeReg", "NoLaReg", "AlterDiff", "ARAPReg"}) {
     SCOPED_TRACE(name);
     std::ostringstream out;
-    const fs::path run = testing::fresh_folder("_" + name);
-    const TrainSummary summary = train(all_options(run, out, overrides));
-    EXPECT_EQ(summary.completed_rounds, name == "NoReg" ? 0 : 2);
+    const fs::path run = testing::fresh_folder(std::string("_") + name);
+    TrainOptions options = all_options(run, out);
+    options.variant = name;
+    const TrainSummary summary = train(options);
+    const bool no_rounds = std::string(name) == "NoReg" || std::string(name) == "ARAPReg";
+    EXPECT_EQ(summary.completed_rounds, no_rounds ? 0 : 2);
     EXPECT_TRUE(fs::is_regular_file(run / "checkpoints" / "final.pt"));
     const Config recorded = read_config((run / "config.toml").string());
-    EXPECT_EQ(recorded, read_config(testing::source_path("configs/tiny.toml"), overrides));
+    EXPECT_EQ(recorded, apply_variant(tiny, parse_variant(name)));
     TrainedModel model = TrainedModel::load(run.string());
     const Eigen::MatrixXd codes = model.sample_codes(200, 3);
     EXPECT_TRUE(codes.allFinite());
-    if (name == "ARAPReg") {
+    if (std::string(name) == "ARAPReg") {
       // Prior sampling: standard normal codes.
       EXPECT_NEAR(codes.mean(), 0.0, 0.1);
       EXPECT_NEAR(std::sqrt(codes.array().square().mean()), 1.0, 0.1);
     }
-    int decoder_rows = 0, latent_rows = 0;
+    int autoencoder_rows = 0, latent_rows = 0, regularized_rows = 0;
     for (const auto& row : read_log(run)) {
-      if (row.contains("l_reg") && !row.contains("event")) ++decoder_rows;
-      if (row.contains("synthetic_loss")) {
-        ++latent_rows;
-        if (name == "NoLaReg") {
-          EXPECT_EQ(row["synthetic_loss"].get<double>(), 0.0);
-        }
+      if (row.contains("event") || !row.contains("epoch")) continue;
+      const std::string stage = row.value("stage", ""), phase = row.value("phase", "");
+      const bool autoencoder = phase == "autoencoder" || stage == "II";
+      autoencoder_rows += autoencoder;
+      latent_rows += phase == "diffusion" || stage == "III";
+      if (row.contains("l_reg")) {
+        ++regularized_rows;
+        EXPECT_GT(row["l_reg"].get<double>(), 0.0) << row.dump();
       }
+      if (std::string(name) == "NoLaReg" && row.contains("synthetic_loss"))
+        EXPECT_EQ(row["synthetic_loss"].get<double>(), 0.0);
     }
-    EXPECT_EQ(decoder_rows, name == "NoReg" || name == "NoDeReg" ? 0 : 2);
-    EXPECT_EQ(latent_rows, name == "NoReg" || name == "ARAPReg" ? 0 : 2);
+    EXPECT_EQ(autoencoder_rows, 5);
+    EXPECT_EQ(latent_rows, std::string(name) == "ARAPReg" ? 0 : 5);
+    const int expected_regularized = std::string(name) == "ARAPReg" ? 5  // every Stage I epoch
+                                     : no_rounds || std::string(name) == "NoDeReg" ? 0
+                                                                                   : 2;
+    EXPECT_EQ(regularized_rows, expected_regularized);
     fs::remove_all(run);
   }
+  std::ostringstream out;
+  TrainOptions resume = all_options(testing::fresh_folder("_variant_resume"), out);
+  resume.variant = "Bogus";
+  EXPECT_THROW(train(resume), geometry::InputError);
 }
 
 }  // namespace

@@ -5,6 +5,7 @@
 #include <limits>
 #include <stdexcept>
 #include <string>
+#include <vector>
 
 #include "learn/learn_fixtures.h"
 
@@ -42,6 +43,33 @@ TEST(StageOneTraining, CodesAreCentredBySigmaDataMeasurement) {
   EXPECT_NEAR(state.sigma_data, expected, 1e-12);
   EXPECT_NEAR(state.denoiser->sigma_data(), expected, 1e-6);
   EXPECT_EQ(state.phase, Phase::kDiffusion);
+}
+
+// ARAPReg's Stage I term (autoencoder.arap_weight): with a weight that makes it dominate, the
+// epochs lower its l_reg on prior codes, so the term reaches the decoder; without it no l_reg
+// is measured.
+TEST(StageOneTraining, ArapRegTermLowersItsRegularizer) {
+  Config config = testing::tiny_config();
+  config.autoencoder.variational = true;
+  config.autoencoder.epochs = 12;
+  const torch::Tensor shapes = testing::training_shapes();
+  RunState plain = make_stage_one(config, testing::small_human().template_mesh, shapes,
+                                  testing::small_human().split.train, torch::kCPU);
+  train_autoencoder(plain, shapes, {});
+  EXPECT_EQ(plain.epoch_l_reg, 0.0);
+
+  config.autoencoder.arap_weight = 10.0;
+  RunState state = make_stage_one(config, testing::small_human().template_mesh, shapes,
+                                  testing::small_human().split.train, torch::kCPU);
+  std::vector<double> l_reg;
+  train_autoencoder(state, shapes, [&](Phase, int, double, double, double) {
+    l_reg.push_back(state.epoch_l_reg);
+  });
+  ASSERT_EQ(l_reg.size(), 12u);
+  EXPECT_GT(l_reg.front(), 0.0);
+  // Prior codes are fresh draws every step: compare two-epoch means.
+  const double first = (l_reg[0] + l_reg[1]) / 2, last = (l_reg[10] + l_reg[11]) / 2;
+  EXPECT_LT(last, 0.7 * first) << "l_reg from " << first << " to " << last;
 }
 
 }  // namespace
