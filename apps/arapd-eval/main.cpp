@@ -122,6 +122,10 @@ int main(int argc, char** argv) {
                  "Heun steps of the EDM sampler (0: the run's config)")
       ->check(arapd::apps::kNonNegative)
       ->capture_default_str();
+  app.add_option("--pc-sweep", o.pc_sweep,
+                 "corr again at each of these r_deform percentiles p_c, e.g. "
+                 "50,60,70,80,90,95 (paper Fig. 4b; same samples and fits)")
+      ->delimiter(',');
   app.add_option("--opt-iterations", o.optimize_iterations,
                  "e_r opt: Adam steps per test code (0: skip)")
       ->check(arapd::apps::kNonNegative)

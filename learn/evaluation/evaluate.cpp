@@ -8,6 +8,7 @@
 #include <limits>
 #include <memory>
 #include <numeric>
+#include <optional>
 #include <ostream>
 #include <stdexcept>
 #include <string>
@@ -308,21 +309,46 @@ std::vector<Index> measure_distribution(const EvaluateOptions& options, Evaluate
 }
 
 // r_deform of the shapes (decoded from codes, K by d) as Stage III scores them: the run's
-// scoring options, against the training shapes closest in latent space.
-void score_deformations(EvaluatedRun& run, const Eigen::MatrixXd& codes,
-                        const std::vector<MatrixX3d>& shapes, Evaluation& ev) {
-  if (shapes.empty()) return;
-  const auto phase = Clock::now();
+// scoring options (p_c replaced by `p_c` when given), against the training shapes closest in
+// latent space.
+std::vector<float> deformation_scores(EvaluatedRun& run, const Eigen::MatrixXd& codes,
+                                      const std::vector<MatrixX3d>& shapes, std::int64_t vertices,
+                                      std::optional<double> p_c = std::nullopt) {
   const geometry::ShapeStack stack = to_shape_stack(shapes);
-  const geometry::RDeformOptions& scoring = run.model.config().scoring.r_deform;
-  const std::vector<float> r = gpu::r_deform(
+  geometry::RDeformOptions scoring = run.model.config().scoring.r_deform;
+  if (p_c) scoring.p_c = *p_c;
+  return gpu::r_deform(
       *run.backend, stack.view(), run.training.view(),
       latent_neighbours(matrix_to_tensor(codes, torch::kCPU),
                         matrix_to_tensor(run.model.training_codes(), torch::kCPU), scoring.top_k,
                         /*exclude_self=*/false),
-      geometry::adjacency(run.model.template_mesh().F, static_cast<Index>(ev.vertices)), scoring);
+      geometry::adjacency(run.model.template_mesh().F, static_cast<Index>(vertices)), scoring);
+}
+
+void score_deformations(EvaluatedRun& run, const Eigen::MatrixXd& codes,
+                        const std::vector<MatrixX3d>& shapes, Evaluation& ev) {
+  if (shapes.empty()) return;
+  const auto phase = Clock::now();
+  const std::vector<float> r = deformation_scores(run, codes, shapes, ev.vertices);
   ev.r_deform.assign(r.begin(), r.end());
   ev.r_deform_seconds = seconds_since(phase);
+}
+
+// Fig. 4(b): the correlation of r_deform with e_t as r_deform's percentile p_c varies, on the
+// same samples and fits.
+void sweep_percentile(const EvaluateOptions& options, EvaluatedRun& run,
+                      const Eigen::MatrixXd& codes, const std::vector<MatrixX3d>& shapes,
+                      Evaluation& ev) {
+  if (options.pc_sweep.empty() || !ev.pearson.available) return;
+  for (double p_c : options.pc_sweep) {
+    const std::vector<float> r = deformation_scores(run, codes, shapes, ev.vertices, p_c);
+    const std::vector<double> scores(r.begin(), r.end());
+    ev.pc_sweep.push_back(
+        {p_c, pearson(scores, ev.e_t_per_shape), spearman(scores, ev.e_t_per_shape)});
+    say(options, "corr at p_c " + fixed(p_c, 1) + ": Pearson " +
+                     fixed(ev.pc_sweep.back().pearson, 3) + ", Spearman " +
+                     fixed(ev.pc_sweep.back().spearman, 3));
+  }
 }
 
 // e_t of the real test shapes, fitted as the generated ones: what e_t is for shapes the body
@@ -423,6 +449,9 @@ Evaluation evaluate(const EvaluateOptions& options) {
   if (options.reference_shapes < 0)
     throw InputError("--reference is " + std::to_string(options.reference_shapes) +
                      ", expected >= 0");
+  for (double p_c : options.pc_sweep)
+    if (!(p_c > 0 && p_c < 100))
+      throw InputError("--pc-sweep: p_c " + fixed(p_c, 3) + " is outside (0, 100)");
   if (options.optimize_iterations < 0 || !(options.optimize_lr > 0))
     throw InputError("latent optimization: iterations must be >= 0 and the rate > 0");
 
@@ -451,6 +480,7 @@ Evaluation evaluate(const EvaluateOptions& options) {
   score_deformations(run, codes.topRows(K), first, ev);
   measure_template_fits(options, run, first, closest, ev);
   measure_correlation(ev);
+  sweep_percentile(options, run, codes.topRows(K), first, ev);
   ev.seconds = seconds_since(start);
   say(options, "done in " + fixed(ev.seconds, 2) + " s");
   return ev;

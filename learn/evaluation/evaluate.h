@@ -70,6 +70,9 @@ struct EvaluateOptions {
   // (Loading the run sets LibTorch's threads to its run.threads, which OpenMP shares; the
   // kernels would otherwise run on one thread: the 2000 x 1980 Chamfer matrix, 361 s.)
   int threads = 0;
+  // Paper Fig. 4(b): corr again with r_deform's percentile p_c set to each of these (in
+  // (0, 100)), on the same K samples and e_t fits. Empty: only the run's own p_c.
+  std::vector<double> pc_sweep;
   std::ostream* progress = nullptr;  // progress lines (nullptr: none)
 };
 
@@ -124,7 +127,11 @@ struct Evaluation {
   std::vector<double> d_n_per_shape;  // N values, data units
   std::vector<double> e_t_per_shape;  // K values, data units
   std::vector<double> r_deform;       // K values, data units
-  std::vector<int> fit_iterations;    // K values
+  struct PcCorrelation {
+    double p_c = 0, pearson = 0, spearman = 0;  // NaN where r_deform or e_t is constant
+  };
+  std::vector<PcCorrelation> pc_sweep;  // one per EvaluateOptions::pc_sweep (needs corr)
+  std::vector<int> fit_iterations;      // K values
 };
 
 // Evaluates one run. Throws geometry::InputError for an unknown run or checkpoint, a missing or

@@ -1,6 +1,7 @@
 #include "learn/evaluation/report.h"
 
 #include <algorithm>
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <sstream>
@@ -124,6 +125,13 @@ std::string format_table(const std::vector<Evaluation>& evaluations) {
     out << "units: the data's (\"" << head.units
         << "\"; mm/cm are used only for datasets in metres).\n";
   for (const Evaluation& ev : evaluations) {
+    if (ev.pc_sweep.empty()) continue;
+    out << run_name(ev.run_dir) << ": corr (Pearson/Spearman) against r_deform's p_c:";
+    for (const auto& c : ev.pc_sweep)
+      out << " " << fixed(c.p_c, 0) << ": " << fixed(c.pearson, 2) << "/" << fixed(c.spearman, 2);
+    out << "\n";
+  }
+  for (const Evaluation& ev : evaluations) {
     const std::pair<const char*, const Metric*> notes[] = {
         {"e_r", &ev.e_r}, {"e_t", &ev.e_t}, {"d_W", &ev.d_w}, {"corr", &ev.pearson}};
     for (const auto& [name, metric] : notes)
@@ -132,6 +140,20 @@ std::string format_table(const std::vector<Evaluation>& evaluations) {
   }
   return out.str();
 }
+
+namespace {
+// Fig. 4(b)'s sweep: [{"p_c", "pearson", "spearman"}], null where a correlation is undefined.
+nlohmann::json pc_sweep_json(const Evaluation& ev) {
+  nlohmann::json sweep = nlohmann::json::array();
+  auto value = [](double x) {
+    return std::isfinite(x) ? nlohmann::json(x) : nlohmann::json();
+  };
+  for (const auto& c : ev.pc_sweep)
+    sweep.push_back(
+        {{"p_c", c.p_c}, {"pearson", value(c.pearson)}, {"spearman", value(c.spearman)}});
+  return sweep;
+}
+}  // namespace
 
 std::string evaluation_json(const std::vector<Evaluation>& evaluations,
                             const EvaluateOptions& options) {
@@ -180,6 +202,7 @@ std::string evaluation_json(const std::vector<Evaluation>& evaluations,
          {{"train", ev.train_shapes}, {"test", ev.test_shapes}, {"vertices", ev.vertices}}},
         {"metrics", metrics},
         {"optimize_lr_latent_units", ev.optimize_lr},
+        {"pc_sweep", pc_sweep_json(ev)},
         {"seconds",
          {{"load", ev.load_seconds},
           {"sample", ev.sample_seconds},

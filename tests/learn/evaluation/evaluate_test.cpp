@@ -17,6 +17,7 @@
 #include "gpu/make_backend.h"
 #include "gpu/r_deform.h"
 #include "learn/common/config.h"
+#include "learn/evaluation/correlation.h"
 #include "learn/evaluation/metrics.h"
 #include "learn/evaluation/report.h"
 #include "learn/learn_fixtures.h"
@@ -311,6 +312,25 @@ TEST(Evaluate, RDeformUsesTheRunsScoringOptions) {
     largest_difference = std::max(largest_difference, std::abs(ev.r_deform[s] - defaults[s]));
   }
   EXPECT_GT(largest_difference, 1e-6);
+
+  // Fig. 4(b)'s sweep: at the run's own p_c it gives back corr; at another p_c the scores, so
+  // the correlation, are those of r_deform with that percentile (the same samples and fits).
+  options.et_samples = 6;
+  options.pc_sweep = {50.0, 90.0};
+  const Evaluation swept = evaluate(options);
+  ASSERT_EQ(swept.pc_sweep.size(), 2u);
+  if (swept.pearson.available) {
+    EXPECT_DOUBLE_EQ(swept.pc_sweep[0].pearson, swept.pearson.value);
+    EXPECT_DOUBLE_EQ(swept.pc_sweep[0].spearman, swept.spearman.value);
+    geometry::RDeformOptions at90 = scoring;
+    at90.p_c = 90.0;
+    const std::vector<float> r90 =
+        gpu::r_deform(*backend, shapes.view(), training.view(), closest, adjacency, at90);
+    EXPECT_NEAR(swept.pc_sweep[1].pearson,
+                pearson(std::vector<double>(r90.begin(), r90.end()), swept.e_t_per_shape), 1e-12);
+  }
+  options.pc_sweep = {100.0};
+  EXPECT_THROW(evaluate(options), geometry::InputError);
   fs::remove_all(run);
 }
 
