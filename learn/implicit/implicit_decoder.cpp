@@ -1,0 +1,89 @@
+#include "learn/implicit/implicit_decoder.h"
+
+#include <cmath>
+#include <stdexcept>
+#include <string>
+
+namespace arapd::learn {
+
+ImplicitDecoderImpl::ImplicitDecoderImpl(const ImplicitDecoderOptions& options)
+    : options_(options) {
+  if (options.latent_dim < 1 || options.width < 1 || options.layers < 1 || options.skip < 0 ||
+      options.skip >= options.layers || !(options.init_radius > 0) ||
+      options.init_centre.size() != 3)
+    throw std::invalid_argument(
+        "ImplicitDecoder: needs latent_dim, width, layers >= 1, 0 <= skip < layers, "
+        "init_radius > 0 and a 3-D init_centre");
+  const int input = 3 + options.latent_dim;
+  const double pi = std::acos(-1.0);
+  torch::NoGradGuard no_grad;
+  for (int l = 0; l < options.layers; ++l) {
+    int in = l == 0 ? input : options.width;
+    if (options.skip > 0 && l == options.skip) in += input;
+    torch::nn::Linear layer(in, options.width);
+    // SAL's geometric initialization: N(0, 2 / width) weights, zero biases; the latent columns
+    // of the first layer and of the skip input start at zero, so g starts the same for every z.
+    torch::nn::init::normal_(layer->weight, 0.0, std::sqrt(2.0) / std::sqrt(double(options.width)));
+    torch::nn::init::zeros_(layer->bias);
+    if (l == 0) layer->weight.narrow(1, 3, options.latent_dim).zero_();
+    if (options.skip > 0 && l == options.skip)
+      layer->weight.narrow(1, options.width + 3, options.latent_dim).zero_();
+    hidden_.push_back(register_module("hidden" + std::to_string(l), layer));
+  }
+  out_ = register_module("out", torch::nn::Linear(options.width, 1));
+  torch::nn::init::normal_(out_->weight, std::sqrt(pi) / std::sqrt(double(options.width)), 1e-4);
+  torch::nn::init::constant_(out_->bias, -options.init_radius);
+  centre_ = register_buffer("centre",
+                            torch::tensor(options.init_centre, torch::kDouble).to(torch::kFloat));
+}
+
+torch::Tensor ImplicitDecoderImpl::forward(const torch::Tensor& x, const torch::Tensor& z) {
+  TORCH_CHECK(x.dim() == 3 && x.size(2) == 3, "ImplicitDecoder: x must be (B, Q, 3), got ",
+              x.sizes());
+  TORCH_CHECK(z.dim() == 2 && z.size(0) == x.size(0) && z.size(1) == options_.latent_dim,
+              "ImplicitDecoder: z must be (B, ", options_.latent_dim, ") for x ", x.sizes(),
+              ", got ", z.sizes());
+  const torch::Tensor input =
+      torch::cat({x - centre_, z.unsqueeze(1).expand({-1, x.size(1), -1})}, 2);
+  // The skip concatenation is scaled by 1/sqrt(2) (DeepSDF) so its variance stays that of a layer.
+  torch::Tensor h = input;
+  for (int l = 0; l < options_.layers; ++l) {
+    if (options_.skip > 0 && l == options_.skip) h = torch::cat({h, input}, 2) / std::sqrt(2.0);
+    h = torch::nn::functional::softplus(hidden_[std::size_t(l)]->forward(h),
+                                        torch::nn::functional::SoftplusFuncOptions().beta(100));
+  }
+  return out_->forward(h).squeeze(2);
+}
+
+torch::Tensor spatial_gradient(const torch::Tensor& g, const torch::Tensor& x) {
+  return torch::autograd::grad({g}, {x}, {torch::ones_like(g)}, /*retain_graph=*/true,
+                               /*create_graph=*/true)[0];
+}
+
+ImplicitLossTerms implicit_loss(const torch::Tensor& surface_values,
+                                const torch::Tensor& surface_gradients,
+                                const torch::Tensor& normals, const torch::Tensor& sample_gradients,
+                                const ImplicitLossWeights& weights) {
+  ImplicitLossTerms t;
+  t.surface = surface_values.square().mean();
+  const torch::Tensor gradients = torch::cat({surface_gradients, sample_gradients}, 1);
+  t.eikonal = (gradients.norm(2, 2) - 1.0).square().mean();
+  t.normal = normals.defined() ? (surface_gradients - normals).square().sum(2).mean()
+                               : torch::zeros({}, surface_values.options());
+  t.total = t.surface + weights.eikonal * t.eikonal + weights.normal * t.normal;
+  return t;
+}
+
+torch::Tensor off_surface_samples(const torch::Tensor& points, double near_sigma, int far_count,
+                                  double low, double high, at::Generator& generator) {
+  const auto options = torch::TensorOptions().dtype(points.scalar_type());
+  const torch::Tensor near =
+      points + near_sigma * torch::randn(points.sizes(), generator, options).to(points.device());
+  if (far_count <= 0) return near;
+  const torch::Tensor far =
+      low + (high - low) *
+                torch::rand({points.size(0), far_count, 3}, generator, options).to(points.device());
+  return torch::cat({near, far}, 1);
+}
+
+}  // namespace arapd::learn
