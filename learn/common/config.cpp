@@ -371,6 +371,8 @@ void read_scoring(SectionReader& r, ScoringConfig& c) {
   r.integer("top_k", c.r_deform.top_k, 1);
   r.integer("synthetic_factor", c.synthetic_factor, 0);
   r.real("sigma0_factor", c.sigma0_factor, positive());
+  r.real("synthetic_weight", c.synthetic_weight, non_negative());
+  r.real("eta_factor", c.eta_factor, positive());
   r.integer("sampler_steps", c.sampler_steps, 1);
 }
 
@@ -486,7 +488,7 @@ auto fields(const RegularizerConfig& c) {
 }
 auto fields(const ScoringConfig& c) {
   return std::tie(c.r_deform.p_c, c.r_deform.mode, c.r_deform.top_k, c.synthetic_factor,
-                  c.sigma0_factor, c.sampler_steps);
+                  c.sigma0_factor, c.synthetic_weight, c.eta_factor, c.sampler_steps);
 }
 
 // Applies one "section.field=value" override to the parsed tree. The value is read as TOML; a
@@ -668,6 +670,8 @@ std::string to_toml(const Config& config) {
       << "top_k = " << sc.r_deform.top_k << "\n"
       << "synthetic_factor = " << sc.synthetic_factor << "\n"
       << "sigma0_factor = " << format_double(sc.sigma0_factor) << "\n"
+      << "synthetic_weight = " << format_double(sc.synthetic_weight) << "\n"
+      << "eta_factor = " << format_double(sc.eta_factor) << "\n"
       << "sampler_steps = " << sc.sampler_steps << "\n";
   return out.str();
 }

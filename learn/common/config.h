@@ -17,7 +17,8 @@
 //                  latent_weighting, eval_samples, eval_fits
 //   [regularizer]  weight, samples_per_step, samples_per_epoch, directions, fd_step, delta, lr,
 //                  sampler_steps
-//   [scoring]      p_c, fit, top_k, synthetic_factor, sigma0_factor, sampler_steps
+//   [scoring]      p_c, fit, top_k, synthetic_factor, sigma0_factor, synthetic_weight,
+//                  eta_factor, sampler_steps
 //
 // The paper's ablations and baseline are settings of these fields (docs/training.md):
 //   NoReg      stages.rounds = 0 (Stage I only: plain AE + latent diffusion)
@@ -192,7 +193,13 @@ struct ScoringConfig {
   geometry::RDeformOptions r_deform;
   int synthetic_factor = 4;  // synthetic p_sync codes per epoch = factor * N training codes (>= 0)
   double sigma0_factor = 0.5;  // sigma_0 = factor * mean nearest-neighbour code distance (> 0)
-  int sampler_steps = 18;      // sampler steps for drawing p_sync (>= 1)
+  // Factor mu on the weighted synthetic term of eq. Eq:DM:Loss2 (the paper: 1, an unweighted
+  // sum) (>= 0). Below 1 the synthetic codes pull the latent model less (issue 16 diagnosis).
+  double synthetic_weight = 1.0;
+  // eta = eta_factor * the median r_deform of the training codes (the paper: 1) (> 0); below 1
+  // the weights w(z) = exp(-r^2 / (2 eta^2)) are sharper (fewer synthetic codes count).
+  double eta_factor = 1.0;
+  int sampler_steps = 18;  // sampler steps for drawing p_sync (>= 1)
 };
 
 struct Config {

@@ -122,7 +122,7 @@ void begin_latent_stage(RunState& state, const AlternationData& data) {
   state.codes = encode_shapes(state, data.training_shapes);
   state.sigma_0 = sigma_zero(state.codes, state.config.scoring.sigma0_factor);
   const std::vector<float> scores = score_codes(state, data, state.codes, /*exclude_self=*/true);
-  state.eta = median(scores);
+  state.eta = state.config.scoring.eta_factor * median(scores);
   if (!(state.eta > 0))
     throw std::runtime_error("stage III: the median r_deform of the training codes is " +
                              std::to_string(state.eta) +
@@ -207,7 +207,7 @@ void train_latent_stage(RunState& state, const AlternationData& data,
           const double value = synthetic_loss.item<double>();
           check_finite(value, "stage III latent diffusion", "weighted denoising (p_sync)",
                        state.step, state.epoch);
-          loss = loss + synthetic_loss;
+          loss = loss + sc.synthetic_weight * synthetic_loss;
           m.synthetic_loss += value * picks.size(0);
           used += picks.size(0);
         }

@@ -14,6 +14,7 @@
 #   SEEDS="1 2" SAMPLES=500 JOBS=2 scripts/experiments/paper_table.sh
 #   EFFICIENCY=0 scripts/experiments/paper_table.sh  skip the data-efficiency runs
 #   RESULTS=path.md  where the table goes (default docs/results.md)
+#   PC_SWEEP=50,...,95  r_deform percentiles of the correlation sweep (Fig. 4b; arapd-eval)
 #   REFERENCE=2000  fresh shapes of the family generator for d_W (arapd-eval --reference)
 #
 # Each variant is `arapd-train --variant NAME` (learn/common/variant.h): the method's config
@@ -33,6 +34,7 @@ jobs="${JOBS:-1}"
 efficiency="${EFFICIENCY:-1}"
 config="${CONFIG:-$root/configs/small.toml}"
 reference="${REFERENCE:-2000}"
+pc_sweep="${PC_SWEEP:-50,60,70,80,90,95}"
 # SET="a.b=1 c.d=2": --set overrides for every run (e.g. stages.ema=restart); each run's
 # config.toml records them.
 SET_ARGS=""
@@ -75,7 +77,8 @@ train_and_eval() {
   if [[ ! -f "$json" || "$json" -ot "$run/checkpoints/final.pt" ]]; then
     start=$SECONDS
     "$build/apps/arapd-eval" --run "$run" --samples "$samples" --et-samples "$et_samples" \
-      --reference "$reference" --seed "$seed" --json "$json" >>"$log" 2>&1
+      --reference "$reference" --pc-sweep "$pc_sweep" --seed "$seed" --json "$json" \
+      >>"$log" 2>&1
     echo "$name: evaluated in $((SECONDS - start)) s" | tee -a "$log"
   fi
 }

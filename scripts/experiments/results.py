@@ -113,6 +113,17 @@ def claims(results, families):
             part = compare(d, "ARAPDiffusion", "ARAPReg", key)
             lines.append(f"| {d} | ARAPDiff beats ARAPReg on {label} | {verdict([part])} | "
                          f"{part[1]} |")
+        runs = results.get((d, "ARAPDiffusion"), [])
+        m, sd = mean_metric(runs, "spearman"), std_metric(runs, "spearman")
+        if m is None:
+            lines.append(f"| {d} | corr(r_deform, e_t) > 0.8 | undecided | not measured |")
+        elif sd is None:
+            lines.append(f"| {d} | corr(r_deform, e_t) > 0.8 | undecided | "
+                         f"{m:.3f}, fewer than 2 seeds |")
+        else:
+            v = "holds" if m - 2 * sd > 0.8 else ("fails" if m + 2 * sd < 0.8 else "undecided")
+            lines.append(f"| {d} | corr(r_deform, e_t) > 0.8 (Spearman) | {v} | "
+                         f"{m:.3f} ± {sd:.3f} |")
     if not lines:
         return ""
     return "\n".join(["| data | claim | verdict | means (2 std) |", "|---|---|---|---|"] + lines)
@@ -142,6 +153,43 @@ def table(results, datasets, title_units):
     return "\n".join(lines)
 
 
+def pc_sweep_table(results, datasets):
+    """Fig. 4(b): mean Spearman correlation against r_deform's p_c, per variant."""
+    levels = sorted({c["p_c"] for runs in results.values() for r in runs
+                     for c in r.get("pc_sweep", [])})
+    if not levels:
+        return ""
+    lines = ["| data | variant | runs | " + " | ".join(f"p_c {p:g}" for p in levels) + " |",
+             "|" + "---|" * (3 + len(levels))]
+    for d in datasets:
+        for variant in VARIANTS:
+            runs = [r for r in results.get((d, variant), []) if r.get("pc_sweep")]
+            if not runs:
+                continue
+            cells = []
+            for p in levels:
+                vals = [c["spearman"] for r in runs for c in r["pc_sweep"]
+                        if c["p_c"] == p and c["spearman"] is not None]
+                cells.append(fmt(sum(vals) / len(vals), 3) if vals else "n/a")
+            lines.append(f"| {d} | {variant} | {len(runs)} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def settings(results):
+    """The evaluation sizes the runs were measured with (from their eval JSONs)."""
+    seen = set()
+    for runs in results.values():
+        for r in runs:
+            ref = r.get("reference", {}).get("shapes", 0)
+            seen.add((r["samples"], r["et_samples"], ref))
+    parts = []
+    for n, k, ref in sorted(seen):
+        parts.append(f"N = {n} generated shapes for d_W and d_n, e_t and corr over the first "
+                     f"{k}, d_W against " + (f"R = {ref} fresh shapes of the family's generator"
+                                             if ref else "the training shapes only"))
+    return "; ".join(parts)
+
+
 def machine():
     try:
         cpu = subprocess.run(["lscpu"], capture_output=True, text=True).stdout
@@ -154,19 +202,19 @@ def machine():
 
 def main():
     experiments, output = sys.argv[1], sys.argv[2]
+    # Optional third argument: the config and command that produced the runs, for the header.
+    about = sys.argv[3] if len(sys.argv) > 3 else (
+        "configs/small.toml, `scripts/experiments/paper_table.sh`")
     results = load(experiments)
     out = ["# Results: the paper's Table 1 on our data", "",
            "Written by `scripts/experiments/results.py` from the evaluations of "
-           "`scripts/experiments/paper_table.sh` (configs/small.toml, named demo.toml until issue 15; built-in families of "
-           "1500 vertices, 220 shapes, 198 train / 22 test, dataset seed 1). Units as the "
+           f"`scripts/experiments/paper_table.sh` ({about}; built-in families of "
+           "1500 vertices, 220 shapes, 198 train / 22 test, dataset seed 1; every variant is "
+           "`arapd-train --variant NAME` with equal training epochs). Units as the "
            "paper's Table 1: e_r and e_t in mm, d_W and d_n in cm; corr is Spearman's "
            "correlation of r_deform with the per-shape e_t. Metric definitions and protocol: "
-           "docs/evaluation.md. Machine: " + machine() + ". Command: "
-           "`JOBS=2 scripts/experiments/paper_table.sh` (two trainings at a time, one thread "
-           "each; `SAMPLES=500 ET_SAMPLES=100`: 500 generated shapes for d_W and d_n, e_t and "
-           "corr over the first 100; the paper uses 2000). Values are means over the training "
-           "seeds the last column counts; the notes below measure the seed spread, which is "
-           "larger than most differences between the diffusion variants.", ""]
+           "docs/evaluation.md. Evaluation: " + settings(results) + ". Machine: " + machine() +
+           ".", ""]
     families = [d for d in ("human", "animal") if any(k[0] == d for k in results)]
     if families:
         out += ["## Table 1 layout", "", "Cells are mean ± sample standard deviation over the "
@@ -178,6 +226,12 @@ def main():
                     "A claim holds here when every difference it asserts exceeds two standard "
                     "deviations of the seed spread (the larger of the two variants').", "",
                     tested, ""]
+    sweep = pc_sweep_table(results, families)
+    if sweep:
+        out += ["## Correlation against the percentile p_c (paper Fig. 4b)", "",
+                "Spearman correlation of r_deform with e_t, recomputing r_deform at each p_c on "
+                "the same samples and fits (`arapd-eval --pc-sweep`), mean over the runs.", "",
+                sweep, ""]
     efficiency = [d for d in ("human-50", "human", "human-200") if any(k[0] == d for k in results)]
     if len(efficiency) > 1:
         out += ["## Data efficiency (human; 50% / 100% / 200% of the training shapes)", "",

@@ -178,6 +178,8 @@ TEST(Config, EqualityComparesEveryField) {
       [](Config& c) { c.scoring.r_deform.top_k = 3; },
       [](Config& c) { c.scoring.synthetic_factor = 2; },
       [](Config& c) { c.scoring.sigma0_factor = 0.25; },
+      [](Config& c) { c.scoring.synthetic_weight = 0.25; },
+      [](Config& c) { c.scoring.eta_factor = 0.5; },
       [](Config& c) { c.scoring.sampler_steps = 11; },
   };
   const std::size_t field_count = field_keys(to_toml(Config{})).size();
