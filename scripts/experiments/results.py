@@ -94,13 +94,18 @@ def claims(results, families):
         if sa is None or sb is None:
             return None, f"{fmt(ma)} vs {fmt(mb)}, fewer than 2 seeds"
         margin = 2 * max(sa, sb)
-        holds = mb - ma > margin
-        return holds, f"{fmt(ma)} vs {fmt(mb)} (2 std = {fmt(margin)})"
+        state = "holds" if mb - ma > margin else ("reversed" if ma - mb > margin else "within")
+        return state, f"{fmt(ma)} vs {fmt(mb)} (2 std = {fmt(margin)})"
 
     def verdict(parts):
-        if any(h is None for h, _ in parts):
+        # holds: every asserted difference beyond 2 std; reversed: one goes the other way beyond
+        # 2 std; within: otherwise (the seeds cannot tell); undecided: not measured enough.
+        states = [h for h, _ in parts]
+        if any(h is None for h in states):
             return "undecided"
-        return "holds" if all(h for h, _ in parts) else "fails"
+        if all(h == "holds" for h in states):
+            return "holds"
+        return "reversed" if "reversed" in states else "within the seed spread"
 
     order = ["ARAPDiffusion", "NoLaReg", "NoDeReg", "NoReg"]
     for d in families:
@@ -121,7 +126,8 @@ def claims(results, families):
             lines.append(f"| {d} | corr(r_deform, e_t) > 0.8 | undecided | "
                          f"{m:.3f}, fewer than 2 seeds |")
         else:
-            v = "holds" if m - 2 * sd > 0.8 else ("fails" if m + 2 * sd < 0.8 else "undecided")
+            v = "holds" if m - 2 * sd > 0.8 else ("fails" if m + 2 * sd < 0.8 else
+                                                  "within the seed spread")
             lines.append(f"| {d} | corr(r_deform, e_t) > 0.8 (Spearman) | {v} | "
                          f"{m:.3f} ± {sd:.3f} |")
     if not lines:
@@ -224,7 +230,9 @@ def main():
         if tested:
             out += ["## The paper's claims, against the seed spread", "",
                     "A claim holds here when every difference it asserts exceeds two standard "
-                    "deviations of the seed spread (the larger of the two variants').", "",
+                    "deviations of the seed spread (the larger of the two variants'); reversed "
+                    "when one goes the other way by as much; within the seed spread otherwise.",
+                    "",
                     tested, ""]
     sweep = pc_sweep_table(results, families)
     if sweep:

@@ -35,7 +35,9 @@ TEST(Variant, EveryVariantTrainsForTheSameEpochs) {
     SCOPED_TRACE(variant_name(v));
     const Config c = apply_variant(base, v);
     EXPECT_EQ(autoencoder_epochs(c), 124);
-    if (v != Variant::kArapReg) EXPECT_EQ(latent_epochs(c), 480);
+    if (v != Variant::kArapReg) {
+      EXPECT_EQ(latent_epochs(c), 480);
+    }
   }
 }
 

@@ -351,8 +351,9 @@ TEST(StageAll, AblationsAndBaselineTrainAndSampleWithEqualBudgets) {
         ++regularized_rows;
         EXPECT_GT(row["l_reg"].get<double>(), 0.0) << row.dump();
       }
-      if (std::string(name) == "NoLaReg" && row.contains("synthetic_loss"))
+      if (std::string(name) == "NoLaReg" && row.contains("synthetic_loss")) {
         EXPECT_EQ(row["synthetic_loss"].get<double>(), 0.0);
+      }
     }
     EXPECT_EQ(autoencoder_rows, 5);
     EXPECT_EQ(latent_rows, std::string(name) == "ARAPReg" ? 0 : 5);
