@@ -47,6 +47,17 @@ if [[ "${NO_BUILD:-0}" != 1 ]]; then
   ARAPD_BUILD_DIR="$build" "$root/scripts/build.sh" arapd-data arapd-train arapd-eval >/dev/null
 fi
 mkdir -p "$out/data" "$out/runs" "$out/eval" "$out/logs"
+# The config is frozen into $out at the first start, so editing the source tree (a new config
+# field, a changed default) cannot break or change the runs still to come; a later start with
+# a different CONFIG is refused.
+if [[ ! -f "$out/config.toml" ]]; then
+  cp "$config" "$out/config.toml"
+elif ! cmp -s "$config" "$out/config.toml" && [[ "${CONFIG_CHANGED_OK:-0}" != 1 ]]; then
+  echo "paper_table.sh: $config differs from the config these runs started with" \
+    "($out/config.toml); use a new ARAPD_EXPERIMENTS folder (or CONFIG_CHANGED_OK=1)" >&2
+  exit 2
+fi
+config="$out/config.toml"
 
 # make_data NAME FAMILY COUNT: the dataset folder (seed 1, 1500 vertices, 10% test).
 make_data() {
@@ -115,6 +126,7 @@ done
 wait || failed=1
 
 results="${RESULTS:-$root/docs/results.md}"
-/usr/bin/python3 "$root/scripts/experiments/results.py" "$out" "$results"
+/usr/bin/python3 "$root/scripts/experiments/results.py" "$out" "$results" \
+  "${CONFIG:-configs/small.toml}${SET:+ with $SET}"
 echo "results: $results (runs and evaluations under $out)"
 exit "$failed"

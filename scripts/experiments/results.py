@@ -211,6 +211,9 @@ def main():
     # Optional third argument: the config and command that produced the runs, for the header.
     about = sys.argv[3] if len(sys.argv) > 3 else (
         "configs/small.toml, `scripts/experiments/paper_table.sh`")
+    # Further arguments LABEL=DIR: experiment folders of ARAPDiffusion under other settings,
+    # laid out against this folder's ARAPDiffusion and NoReg rows (the diagnosis table).
+    extra = [a.rsplit("=", 1) for a in sys.argv[4:]]
     results = load(experiments)
     out = ["# Results: the paper's Table 1 on our data", "",
            "Written by `scripts/experiments/results.py` from the evaluations of "
@@ -240,6 +243,24 @@ def main():
                 "Spearman correlation of r_deform with e_t, recomputing r_deform at each p_c on "
                 "the same samples and fits (`arapd-eval --pc-sweep`), mean over the runs.", "",
                 sweep, ""]
+    if extra and families:
+        keys = [("e_r", "e_r"), ("e_t", "e_t"), ("d_W", "d_W"), ("d_W train", "d_W_train"),
+                ("d_n", "d_n"), ("corr (S)", "spearman")]
+        out += ["## Diagnosis: ARAPDiffusion under other settings", "",
+                "Each row: the same training seeds and evaluation, one setting changed "
+                "(`SET=...` of paper_table.sh); NoReg and ARAPDiffusion as above for reference.",
+                "", "| data | setting | seeds | " + " | ".join(l for l, _ in keys) + " |",
+                "|" + "---|" * (3 + len(keys))]
+        for d in families:
+            rows = [("NoReg (reference)", results.get((d, "NoReg"), [])),
+                    ("ARAPDiffusion (shipped)", results.get((d, "ARAPDiffusion"), []))]
+            for label, folder in extra:
+                rows.append((label, load(folder).get((d, "ARAPDiffusion"), [])))
+            for label, runs in rows:
+                if runs:
+                    out.append(f"| {d} | {label} | {len(runs)} | " + " | ".join(
+                        cell(runs, k, 3 if k == "spearman" else 2) for _, k in keys) + " |")
+        out.append("")
     efficiency = [d for d in ("human-50", "human", "human-200") if any(k[0] == d for k in results)]
     if len(efficiency) > 1:
         out += ["## Data efficiency (human; 50% / 100% / 200% of the training shapes)", "",
