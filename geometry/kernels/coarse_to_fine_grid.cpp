@@ -69,13 +69,13 @@ CoarseToFineGrid coarse_to_fine_grid(const GridFunction& f, const Eigen::RowVect
   const float iso = options.iso;
 
   // Level 0: every sample at the coarse stride.
-  std::vector<std::int64_t> todo;
+  std::vector<std::int64_t> to_evaluate;
   for (std::int64_t i = 0; i < n; i += stride0)
     for (std::int64_t j = 0; j < n; j += stride0)
-      for (std::int64_t k = 0; k < n; k += stride0) todo.push_back(index(i, j, k));
-  evaluate(f, view, values, todo, options.batch);
-  out.evaluations += std::int64_t(todo.size());
-  for (std::int64_t s : todo) known[std::size_t(s)] = 1;
+      for (std::int64_t k = 0; k < n; k += stride0) to_evaluate.push_back(index(i, j, k));
+  evaluate(f, view, values, to_evaluate, options.batch);
+  out.evaluations += std::int64_t(to_evaluate.size());
+  for (std::int64_t s : to_evaluate) known[std::size_t(s)] = 1;
 
   // Cells of the current stride, by their lowest corner.
   std::vector<std::array<std::int64_t, 3>> cells;
@@ -123,7 +123,7 @@ CoarseToFineGrid coarse_to_fine_grid(const GridFunction& f, const Eigen::RowVect
     // Active cells: evaluate their samples at half the stride; their 8 children are the next
     // level's cells.
     const std::int64_t half = stride / 2;
-    todo.clear();
+    to_evaluate.clear();
     cells.clear();
     for (const auto& c : active) {
       for (std::int64_t di = 0; di <= stride; di += half)
@@ -132,15 +132,15 @@ CoarseToFineGrid coarse_to_fine_grid(const GridFunction& f, const Eigen::RowVect
             const std::int64_t s = index(c[0] + di, c[1] + dj, c[2] + dk);
             if (!known[std::size_t(s)]) {
               known[std::size_t(s)] = 1;  // claimed here, so a shared sample is listed once
-              todo.push_back(s);
+              to_evaluate.push_back(s);
             }
           }
       for (int q = 0; q < 8; ++q)
         cells.push_back(
             {c[0] + ((q >> 2) & 1) * half, c[1] + ((q >> 1) & 1) * half, c[2] + (q & 1) * half});
     }
-    evaluate(f, view, values, todo, options.batch);
-    out.evaluations += std::int64_t(todo.size());
+    evaluate(f, view, values, to_evaluate, options.batch);
+    out.evaluations += std::int64_t(to_evaluate.size());
   }
   return out;
 }

@@ -12,7 +12,12 @@ ImplicitMesh mesh_implicit(ImplicitDecoder& decoder, const torch::Tensor& z, gpu
   using Clock = std::chrono::steady_clock;
   const auto device = decoder->parameters().front().device();
   const torch::Tensor code = z.to(device, torch::kFloat).unsqueeze(0);
-  const bool was_training = decoder->is_training();
+  // Eval mode while sampling, the caller's mode back afterwards (also when f throws).
+  struct EvalMode {
+    ImplicitDecoder& d;
+    bool was_training;
+    ~EvalMode() { d->train(was_training); }
+  } mode{decoder, decoder->is_training()};
   decoder->eval();
   const geometry::GridFunction f = [&](const Eigen::Ref<const geometry::MatrixX3d>& p,
                                        Eigen::Ref<Eigen::VectorXf> values) {
@@ -30,7 +35,6 @@ ImplicitMesh mesh_implicit(ImplicitDecoder& decoder, const torch::Tensor& z, gpu
   const geometry::CoarseToFineGrid grid =
       geometry::coarse_to_fine_grid(f, options.lo, options.hi, options.grid);
   out.grid_seconds = std::chrono::duration<double>(Clock::now() - start).count();
-  if (was_training) decoder->train();
   out.evaluations = grid.evaluations;
   out.dense_samples = grid.dense_samples;
   start = Clock::now();

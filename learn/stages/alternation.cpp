@@ -131,12 +131,8 @@ void begin_latent_stage(RunState& state, const AlternationData& data) {
   state.epoch = 0;
   // stages.ema = "restart" (issue 16 item 4): the sampled EMA starts the stage as the live
   // denoiser, so p_sync and the stage's result are this stage's model, not mostly Stage I's.
-  if (state.config.stages.ema == EmaPolicy::kRestart) {
-    torch::NoGradGuard no_grad;
-    auto to = state.denoiser_ema->parameters();
-    auto from = state.denoiser->parameters();
-    for (std::size_t i = 0; i < to.size(); ++i) to[i].copy_(from[i]);
-  }
+  if (state.config.stages.ema == EmaPolicy::kRestart)
+    copy_weights(state.denoiser_ema, state.denoiser);
 }
 
 double latent_stage_ema_decay(const Config& config, std::int64_t training_codes) {

@@ -21,6 +21,14 @@ double autoencoder_learning_rate(const AutoencoderConfig& c, int epoch) {
   return c.lr * std::pow(c.lr_decay, epoch / c.lr_decay_every);
 }
 
+void set_sigma_data(EDMPrecond& net, double sigma_data) {
+  torch::NoGradGuard no_grad;
+  for (auto& item : net->named_buffers(/*recurse=*/false))
+    if (item.key() == "sigma_data") item.value().fill_(sigma_data);
+}
+
+}  // namespace
+
 void copy_weights(EDMPrecond& to, EDMPrecond& from) {
   torch::NoGradGuard no_grad;
   auto a = to->parameters();
@@ -30,14 +38,6 @@ void copy_weights(EDMPrecond& to, EDMPrecond& from) {
   auto e = from->buffers();
   for (std::size_t i = 0; i < c.size(); ++i) c[i].copy_(e[i]);
 }
-
-void set_sigma_data(EDMPrecond& net, double sigma_data) {
-  torch::NoGradGuard no_grad;
-  for (auto& item : net->named_buffers(/*recurse=*/false))
-    if (item.key() == "sigma_data") item.value().fill_(sigma_data);
-}
-
-}  // namespace
 
 EDMPrecond make_denoiser(const Config& config, double sigma_data, const torch::Device& device) {
   EDMPrecond net(LatentDenoiser(config.diffusion, config.autoencoder.latent_dim), sigma_data);

@@ -47,6 +47,9 @@ void encode_training_set(RunState& state, const torch::Tensor& training_shapes);
 // Runs the latent diffusion epochs from state.epoch to config.diffusion.epochs; then kDone.
 void train_diffusion(RunState& state, const EpochCallback& on_epoch);
 
+// Copies every parameter and buffer of `from` into `to` (same architecture): the EMA's start.
+void copy_weights(EDMPrecond& to, EDMPrecond& from);
+
 // The denoiser of `config` around a fresh backbone (weights from the current torch seed).
 EDMPrecond make_denoiser(const Config& config, double sigma_data, const torch::Device& device);
 

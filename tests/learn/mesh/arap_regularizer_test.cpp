@@ -2,6 +2,7 @@
 
 #include <gtest/gtest.h>
 
+#include <functional>
 #include <random>
 
 #include <Eigen/Eigenvalues>
@@ -32,6 +33,26 @@ Fixture make_fixture(int frequency = 3) {
   f.p = torch::from_blob(V.data(), {V.rows(), 3}, torch::kDouble).clone();
   f.edges = directed_edges(f.adj, torch::kCPU);
   return f;
+}
+
+// Largest difference between grad (the autograd gradient of loss() with respect to x) and
+// central differences of loss(), over every `stride`-th entry of x (changed in place, restored).
+double largest_gradient_error(const std::function<double()>& loss, torch::Tensor& x,
+                              const torch::Tensor& grad, int stride) {
+  torch::NoGradGuard no_grad;
+  const double h = 1e-6;
+  torch::Tensor flat = x.view({-1});
+  double worst = 0.0;
+  for (std::int64_t k = 0; k < flat.numel(); k += stride) {
+    const double keep = flat[k].item<double>();
+    flat[k] = keep + h;
+    const double plus = loss();
+    flat[k] = keep - h;
+    const double minus = loss();
+    flat[k] = keep;
+    worst = std::max(worst, std::abs((plus - minus) / (2 * h) - grad.view({-1})[k].item<double>()));
+  }
+  return worst;
 }
 
 // The gather/scatter H equals J^T Hbar J with geometry's sparse Hbar (the CPU reference).
@@ -96,25 +117,15 @@ TEST(NormalizedArapRegularizer, GradientMatchesFiniteDifferences) {
   torch::Tensor p = f.p.clone().requires_grad_(true);
   normalized_arap_regularizer(p, J, f.edges, 1e-3).backward();
   const torch::Tensor grad_J = J.grad().clone(), grad_p = p.grad().clone();
-  torch::NoGradGuard no_grad;
-  const double h = 1e-6;
-  auto check = [&](torch::Tensor& x, const torch::Tensor& grad, const char* what) {
-    torch::Tensor flat = x.view({-1});
-    double worst = 0.0, scale = grad.abs().max().item<double>();
-    for (std::int64_t k = 0; k < flat.numel(); k += 7) {
-      const double keep = flat[k].item<double>();
-      flat[k] = keep + h;
-      const double plus = normalized_arap_regularizer(p, J, f.edges, 1e-3).item<double>();
-      flat[k] = keep - h;
-      const double minus = normalized_arap_regularizer(p, J, f.edges, 1e-3).item<double>();
-      flat[k] = keep;
-      worst =
-          std::max(worst, std::abs((plus - minus) / (2 * h) - grad.view({-1})[k].item<double>()));
-    }
-    EXPECT_LT(worst, 1e-5 * (1 + scale)) << what;
+  const auto loss = [&] {
+    return normalized_arap_regularizer(p, J, f.edges, 1e-3).item<double>();
   };
-  check(J, grad_J, "dl/dJ");
-  check(p, grad_p, "dl/dp");
+  EXPECT_LT(largest_gradient_error(loss, J, grad_J, 7),
+            1e-5 * (1 + grad_J.abs().max().item<double>()))
+      << "dl/dJ";
+  EXPECT_LT(largest_gradient_error(loss, p, grad_p, 7),
+            1e-5 * (1 + grad_p.abs().max().item<double>()))
+      << "dl/dp";
 }
 
 // A decoder that only rotates and translates a template (z = angle, axis fixed, plus a shift)
@@ -224,24 +235,15 @@ TEST(ArapRegRegularizer, GradientMatchesFiniteDifferences) {
   torch::Tensor p = f.p.clone().requires_grad_(true);
   arapreg_regularizer(p, J, f.edges).backward();
   const torch::Tensor grad_J = J.grad().clone(), grad_p = p.grad().clone();
-  torch::NoGradGuard no_grad;
-  const double h = 1e-6;
-  for (auto [x, grad] : {std::pair{J, grad_J}, std::pair{p, grad_p}}) {
-    torch::Tensor flat = x.view({-1});
-    double worst = 0.0;
-    const double scale = grad.abs().max().item<double>();
-    for (std::int64_t k = 0; k < flat.numel(); k += 11) {
-      const double keep = flat[k].item<double>();
-      flat[k] = keep + h;
-      const double plus = arapreg_regularizer(p, J, f.edges).item<double>();
-      flat[k] = keep - h;
-      const double minus = arapreg_regularizer(p, J, f.edges).item<double>();
-      flat[k] = keep;
-      worst =
-          std::max(worst, std::abs((plus - minus) / (2 * h) - grad.view({-1})[k].item<double>()));
-    }
-    EXPECT_LT(worst, 1e-5 * (1 + scale));
-  }
+  const auto loss = [&] {
+    return arapreg_regularizer(p, J, f.edges).item<double>();
+  };
+  EXPECT_LT(largest_gradient_error(loss, J, grad_J, 11),
+            1e-5 * (1 + grad_J.abs().max().item<double>()))
+      << "dl/dJ";
+  EXPECT_LT(largest_gradient_error(loss, p, grad_p, 11),
+            1e-5 * (1 + grad_p.abs().max().item<double>()))
+      << "dl/dp";
 }
 
 TEST(ArapLatentHessian, RejectsMismatchedShapes) {
