@@ -25,7 +25,12 @@
 #include "geometry/core/file_util.h"
 #include "geometry/io/npy.h"
 #include "geometry/io/read_mesh.h"
+#include "geometry/io/read_point_set.h"
 #include "geometry/io/write_mesh.h"
+#include "geometry/io/write_point_set.h"
+#include "geometry/kernels/chamfer_hausdorff.h"
+#include "geometry/mesh/sample_surface.h"
+#include "gpu/make_backend.h"
 #include "learn/stages/model.h"
 
 namespace {
@@ -97,6 +102,120 @@ void write_shapes(const fs::path& dir, const std::string& stem,
                                 {format == "ply"});
 }
 
+// Implicit runs (issue 18): a shape is a point cloud, by index into the run's points dataset
+// (or --data) or a .ply point file in the collection's units and frame.
+MatrixX3d load_cloud(const std::string& which, const arapd::geometry::ShapeCollection* data) {
+  if (is_signed_index(which))
+    throw InputError("shape index " + which +
+                     ": expected an index 0, 1, ... into the dataset or a point file");
+  if (is_index(which)) {
+    if (!data)
+      throw InputError("shape " + which +
+                       ": an index needs the dataset (--data, or the run's recorded data folder)");
+    const std::int64_t i = std::stoll(which);
+    if (i >= data->shapes.num_shapes)
+      throw InputError("shape index " + which + " is out of range: the dataset has " +
+                       std::to_string(data->shapes.num_shapes) + " shapes");
+    return data->shapes.shape(i).cast<double>();
+  }
+  return arapd::geometry::read_point_set(which).P;
+}
+
+// The surfaces of an implicit run, one mesh file each, and their topology for summary.json.
+nlohmann::json write_surfaces(const fs::path& dir, const std::string& stem,
+                              const std::vector<arapd::learn::TrainedModel::Surface>& surfaces,
+                              const std::string& format) {
+  nlohmann::json rows = nlohmann::json::array();
+  for (std::size_t i = 0; i < surfaces.size(); ++i) {
+    const auto& s = surfaces[i];
+    const std::string name = numbered(stem, i, format);
+    // An empty surface (g never crosses zero in the box) is reported, not written.
+    if (s.mesh.F.rows() > 0)
+      arapd::geometry::write_mesh((dir / name).string(), s.mesh, {format == "ply"});
+    rows.push_back({{"file", s.mesh.F.rows() > 0 ? nlohmann::json(name) : nlohmann::json()},
+                    {"vertices", s.mesh.V.rows()},
+                    {"faces", s.mesh.F.rows()},
+                    {"components", s.components},
+                    {"closed", s.closed},
+                    {"genus", s.genus},
+                    {"decoder_evaluations", s.evaluations},
+                    {"dense_grid_samples", s.dense_samples},
+                    {"seconds", s.seconds}});
+  }
+  return rows;
+}
+
+// arapd-sample's modes on an implicit run, writing into `dir` and `summary`.
+void run_implicit(const Args& args, arapd::learn::TrainedModel& model,
+                  const arapd::geometry::ShapeCollection* data, const fs::path& dir,
+                  nlohmann::json& summary) {
+  const std::unique_ptr<arapd::gpu::Backend> backend = arapd::gpu::make_backend(args.gpu_backend);
+  auto genus0 = [](const std::vector<arapd::learn::TrainedModel::Surface>& surfaces) {
+    int count = 0;
+    for (const auto& s : surfaces)
+      count += s.components == 1 && s.closed && s.genus.size() == 1 && s.genus[0] == 0;
+    return count;
+  };
+  if (!args.interpolate.empty()) {
+    const Eigen::MatrixXd ends = model.encode_points(
+        {load_cloud(args.interpolate[0], data), load_cloud(args.interpolate[1], data)});
+    if (args.steps < 2)
+      throw InputError("--steps is " + std::to_string(args.steps) +
+                       ", expected at least 2 (both end shapes are included)");
+    Eigen::MatrixXd codes(args.steps, ends.cols());
+    for (int i = 0; i < args.steps; ++i) {
+      const double t = double(i) / (args.steps - 1);
+      codes.row(i) = (1.0 - t) * ends.row(0) + t * ends.row(1);
+    }
+    const auto surfaces = model.decode_surfaces(codes, *backend);
+    summary["surfaces"] = write_surfaces(dir, "interpolation", surfaces, args.format);
+    summary["mode"] = "interpolate";
+    summary["from"] = args.interpolate[0];
+    summary["to"] = args.interpolate[1];
+    summary["steps"] = args.steps;
+    std::cout << "wrote " << args.steps << " interpolated surfaces (" << genus0(surfaces)
+              << " one closed genus-0 component)";
+  } else if (!args.reconstruct.empty()) {
+    const MatrixX3d cloud = load_cloud(args.reconstruct, data);
+    const auto surfaces = model.decode_surfaces(model.encode_points({cloud}), *backend);
+    const auto& surface = surfaces.front();
+    summary["surfaces"] = write_surfaces(dir, "reconstruction", surfaces, args.format);
+    arapd::geometry::write_point_set((dir / "input.ply").string(), {cloud, {}});
+    summary["mode"] = "reconstruct";
+    summary["shape"] = args.reconstruct;
+    if (surface.mesh.F.rows() == 0)
+      throw InputError("reconstruct: the decoder's surface of '" + args.reconstruct +
+                       "' is empty (g does not cross zero in the run's box)");
+    // The distance between the input points and the surface, measured against 100,000
+    // area-uniform samples of it (so each point-to-surface distance is over-estimated by at
+    // most about the samples' spacing): mean both ways (Chamfer) and the Hausdorff distance.
+    const arapd::geometry::MatrixX3f samples =
+        arapd::geometry::sample_surface(surface.mesh, 100000).P.cast<float>();
+    const arapd::geometry::MatrixX3f points = cloud.cast<float>();
+    const arapd::geometry::ChamferHausdorff d = arapd::geometry::chamfer_hausdorff(points, samples);
+    summary["mean_point_to_surface"] = d.mean_a_to_b;
+    summary["mean_surface_to_points"] = d.mean_b_to_a;
+    summary["hausdorff"] = d.hausdorff;
+    std::cout << "reconstruction: mean distance of the input points to the surface "
+              << d.mean_a_to_b << ", of the surface to the points " << d.mean_b_to_a
+              << ", Hausdorff " << d.hausdorff << " (the data's units)";
+  } else {
+    const Eigen::MatrixXd codes = model.sample_codes(args.n, args.seed, args.sampler_steps);
+    const auto surfaces = model.decode_surfaces(codes, *backend);
+    summary["surfaces"] = write_surfaces(dir, "sample", surfaces, args.format);
+    const Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> rows =
+        codes.cast<float>();
+    arapd::geometry::write_npy(
+        (dir / "codes.npy").string(),
+        arapd::geometry::make_npy_array<float>({rows.rows(), rows.cols()}, rows.data()));
+    summary["mode"] = "random";
+    summary["count"] = args.n;
+    summary["seed"] = args.seed;
+    std::cout << "wrote " << args.n << " random surfaces (" << genus0(surfaces)
+              << " one closed genus-0 component)";
+  }
+}
+
 int run(const Args& args) {
   const fs::path out(args.out);
   if (fs::exists(out) && !args.overwrite && !(fs::is_directory(out) && fs::is_empty(out)))
@@ -121,8 +240,10 @@ int run(const Args& args) {
   fs::create_directories(temporary);
   nlohmann::json summary = {{"run", args.run}, {"checkpoint", model.checkpoint_path()}};
   try {
-    const arapd::geometry::TriMesh& tmpl = model.template_mesh();
-    if (!args.interpolate.empty()) {
+    if (model.is_implicit()) {
+      run_implicit(args, model, data.get(), temporary, summary);
+    } else if (const arapd::geometry::TriMesh& tmpl = model.template_mesh();
+               !args.interpolate.empty()) {
       const MatrixX3d a = load_shape(args.interpolate[0], args, model, data.get());
       const MatrixX3d b = load_shape(args.interpolate[1], args, model, data.get());
       write_shapes(temporary, "interpolation", model.interpolate(a, b, args.steps), tmpl,

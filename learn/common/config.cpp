@@ -193,6 +193,36 @@ class SectionReader {
     out = std::move(values);
   }
 
+  void real_list(const char* name, std::vector<double>& out, const DoubleRange& range) {
+    const toml::node* node = find(name);
+    if (!node) return;
+    const toml::array* array = node->as_array();
+    if (!array) {
+      throw InputError(where(source_, *node) + ": " + qualified(name) + ": expected an array of " +
+                       range.text() + ", got " + describe(*node));
+    }
+    std::vector<double> values;
+    for (std::size_t i = 0; i < array->size(); ++i) {
+      const toml::node& element = *array->get(i);
+      const std::string label = qualified(name) + "[" + std::to_string(i) + "]";
+      double x = 0.0;
+      if (const auto* v = element.as_floating_point()) {
+        x = v->get();
+      } else if (const auto* v = element.as_integer()) {
+        x = static_cast<double>(v->get());
+      } else {
+        throw InputError(where(source_, element) + ": " + label + ": expected " + range.text() +
+                         ", got " + describe(element));
+      }
+      if (!range.contains(x)) {
+        throw InputError(where(source_, element) + ": " + label + " = " + format_double(x) +
+                         " is out of range: expected " + range.text());
+      }
+      values.push_back(x);
+    }
+    out = std::move(values);
+  }
+
   // A closed enum selected by its name (STYLE.md: a config field selects from a closed enum).
   template <class Enum>
   void choice(const char* name, Enum& out,
@@ -271,6 +301,10 @@ constexpr std::pair<const char*, Generator> kGenerators[] = {
     {"edm", Generator::kEdm},
     {"rectified_flow", Generator::kRectifiedFlow},
     {"prior", Generator::kPrior}};
+constexpr std::pair<const char*, AutoencoderArchitecture> kArchitectures[] = {
+    {"chebyshev", AutoencoderArchitecture::kChebyshev},
+    {"mlp", AutoencoderArchitecture::kMlp},
+    {"implicit", AutoencoderArchitecture::kImplicit}};
 constexpr std::pair<const char*, EmaPolicy> kEmaPolicies[] = {{"carry", EmaPolicy::kCarry},
                                                               {"restart", EmaPolicy::kRestart}};
 constexpr std::pair<const char*, geometry::FitMode> kScoreFits[] = {
@@ -291,9 +325,7 @@ void read_run(SectionReader& r, RunConfig& c) {
 }
 
 void read_autoencoder(SectionReader& r, AutoencoderConfig& c) {
-  r.choice(
-      "architecture", c.architecture,
-      {{"chebyshev", AutoencoderArchitecture::kChebyshev}, {"mlp", AutoencoderArchitecture::kMlp}});
+  r.choice("architecture", c.architecture, kArchitectures);
   r.integer("latent_dim", c.latent_dim, 1);
   r.int_list("channels", c.channels, 1);
   r.int_list("pooling", c.pooling, 1);
@@ -376,6 +408,64 @@ void read_scoring(SectionReader& r, ScoringConfig& c) {
   r.integer("sampler_steps", c.sampler_steps, 1);
 }
 
+void read_implicit(SectionReader& r, ImplicitConfig& c) {
+  r.int_list("centroids", c.centroids, 1);
+  r.real_list("radii", c.radii, positive());
+  r.int_list("neighbours", c.neighbours, 1);
+  r.int_list("level_widths", c.level_widths, 2);
+  r.integer("global_width", c.global_width, 4);
+  r.integer("encoder_points", c.encoder_points, 0);
+  r.integer("decoder_width", c.decoder_width, 1);
+  r.integer("decoder_layers", c.decoder_layers, 1);
+  r.integer("decoder_skip", c.decoder_skip, 0);
+  r.integer("surface_points", c.surface_points, 1);
+  r.integer("far_samples", c.far_samples, 0);
+  r.real("near_sigma", c.near_sigma, positive());
+  r.real("eikonal_weight", c.eikonal_weight, non_negative());
+  r.real("normal_weight", c.normal_weight, non_negative());
+  r.real("box_padding", c.box_padding, non_negative());
+  r.integer("grid_coarse", c.grid_coarse, 2);
+  r.integer("grid_levels", c.grid_levels, 0, 8);
+}
+
+// The implicit path's constraints (checked for every config: the defaults satisfy them).
+void check_implicit(const Config& config, const std::string& source) {
+  const ImplicitConfig& c = config.implicit;
+  const std::size_t levels = c.centroids.size();
+  if (levels == 0 || c.radii.size() != levels || c.neighbours.size() != levels ||
+      c.level_widths.size() != levels) {
+    throw InputError(source + ": implicit.centroids, radii, neighbours and level_widths must " +
+                     "have one entry per set-abstraction level (>= 1 level); got " +
+                     std::to_string(levels) + ", " + std::to_string(c.radii.size()) + ", " +
+                     std::to_string(c.neighbours.size()) + " and " +
+                     std::to_string(c.level_widths.size()));
+  }
+  for (std::size_t l = 1; l < levels; ++l) {
+    if (c.centroids[l] > c.centroids[l - 1]) {
+      throw InputError(source + ": implicit.centroids[" + std::to_string(l) +
+                       "] = " + std::to_string(c.centroids[l]) + " exceeds the level before it (" +
+                       std::to_string(c.centroids[l - 1]) +
+                       "): each level samples its centroids from the previous level's");
+    }
+  }
+  if (c.encoder_points > 0 && c.encoder_points < c.centroids[0]) {
+    throw InputError(source + ": implicit.encoder_points = " + std::to_string(c.encoder_points) +
+                     " is fewer than implicit.centroids[0] = " + std::to_string(c.centroids[0]));
+  }
+  if (c.decoder_skip >= c.decoder_layers) {
+    throw InputError(source + ": implicit.decoder_skip = " + std::to_string(c.decoder_skip) +
+                     " must be below implicit.decoder_layers = " +
+                     std::to_string(c.decoder_layers) + " (0 = no skip connection)");
+  }
+  if (config.autoencoder.architecture == AutoencoderArchitecture::kImplicit &&
+      config.autoencoder.variational) {
+    throw InputError(source +
+                     ": autoencoder.variational = true (the ARAPReg baseline) is a mesh "
+                     "autoencoder; the implicit path (architecture \"implicit\") has no "
+                     "variational encoder");
+  }
+}
+
 // Constraints between fields, checked on the merged result (a field may keep its default).
 void check_cross_fields(const Config& c, const std::string& source) {
   const AutoencoderConfig& ae = c.autoencoder;
@@ -429,10 +519,11 @@ void check_cross_fields(const Config& c, const std::string& source) {
     throw InputError(source + ": diffusion.s_tmax = " + format_double(dm.s_tmax) +
                      " must be at least diffusion.s_tmin = " + format_double(dm.s_tmin));
   }
+  check_implicit(c, source);
 }
 
 const char* name(AutoencoderArchitecture a) {
-  return a == AutoencoderArchitecture::kMlp ? "mlp" : "chebyshev";
+  return choice_name(kArchitectures, a);
 }
 const char* name(AutoencoderKernel k) {
   return k == AutoencoderKernel::kReference ? "reference" : "fused";
@@ -459,6 +550,11 @@ const char* boolean_text(bool b) {
 std::string format_list(const std::vector<int>& values) {
   std::string s = "[";
   for (std::size_t i = 0; i < values.size(); ++i) s += (i ? ", " : "") + std::to_string(values[i]);
+  return s + "]";
+}
+std::string format_list(const std::vector<double>& values) {
+  std::string s = "[";
+  for (std::size_t i = 0; i < values.size(); ++i) s += (i ? ", " : "") + format_double(values[i]);
   return s + "]";
 }
 
@@ -489,6 +585,12 @@ auto fields(const RegularizerConfig& c) {
 auto fields(const ScoringConfig& c) {
   return std::tie(c.r_deform.p_c, c.r_deform.mode, c.r_deform.top_k, c.synthetic_factor,
                   c.sigma0_factor, c.synthetic_weight, c.eta_factor, c.sampler_steps);
+}
+auto fields(const ImplicitConfig& c) {
+  return std::tie(c.centroids, c.radii, c.neighbours, c.level_widths, c.global_width,
+                  c.encoder_points, c.decoder_width, c.decoder_layers, c.decoder_skip,
+                  c.surface_points, c.far_samples, c.near_sigma, c.eikonal_weight, c.normal_weight,
+                  c.box_padding, c.grid_coarse, c.grid_levels);
 }
 
 // Applies one "section.field=value" override to the parsed tree. The value is read as TOML; a
@@ -539,8 +641,8 @@ Config parse_config(std::string_view toml_text, const std::string& source,
 
   for (const std::string& o : overrides) apply_override(root, o);
 
-  const std::vector<std::string> sections = {"run",    "autoencoder", "diffusion",
-                                             "stages", "regularizer", "scoring"};
+  const std::vector<std::string> sections = {"run",         "autoencoder", "diffusion", "stages",
+                                             "regularizer", "scoring",     "implicit"};
   for (const auto& [key, node] : root) {
     bool known = false;
     for (const std::string& s : sections) known = known || key.str() == s;
@@ -569,6 +671,7 @@ Config parse_config(std::string_view toml_text, const std::string& source,
   read_section("stages", read_stages, config.stages);
   read_section("regularizer", read_regularizer, config.regularizer);
   read_section("scoring", read_scoring, config.scoring);
+  read_section("implicit", read_implicit, config.implicit);
 
   check_cross_fields(config, source);
   return config;
@@ -673,13 +776,33 @@ std::string to_toml(const Config& config) {
       << "synthetic_weight = " << format_double(sc.synthetic_weight) << "\n"
       << "eta_factor = " << format_double(sc.eta_factor) << "\n"
       << "sampler_steps = " << sc.sampler_steps << "\n";
+  const ImplicitConfig& im = config.implicit;
+  out << "\n[implicit]\n"
+      << "centroids = " << format_list(im.centroids) << "\n"
+      << "radii = " << format_list(im.radii) << "\n"
+      << "neighbours = " << format_list(im.neighbours) << "\n"
+      << "level_widths = " << format_list(im.level_widths) << "\n"
+      << "global_width = " << im.global_width << "\n"
+      << "encoder_points = " << im.encoder_points << "\n"
+      << "decoder_width = " << im.decoder_width << "\n"
+      << "decoder_layers = " << im.decoder_layers << "\n"
+      << "decoder_skip = " << im.decoder_skip << "\n"
+      << "surface_points = " << im.surface_points << "\n"
+      << "far_samples = " << im.far_samples << "\n"
+      << "near_sigma = " << format_double(im.near_sigma) << "\n"
+      << "eikonal_weight = " << format_double(im.eikonal_weight) << "\n"
+      << "normal_weight = " << format_double(im.normal_weight) << "\n"
+      << "box_padding = " << format_double(im.box_padding) << "\n"
+      << "grid_coarse = " << im.grid_coarse << "\n"
+      << "grid_levels = " << im.grid_levels << "\n";
   return out.str();
 }
 
 bool operator==(const Config& a, const Config& b) {
   return fields(a.run) == fields(b.run) && fields(a.autoencoder) == fields(b.autoencoder) &&
          fields(a.diffusion) == fields(b.diffusion) && fields(a.stages) == fields(b.stages) &&
-         fields(a.regularizer) == fields(b.regularizer) && fields(a.scoring) == fields(b.scoring);
+         fields(a.regularizer) == fields(b.regularizer) && fields(a.scoring) == fields(b.scoring) &&
+         fields(a.implicit) == fields(b.implicit);
 }
 
 }  // namespace arapd::learn

@@ -19,6 +19,11 @@
 //                  sampler_steps
 //   [scoring]      p_c, fit, top_k, synthetic_factor, sigma0_factor, synthetic_weight,
 //                  eta_factor, sampler_steps
+//   [implicit]     centroids, radii, neighbours, level_widths, global_width, encoder_points,
+//                  decoder_width, decoder_layers, decoder_skip, surface_points, far_samples,
+//                  near_sigma, eikonal_weight, normal_weight, box_padding, grid_coarse,
+//                  grid_levels  (read by autoencoder.architecture = "implicit" only; mesh
+//                  configs leave the section out)
 //
 // The paper's ablations and baseline are settings of these fields (docs/training.md):
 //   NoReg      stages.rounds = 0 (Stage I only: plain AE + latent diffusion)
@@ -44,6 +49,9 @@ namespace arapd::learn {
 enum class AutoencoderArchitecture {
   kChebyshev,  // "chebyshev": ARAPReg/COMA Chebyshev convolutions with mesh pooling
   kMlp,        // "mlp": fully connected encoder/decoder on the flattened vertices (tests)
+  // "implicit": the implicit path for point collections (kind "points"): a PointNet++ encoder
+  // and the implicit decoder g(x, z), as configured in [implicit] (learn/implicit/).
+  kImplicit,
 };
 
 // How the Chebyshev architecture's convolutions and poolings run (same parameters, same
@@ -202,6 +210,45 @@ struct ScoringConfig {
   int sampler_steps = 18;  // sampler steps for drawing p_sync (>= 1)
 };
 
+// The implicit path (autoencoder.architecture = "implicit"; paper section "Stage I:
+// Pretraining": PointNet++ as the shape encoder, the GenCorres implicit decoder, the squared
+// algebraic distance). The defaults are the paper's sizes (PointNet++ SSG of Qi et al. 2017,
+// GenCorres' 8 x 512 decoder); distances are in the data's units (metres for the built-in
+// families). Shared with the mesh path: autoencoder.latent_dim, epochs, batch_size, lr,
+// lr_decay, lr_decay_every, weight_decay, and all of [diffusion].
+struct ImplicitConfig {
+  // Set-abstraction levels of the encoder (learn/implicit/pointnet2.h), one entry per level in
+  // each list (equal lengths, >= 1 level): farthest-point centroids (>= 1, non-increasing),
+  // ball radius (> 0), points per ball (>= 1), and the width w of the level's shared MLP
+  // [w/2, w/2, w] (>= 2).
+  std::vector<int> centroids = {512, 128};
+  std::vector<double> radii = {0.2, 0.4};
+  std::vector<int> neighbours = {32, 64};
+  std::vector<int> level_widths = {128, 256};
+  int global_width = 1024;  // the group-all level's MLP [w/4, w/2, w] (>= 4)
+  // Points of each cloud the encoder sees: its first encoder_points (the collection's samples
+  // are independent, so these are a uniform subset); 0 = all (>= 0; >= centroids[0] otherwise).
+  int encoder_points = 0;
+  int decoder_width = 512;  // hidden width of g (GenCorres: 512) (>= 1)
+  int decoder_layers = 8;   // hidden layers of g (GenCorres: 8) (>= 1)
+  int decoder_skip = 4;     // hidden layer that gets [x, z] again (0 = none; < decoder_layers)
+  // Per shape and step: surface points drawn (with replacement) from its cloud for g^2 and the
+  // normal term, each with one Gaussian neighbour of std near_sigma, and far_samples points
+  // uniform in the box, for the eikonal term (IGR's sampling) (>= 1, >= 0, > 0).
+  int surface_points = 2048;
+  int far_samples = 512;
+  double near_sigma = 0.02;
+  double eikonal_weight = 0.1;  // IGR's lambda on (|grad g| - 1)^2 (>= 0)
+  double normal_weight = 1.0;   // IGR's tau on |grad g - n|^2, where the data has normals (>= 0)
+  // The box of the far samples and of meshing: the training points' bounding box grown on
+  // every side by box_padding times its largest side (>= 0).
+  double box_padding = 0.1;
+  // Meshing (learn/implicit/implicit_mesh.h): grid_coarse samples per axis, grid_levels
+  // halvings: an effective (grid_coarse - 1) * 2^grid_levels + 1 grid (>= 2, >= 0).
+  int grid_coarse = 17;
+  int grid_levels = 3;
+};
+
 struct Config {
   RunConfig run;
   AutoencoderConfig autoencoder;
@@ -209,6 +256,7 @@ struct Config {
   StagesConfig stages;
   RegularizerConfig regularizer;
   ScoringConfig scoring;
+  ImplicitConfig implicit;
 };
 
 // Parses TOML text. `source` names the text in errors (a path, or "<string>").

@@ -85,7 +85,8 @@ PointNet2EncoderImpl::PointNet2EncoderImpl(const PointNet2Options& options) : op
         register_module("level" + std::to_string(l), shared_mlp(3 + channels, level.mlp)));
     channels = level.mlp.back();
   }
-  global_mlp_ = register_module("global", shared_mlp(3 + channels, options.global_mlp));
+  // Not "global": a Python keyword, which the archive's TorchScript reader rejects on load.
+  global_mlp_ = register_module("group_all", shared_mlp(3 + channels, options.global_mlp));
   head_ = register_module("head", torch::nn::Linear(options.global_mlp.back(), options.latent_dim));
 }
 

@@ -25,10 +25,16 @@ void save_checkpoint(const std::string& path, RunState& state) {
   archive.write("step", torch::tensor(state.step));
   archive.write("generator", state.generator.get_state());
   archive.write("train_indices", torch::tensor(state.train_indices, torch::kLong));
-  write_hierarchy(archive, state.hierarchy);
+  // The shape model: the mesh hierarchy and autoencoder, or the implicit autoencoder (its
+  // module holds the sampling box).
+  archive.write("implicit", torch::tensor(static_cast<std::int64_t>(state.is_implicit())));
+  if (!state.is_implicit()) write_hierarchy(archive, state.hierarchy);
   torch::serialize::OutputArchive autoencoder, autoencoder_optimizer, denoiser, denoiser_ema,
       denoiser_optimizer;
-  state.autoencoder->save(autoencoder);
+  if (state.is_implicit())
+    state.implicit->save(autoencoder);
+  else
+    state.autoencoder->save(autoencoder);
   state.autoencoder_optimizer->save(autoencoder_optimizer);
   state.denoiser->save(denoiser);
   state.denoiser_ema->save(denoiser_ema);
@@ -85,22 +91,39 @@ RunState load_checkpoint(const std::string& path, const Config& config,
   RunState state;
   state.config = config;
   state.device = device;
-  state.hierarchy = read_hierarchy(archive);
-  const auto n = state.hierarchy.num_vertices(0);
+  // Checkpoints from before the implicit path have no "implicit" entry: mesh runs.
+  torch::Tensor implicit_flag;
+  const bool implicit =
+      archive.try_read("implicit", implicit_flag) && implicit_flag.item<std::int64_t>() != 0;
+  if (implicit != state.is_implicit())
+    throw geometry::InputError("checkpoint '" + path + "': holds " +
+                               (implicit ? "an implicit" : "a mesh") +
+                               " autoencoder but the run's config has autoencoder.architecture = " +
+                               (state.is_implicit() ? "\"implicit\"" : "a mesh architecture"));
   try {
-    state.autoencoder = MeshAutoencoder(config.autoencoder, state.hierarchy, torch::zeros({n, 3}),
-                                        torch::ones({n, 3}), device);
+    torch::serialize::InputArchive part;
+    if (implicit) {
+      state.implicit = ImplicitAutoencoder(config, torch::zeros({3}), torch::ones({3}));
+      archive.read("autoencoder", part);
+      state.implicit->load(part);
+      state.implicit->to(device);
+    } else {
+      state.hierarchy = read_hierarchy(archive);
+      const auto n = state.hierarchy.num_vertices(0);
+      state.autoencoder = MeshAutoencoder(config.autoencoder, state.hierarchy, torch::zeros({n, 3}),
+                                          torch::ones({n, 3}), device);
+      archive.read("autoencoder", part);
+      state.autoencoder->load(part);
+    }
     state.denoiser = make_denoiser(config, 0.5, device);
     state.denoiser_ema = make_denoiser(config, 0.5, device);
-    torch::serialize::InputArchive part;
-    archive.read("autoencoder", part);
-    state.autoencoder->load(part);
     archive.read("denoiser", part);
     state.denoiser->load(part);
     archive.read("denoiser_ema", part);
     state.denoiser_ema->load(part);
-    state.autoencoder_optimizer = make_adam(state.autoencoder->parameters(), config.autoencoder.lr,
-                                            config.autoencoder.weight_decay);
+    state.autoencoder_optimizer =
+        make_adam(implicit ? state.implicit->parameters() : state.autoencoder->parameters(),
+                  config.autoencoder.lr, config.autoencoder.weight_decay);
     state.denoiser_optimizer = make_adam(state.denoiser->parameters(), config.diffusion.lr, 0.0);
     archive.read("autoencoder_optimizer", part);
     state.autoencoder_optimizer->load(part);

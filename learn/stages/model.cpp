@@ -12,6 +12,7 @@
 #include "learn/common/tensor_convert.h"
 #include "learn/common/torch_threads.h"
 #include "learn/diffusion/draw_codes.h"
+#include "learn/implicit/implicit_mesh.h"
 #include "learn/stages/checkpoint.h"
 
 namespace arapd::learn {
@@ -65,7 +66,10 @@ TrainedModel TrainedModel::load(const std::string& run_dir, const Placement& pla
   set_torch_threads(config.run.threads);
   auto state = std::make_unique<State>();
   state->stage = load_checkpoint(checkpoint.string(), config, device);
-  state->stage.autoencoder->eval();
+  if (state->stage.is_implicit())
+    state->stage.implicit->eval();
+  else
+    state->stage.autoencoder->eval();
   state->stage.denoiser_ema->eval();
   state->checkpoint_path = checkpoint.string();
   state->checkpoint_note = note;
@@ -82,7 +86,23 @@ TrainedModel TrainedModel::load(const std::string& run_dir, const Placement& pla
   return TrainedModel(std::move(state));
 }
 
+namespace {
+// The mesh path's calls on an implicit run: a clear error instead of an empty template.
+void require_mesh_run(const RunState& state, const char* what) {
+  if (state.is_implicit())
+    throw geometry::InputError(std::string(what) +
+                               ": the run is of the implicit path (autoencoder.architecture = "
+                               "\"implicit\"), which has no template mesh; its shapes are "
+                               "surfaces meshed per code");
+}
+}  // namespace
+
+bool TrainedModel::is_implicit() const {
+  return state_->stage.is_implicit();
+}
+
 const geometry::TriMesh& TrainedModel::template_mesh() const {
+  require_mesh_run(state_->stage, "template_mesh");
   return state_->stage.hierarchy.meshes.front();
 }
 
@@ -91,6 +111,7 @@ int TrainedModel::latent_dim() const {
 }
 
 std::int64_t TrainedModel::num_vertices() const {
+  require_mesh_run(state_->stage, "num_vertices");
   return state_->stage.hierarchy.num_vertices(0);
 }
 
@@ -123,6 +144,7 @@ std::vector<geometry::MatrixX3d> TrainedModel::decode(const Eigen::MatrixXd& cod
     throw geometry::InputError("decode: codes have " + std::to_string(codes.cols()) +
                                " columns, the model's latent_dim is " +
                                std::to_string(latent_dim()));
+  require_mesh_run(state_->stage, "decode");
   torch::NoGradGuard no_grad;
   const torch::Tensor shapes =
       state_->stage.autoencoder->decode(matrix_to_tensor(codes, state_->stage.device));
@@ -132,6 +154,7 @@ std::vector<geometry::MatrixX3d> TrainedModel::decode(const Eigen::MatrixXd& cod
 }
 
 Eigen::MatrixXd TrainedModel::encode(const std::vector<geometry::MatrixX3d>& shapes) {
+  require_mesh_run(state_->stage, "encode");
   torch::NoGradGuard no_grad;
   std::vector<torch::Tensor> parts;
   for (std::size_t i = 0; i < shapes.size(); ++i) {
@@ -143,6 +166,63 @@ Eigen::MatrixXd TrainedModel::encode(const std::vector<geometry::MatrixX3d>& sha
   }
   if (parts.empty()) return Eigen::MatrixXd(0, latent_dim());
   return to_eigen(state_->stage.autoencoder->encode(torch::cat(parts)));
+}
+
+std::vector<TrainedModel::Surface> TrainedModel::decode_surfaces(const Eigen::MatrixXd& codes,
+                                                                 gpu::Backend& backend) {
+  RunState& s = state_->stage;
+  if (!s.is_implicit())
+    throw geometry::InputError("decode_surfaces: the run is a mesh run; use decode");
+  if (codes.cols() != latent_dim())
+    throw geometry::InputError("decode_surfaces: codes have " + std::to_string(codes.cols()) +
+                               " columns, the model's latent_dim is " +
+                               std::to_string(latent_dim()));
+  ImplicitMeshOptions options;
+  const torch::Tensor lo = s.implicit->box_lo.to(torch::kCPU, torch::kDouble);
+  const torch::Tensor hi = s.implicit->box_hi.to(torch::kCPU, torch::kDouble);
+  for (int a = 0; a < 3; ++a) {
+    options.lo[a] = lo[a].item<double>();
+    options.hi[a] = hi[a].item<double>();
+  }
+  options.grid.coarse = s.config.implicit.grid_coarse;
+  options.grid.levels = s.config.implicit.grid_levels;
+  std::vector<Surface> out;
+  for (Eigen::Index i = 0; i < codes.rows(); ++i) {
+    const torch::Tensor z = matrix_to_tensor(codes.row(i), torch::kCPU).squeeze(0);
+    ImplicitMesh m = mesh_implicit(s.implicit->decoder, z, backend, options);
+    Surface r;
+    r.mesh = std::move(m.mesh);
+    r.components = m.components;
+    r.closed = m.closed;
+    r.genus = std::move(m.genus);
+    r.evaluations = m.evaluations;
+    r.dense_samples = m.dense_samples;
+    r.seconds = m.grid_seconds + m.marching_seconds;
+    out.push_back(std::move(r));
+  }
+  return out;
+}
+
+Eigen::MatrixXd TrainedModel::encode_points(const std::vector<geometry::MatrixX3d>& clouds) {
+  RunState& s = state_->stage;
+  if (!s.is_implicit())
+    throw geometry::InputError("encode_points: the run is a mesh run; use encode");
+  const ImplicitConfig& c = s.config.implicit;
+  const std::int64_t needed = c.encoder_points > 0 ? c.encoder_points : c.centroids.front();
+  torch::NoGradGuard no_grad;
+  Eigen::MatrixXd codes(static_cast<Eigen::Index>(clouds.size()), latent_dim());
+  for (std::size_t i = 0; i < clouds.size(); ++i) {
+    if (clouds[i].rows() < needed || !clouds[i].allFinite())
+      throw geometry::InputError("encode_points: cloud " + std::to_string(i) + " has " +
+                                 std::to_string(clouds[i].rows()) +
+                                 " points (or non-finite ones); the run's encoder needs at least " +
+                                 std::to_string(needed) + " finite points");
+    // One cloud at a time: clouds may differ in size (the encoder sees the first
+    // encoder_points, or all).
+    codes.row(static_cast<Eigen::Index>(i)) =
+        to_eigen(s.implicit->encode(to_tensor(clouds[i], s.device)).to(torch::kCPU)).row(0);
+  }
+  return codes;
 }
 
 Eigen::MatrixXd TrainedModel::training_codes() const {
@@ -160,6 +240,7 @@ const std::vector<std::int64_t>& TrainedModel::train_indices() const {
 std::vector<geometry::MatrixX3d> TrainedModel::interpolate(const geometry::MatrixX3d& a,
                                                            const geometry::MatrixX3d& b,
                                                            int steps) {
+  require_mesh_run(state_->stage, "interpolate");
   if (steps < 2)
     throw geometry::InputError("interpolate: --steps is " + std::to_string(steps) +
                                ", expected at least 2 (both end shapes are included)");
@@ -173,6 +254,7 @@ std::vector<geometry::MatrixX3d> TrainedModel::interpolate(const geometry::Matri
 }
 
 TrainedModel::Reconstruction TrainedModel::reconstruct(const geometry::MatrixX3d& shape) {
+  require_mesh_run(state_->stage, "reconstruct");
   Reconstruction result;
   result.V = decode(encode({shape})).front();
   result.vertex_error = (result.V - shape).rowwise().norm();
@@ -189,6 +271,7 @@ Eigen::MatrixXd TrainedModel::optimize_codes(const std::vector<geometry::MatrixX
     throw geometry::InputError("optimize_codes: iterations " + std::to_string(iterations) +
                                " and rate " + std::to_string(lr) +
                                ", expected iterations >= 0 and rate > 0");
+  require_mesh_run(state_->stage, "optimize_codes");
   const Eigen::MatrixXd init = encode(shapes);
   if (iterations == 0 || shapes.empty()) return init;
   RunState& s = state_->stage;

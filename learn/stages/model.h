@@ -38,6 +38,12 @@ class TrainedModel {
   TrainedModel& operator=(TrainedModel&&) noexcept;
   ~TrainedModel();
 
+  // Whether the run is of the implicit path (autoencoder.architecture = "implicit"; a points
+  // dataset). Then decode_surfaces and encode_points serve, and the mesh path's template_mesh,
+  // num_vertices, decode, encode, interpolate, reconstruct and optimize_codes throw InputError
+  // saying so.
+  bool is_implicit() const;
+
   // The template (level 0 of the hierarchy): its faces are every decoded shape's faces.
   const geometry::TriMesh& template_mesh() const;
   int latent_dim() const;
@@ -75,6 +81,23 @@ class TrainedModel {
   // The dataset indices of the training shapes (split.json "train" at training time), in the
   // order of training_codes' rows.
   const std::vector<std::int64_t>& train_indices() const;
+
+  // Implicit runs: the surface {g(x, z) = 0} of each code (count by d), meshed coarse to fine
+  // over the run's box at the config's implicit.grid_coarse / grid_levels, marching cubes on
+  // `backend` (learn/implicit/implicit_mesh.h), with its topology.
+  struct Surface {
+    geometry::TriMesh mesh;        // empty when g does not cross zero in the box
+    int components = 0;            // connected components
+    bool closed = false;           // every component a closed oriented 2-manifold
+    std::vector<int> genus;        // per component (-1 where not closed)
+    std::int64_t evaluations = 0;  // decoder evaluations spent, and the dense grid's count
+    std::int64_t dense_samples = 0;
+    double seconds = 0.0;
+  };
+  std::vector<Surface> decode_surfaces(const Eigen::MatrixXd& codes, gpu::Backend& backend);
+  // Implicit runs: point clouds (each at least the encoder's points, the data's units and
+  // frame) -> codes (count by d). Throws InputError naming the cloud that is too small.
+  Eigen::MatrixXd encode_points(const std::vector<geometry::MatrixX3d>& clouds);
 
   // Latent optimization with the decoder frozen (ARAPReg's e_r protocol): starting from the
   // encoder's codes, `iterations` Adam steps (learning rate lr, latent units) on the mean

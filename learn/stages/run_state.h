@@ -13,6 +13,7 @@
 
 #include "learn/common/config.h"
 #include "learn/diffusion/edm.h"
+#include "learn/implicit/implicit_autoencoder.h"
 #include "learn/mesh/mesh_autoencoder.h"
 #include "learn/mesh/mesh_hierarchy.h"
 
@@ -52,7 +53,10 @@ struct RunState {
   torch::Device device{torch::kCPU};
   MeshHierarchy hierarchy;                  // level 0 = the dataset's template
   std::vector<std::int64_t> train_indices;  // shape indices of the training split
-  MeshAutoencoder autoencoder{nullptr};
+  MeshAutoencoder autoencoder{nullptr};     // mesh runs (hierarchy and autoencoder)
+  // Implicit runs (autoencoder.architecture = "implicit"): encoder + decoder + box; the
+  // hierarchy and `autoencoder` stay empty. autoencoder_optimizer trains whichever is present.
+  ImplicitAutoencoder implicit{nullptr};
   std::unique_ptr<torch::optim::Adam> autoencoder_optimizer;
   EDMPrecond denoiser{nullptr};      // trained weights
   EDMPrecond denoiser_ema{nullptr};  // EMA of denoiser's weights (used for sampling)
@@ -65,6 +69,8 @@ struct RunState {
   int epoch = 0;             // completed epochs of `phase`
   std::int64_t step = 0;     // optimizer steps of `phase`
   double epoch_l_reg = 0.0;  // Stage I ARAPReg term of the last epoch (for the log; not saved)
+  // Implicit Stage I: the last epoch's mean loss terms (for the log; not saved).
+  double epoch_surface = 0.0, epoch_eikonal = 0.0, epoch_normal = 0.0;
 
   // The alternation (Stages II and III; learn/stages/alternation.h).
   int round = 0;         // completed rounds
@@ -74,6 +80,9 @@ struct RunState {
   torch::Tensor synthetic_weights;  // (M) w(z) of the pool
   torch::Tensor synthetic_scores;   // (M) r_deform(z) of the pool
 
+  bool is_implicit() const {
+    return config.autoencoder.architecture == AutoencoderArchitecture::kImplicit;
+  }
   EdmSchedule schedule() const { return EdmSchedule::from_config(config.diffusion, sigma_data); }
 };
 

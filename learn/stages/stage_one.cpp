@@ -21,6 +21,12 @@ double autoencoder_learning_rate(const AutoencoderConfig& c, int epoch) {
   return c.lr * std::pow(c.lr_decay, epoch / c.lr_decay_every);
 }
 
+// The module Stage I trains: the mesh autoencoder or the implicit one.
+torch::nn::Module& shape_model(RunState& state) {
+  if (state.is_implicit()) return *state.implicit;
+  return *state.autoencoder;
+}
+
 void set_sigma_data(EDMPrecond& net, double sigma_data) {
   torch::NoGradGuard no_grad;
   for (auto& item : net->named_buffers(/*recurse=*/false))
@@ -84,6 +90,95 @@ RunState make_stage_one(const Config& config, const geometry::TriMesh& template_
   state.codes = torch::zeros({0, d});
   state.latent_mean = torch::zeros({d});
   return state;
+}
+
+RunState make_stage_one_implicit(const Config& config, const torch::Tensor& training_points,
+                                 std::vector<std::int64_t> train_indices,
+                                 const torch::Device& device) {
+  RunState state;
+  state.config = config;
+  state.device = device;
+  state.train_indices = std::move(train_indices);
+  torch::manual_seed(config.run.seed);
+  auto [lo, hi] = padded_box(training_points, config.implicit.box_padding);
+  state.implicit = ImplicitAutoencoder(config, lo, hi);
+  state.implicit->to(device);
+  state.denoiser = make_denoiser(config, 0.5, device);
+  state.denoiser_ema = make_denoiser(config, 0.5, device);
+  copy_weights(state.denoiser_ema, state.denoiser);
+  state.autoencoder_optimizer = make_adam(state.implicit->parameters(), config.autoencoder.lr,
+                                          config.autoencoder.weight_decay);
+  state.denoiser_optimizer = make_adam(state.denoiser->parameters(), config.diffusion.lr, 0.0);
+  state.generator = at::make_generator<at::CPUGeneratorImpl>(config.run.seed);
+  const int d = config.autoencoder.latent_dim;
+  state.codes = torch::zeros({0, d});
+  state.latent_mean = torch::zeros({d});
+  return state;
+}
+
+void train_implicit_autoencoder(RunState& state, const torch::Tensor& points,
+                                const torch::Tensor& normals, const EpochCallback& on_epoch) {
+  const AutoencoderConfig& c = state.config.autoencoder;
+  const ImplicitConfig& im = state.config.implicit;
+  const std::int64_t count = points.size(0), m = points.size(1);
+  const ImplicitLossWeights weights{im.eikonal_weight, im.normal_weight};
+  const auto cpu_float = torch::TensorOptions().dtype(torch::kFloat);
+  const torch::Tensor lo = state.implicit->box_lo.to(state.device);
+  const torch::Tensor extent = (state.implicit->box_hi - state.implicit->box_lo).to(state.device);
+  state.implicit->train();
+  while (state.epoch < c.epochs) {
+    const auto start = std::chrono::steady_clock::now();
+    set_learning_rate(*state.autoencoder_optimizer, autoencoder_learning_rate(c, state.epoch));
+    const torch::Tensor order = torch::randperm(count, state.generator, torch::kLong);
+    double sums[4] = {0, 0, 0, 0};  // total, surface, eikonal, normal (per shape)
+    for (std::int64_t begin = 0; begin < count; begin += c.batch_size) {
+      const std::int64_t B = std::min<std::int64_t>(c.batch_size, count - begin);
+      const torch::Tensor index = order.narrow(0, begin, B).to(state.device);
+      const torch::Tensor clouds = points.index_select(0, index);
+      // Every random draw from the run's generator (on the CPU), so a resumed run draws the same.
+      const torch::Tensor picked =
+          torch::randint(m, {B, im.surface_points}, state.generator, torch::kLong).to(state.device);
+      const torch::Tensor surface = gather_points(clouds, picked);
+      const torch::Tensor near =
+          surface + im.near_sigma *
+                        torch::randn(surface.sizes(), state.generator, cpu_float).to(state.device);
+      const torch::Tensor far =
+          lo +
+          extent * torch::rand({B, im.far_samples, 3}, state.generator, cpu_float).to(state.device);
+      // One decoder pass over surface points and samples; the gradient in x feeds the eikonal
+      // and normal terms (double backward).
+      const torch::Tensor x = torch::cat({surface, near, far}, 1).detach().requires_grad_(true);
+      state.autoencoder_optimizer->zero_grad();
+      const torch::Tensor z = state.implicit->encode(clouds);
+      const torch::Tensor g = state.implicit->forward(x, z);
+      const torch::Tensor grad = spatial_gradient(g, x);
+      const int P = im.surface_points;
+      const ImplicitLossTerms terms =
+          implicit_loss(g.narrow(1, 0, P), grad.narrow(1, 0, P),
+                        normals.defined() ? gather_points(normals.index_select(0, index), picked)
+                                          : torch::Tensor(),
+                        grad.narrow(1, P, grad.size(1) - P), weights);
+      const double value = terms.total.item<double>();
+      check_finite(value, "stage I implicit autoencoder", "squared algebraic distance + IGR terms",
+                   state.step, state.epoch);
+      terms.total.backward();
+      state.autoencoder_optimizer->step();
+      ++state.step;
+      const double b = static_cast<double>(B);
+      sums[0] += value * b;
+      sums[1] += terms.surface.item<double>() * b;
+      sums[2] += terms.eikonal.item<double>() * b;
+      sums[3] += terms.normal.item<double>() * b;
+    }
+    ++state.epoch;
+    state.epoch_surface = sums[1] / count;
+    state.epoch_eikonal = sums[2] / count;
+    state.epoch_normal = sums[3] / count;
+    const double seconds =
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    if (on_epoch)
+      on_epoch(Phase::kAutoencoder, state.epoch, sums[0] / count, double(count), seconds);
+  }
 }
 
 void train_autoencoder(RunState& state, const torch::Tensor& training_shapes,
@@ -153,15 +248,17 @@ torch::Tensor encode_shapes(RunState& state, const torch::Tensor& shapes) {
   std::vector<torch::Tensor> parts;
   const std::int64_t count = shapes.size(0);
   const std::int64_t batch = std::max(1, state.config.autoencoder.batch_size);
-  for (std::int64_t begin = 0; begin < count; begin += batch)
-    parts.push_back(
-        state.autoencoder->encode(shapes.narrow(0, begin, std::min(batch, count - begin))));
+  for (std::int64_t begin = 0; begin < count; begin += batch) {
+    const torch::Tensor part = shapes.narrow(0, begin, std::min(batch, count - begin));
+    parts.push_back(state.is_implicit() ? state.implicit->encode(part)
+                                        : state.autoencoder->encode(part));
+  }
   return torch::cat(parts).to(torch::kCPU, torch::kFloat);
 }
 
 void encode_training_set(RunState& state, const torch::Tensor& training_shapes) {
   torch::NoGradGuard no_grad;
-  state.autoencoder->eval();
+  shape_model(state).eval();
   state.codes = encode_shapes(state, training_shapes);
   state.latent_mean = state.codes.mean(0);
   // EDM's sigma_data: the std of the data the denoiser sees (centred codes), over all entries.
@@ -172,7 +269,7 @@ void encode_training_set(RunState& state, const torch::Tensor& training_shapes) 
   state.sigma_data = sigma;
   set_sigma_data(state.denoiser, sigma);
   copy_weights(state.denoiser_ema, state.denoiser);
-  state.autoencoder->train();
+  shape_model(state).train();
   state.phase = Phase::kDiffusion;
   state.epoch = 0;
   state.step = 0;

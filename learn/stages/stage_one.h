@@ -26,6 +26,13 @@ RunState make_stage_one(const Config& config, const geometry::TriMesh& template_
                         std::vector<std::int64_t> train_indices, const torch::Device& device,
                         std::string* hierarchy_note = nullptr);
 
+// A fresh state of an implicit run (autoencoder.architecture = "implicit") for training point
+// clouds (S_train, m, 3): the sampling and meshing box from their bounding box
+// (implicit.box_padding), weights initialized from config.run.seed. No hierarchy.
+RunState make_stage_one_implicit(const Config& config, const torch::Tensor& training_points,
+                                 std::vector<std::int64_t> train_indices,
+                                 const torch::Device& device);
+
 // Called after every epoch: (phase, epochs completed, mean loss, items processed, seconds).
 // May throw to stop training (TrainingStopped); state is then as after that epoch.
 using EpochCallback =
@@ -36,8 +43,19 @@ using EpochCallback =
 void train_autoencoder(RunState& state, const torch::Tensor& training_shapes,
                        const EpochCallback& on_epoch);
 
-// The codes (S, d, CPU float) of shapes (S, n, 3) under the current encoder, in batches of
-// autoencoder.batch_size, under NoGrad; the encoder's train/eval mode is left as it was.
+// The implicit autoencoder epochs from state.epoch to config.autoencoder.epochs on the training
+// clouds points (S_train, m, 3) with their unit normals (same shape, or undefined): per step,
+// for each shape of the batch z = e(P), surface points drawn from P, their Gaussian neighbours
+// and uniform box samples, and the loss g(p, z)^2 + eikonal + normal terms
+// (learn/implicit/implicit_decoder.h implicit_loss; paper section "Stage I: Pretraining": the
+// squared algebraic distance). The epoch's mean terms go to state.epoch_surface / eikonal /
+// normal; the callback gets the total. Throws std::runtime_error on a non-finite loss.
+void train_implicit_autoencoder(RunState& state, const torch::Tensor& points,
+                                const torch::Tensor& normals, const EpochCallback& on_epoch);
+
+// The codes (S, d, CPU float) of shapes (S, n, 3) (point clouds (S, m, 3) for an implicit run)
+// under the current encoder, in batches of autoencoder.batch_size, under NoGrad; the encoder's
+// train/eval mode is left as it was.
 torch::Tensor encode_shapes(RunState& state, const torch::Tensor& shapes);
 
 // Encodes the training shapes into state.codes, measures latent_mean and sigma_data, builds the

@@ -100,12 +100,25 @@ torch::Tensor training_shapes(const geometry::ShapeCollection& data, const torch
   return to_tensor(data.shapes, data.split.train, device);
 }
 
-geometry::ShapeCollection read_mesh_collection(const std::string& dir) {
+// The dataset for a run: its kind must be the one the config's autoencoder trains on (mesh
+// architectures: kind "mesh"; "implicit": kind "points"), else an InputError naming both.
+geometry::ShapeCollection read_training_collection(const std::string& dir, const Config& config,
+                                                   const std::string& config_source) {
   geometry::ShapeCollection data = geometry::read_shape_collection(dir);
-  if (data.manifest.kind != geometry::CollectionKind::kMesh)
-    throw InputError("data '" + dir +
-                     "': manifest.json kind is \"points\"; Stage I's mesh autoencoder needs kind "
-                     "\"mesh\" (shapes sharing template.ply's connectivity)");
+  const bool implicit = config.autoencoder.architecture == AutoencoderArchitecture::kImplicit;
+  const bool points = data.manifest.kind == geometry::CollectionKind::kPoints;
+  if (implicit && !points)
+    throw InputError("data '" + dir + "': manifest.json kind is \"mesh\", but config '" +
+                     config_source +
+                     "' has autoencoder.architecture = \"implicit\", which trains on point "
+                     "clouds (kind \"points\"); sample them with arapd-data points --in " +
+                     dir + " --out " + dir + "-points, or train a mesh config (configs/demo.toml)");
+  if (!implicit && points)
+    throw InputError("data '" + dir + "': manifest.json kind is \"points\", but config '" +
+                     config_source +
+                     "' trains the mesh autoencoder, which needs kind \"mesh\" (shapes sharing "
+                     "template.ply's connectivity); train point clouds with an implicit config "
+                     "(configs/implicit-demo.toml)");
   if (data.split.train.empty())
     throw InputError("data '" + dir + "': split.json has no training shapes");
   return data;
@@ -219,6 +232,13 @@ OpenedRun open_run(const TrainOptions& options) {
       r.stage = Stage::kAll;
   } else {
     if (options.config_path.empty()) throw InputError("--config: a config file is required");
+    if (!options.variant.empty() && options.variant != "ARAPDiffusion" &&
+        read_config(options.config_path, options.overrides).autoencoder.architecture ==
+            AutoencoderArchitecture::kImplicit)
+      throw InputError("--variant " + options.variant +
+                       ": the ablations and baselines of implicit runs come with their Stages II "
+                       "and III (issue 19, not implemented yet); train the implicit path without "
+                       "--variant");
     if (r.data_dir.empty()) throw InputError("--data: a dataset folder is required");
     r.config = read_config(options.config_path, options.overrides);
     const Variant variant =
@@ -231,6 +251,12 @@ OpenedRun open_run(const TrainOptions& options) {
     if (fs::exists(run.root) && !(fs::is_directory(run.root) && fs::is_empty(run.root)))
       throw occupied(run);
   }
+  if (r.stage == Stage::kAll &&
+      r.config.autoencoder.architecture == AutoencoderArchitecture::kImplicit)
+    throw InputError(
+        "--stage all: Stages II and III of the implicit path (the GenCorres "
+        "deformation regularizer and the genus-gated scores, issue 19) are not "
+        "implemented yet; train an implicit run with --stage I");
   return r;
 }
 
@@ -313,7 +339,8 @@ class Session {
 
   // Stage I from wherever the state stands (the autoencoder epochs, encoding, the diffusion
   // epochs), then stage1.pt.
-  void stage_one(const torch::Tensor& shapes);
+  // normals: the training clouds' normals of an implicit run (undefined: none, or a mesh run).
+  void stage_one(const torch::Tensor& shapes, const torch::Tensor& normals = {});
   // The rounds of Stages II and III from wherever the state stands, then final.pt.
   void rounds(const torch::Tensor& shapes, const geometry::ShapeCollection& data,
               const std::string& data_dir, gpu::Backend& backend);
@@ -380,6 +407,11 @@ void Session::on_epoch(Phase phase, int epoch, double loss, double items, double
       {"loss", loss},      {autoencoder ? "shapes_per_s" : "codes_per_s", items / seconds},
       {"seconds", seconds}};
   if (autoencoder && config_.autoencoder.arap_weight > 0) line["l_reg"] = state_.epoch_l_reg;
+  if (autoencoder && state_.is_implicit()) {
+    line["surface"] = state_.epoch_surface;  // mean g(p, z)^2, data units squared
+    line["eikonal"] = state_.epoch_eikonal;
+    line["normal"] = state_.epoch_normal;
+  }
   log_.write(line);
   if (progress_) progress_->update(epoch, loss, items, seconds);
   after_epoch(epoch, autoencoder ? config_.autoencoder.epochs : config_.diffusion.epochs);
@@ -424,13 +456,16 @@ void Session::on_round_epoch(Phase phase, int epoch, const RoundMeasures& m, dou
   after_epoch(epoch, decoder ? config_.stages.autoencoder_epochs : config_.stages.diffusion_epochs);
 }
 
-void Session::stage_one(const torch::Tensor& shapes) {
+void Session::stage_one(const torch::Tensor& shapes, const torch::Tensor& normals) {
   const auto callback = [this](Phase phase, int epoch, double loss, double items, double seconds) {
     on_epoch(phase, epoch, loss, items, seconds);
   };
   if (state_.phase == Phase::kAutoencoder) {
     start_progress("stage I autoencoder", config_.autoencoder.epochs, "shapes");
-    train_autoencoder(state_, shapes, callback);
+    if (state_.is_implicit())
+      train_implicit_autoencoder(state_, shapes, normals, callback);
+    else
+      train_autoencoder(state_, shapes, callback);
     progress_->finish();
     encode_training_set(state_, shapes);
     log_.write({{"stage", "I"},
@@ -604,7 +639,11 @@ TrainSummary train(const TrainOptions& options) {
   // Threads are set before any parallel work (reading, decimation): set later, the single-
   // threaded demo trains ~2x slower here (measured; the OpenMP team is already up by then).
   const int threads = set_torch_threads(opened.config.run.threads);
-  const geometry::ShapeCollection data = read_mesh_collection(opened.data_dir);
+  const geometry::ShapeCollection data =
+      read_training_collection(opened.data_dir, opened.config,
+                               options.resume ? opened.run.config().string() : options.config_path);
+  const bool implicit =
+      opened.config.autoencoder.architecture == AutoencoderArchitecture::kImplicit;
   const Placement placement = decide_placement(options.gpu_backend);
   const torch::Device& device = placement.network;
   // The kernel backend that scores in Stage III and estimates the rounds' d_W and e_t.
@@ -612,10 +651,25 @@ TrainSummary train(const TrainOptions& options) {
   if (opened.stage == Stage::kAll) backend = make_kernel_backend(placement);
 
   TrainSummary summary;
+  // The training shapes (S_train, n, 3), or an implicit run's clouds (S_train, m, 3) and their
+  // normals where the collection has them.
   const torch::Tensor shapes = training_shapes(data, device);
+  torch::Tensor normals;
+  if (implicit && data.normals.num_shapes > 0)
+    normals = to_tensor(data.normals, data.split.train, device);
   RunState state;
   if (options.resume) {
     state = resume_run(opened, data, device, out);
+  } else if (implicit) {
+    if (opened.config.implicit.encoder_points > shapes.size(1) ||
+        opened.config.implicit.centroids.front() > shapes.size(1))
+      throw InputError(
+          "data '" + opened.data_dir + "': clouds of " + std::to_string(shapes.size(1)) +
+          " points, fewer than the config's implicit.encoder_points (" +
+          std::to_string(opened.config.implicit.encoder_points) + ") or implicit.centroids[0] (" +
+          std::to_string(opened.config.implicit.centroids.front()) + ")");
+    state = make_stage_one_implicit(opened.config, shapes, data.split.train, device);
+    create_run_folder(opened, options, state);
   } else {
     state = make_stage_one(opened.config, data.template_mesh, shapes, data.split.train, device,
                            &opened.hierarchy_note);
@@ -631,12 +685,13 @@ TrainSummary train(const TrainOptions& options) {
     create_run_folder(opened, options, state);
   }
   out << placement.why << "; " << threads << " thread(s); " << shapes.size(0)
-      << " training shapes of " << shapes.size(1) << " vertices\n";
+      << " training shapes of " << shapes.size(1) << (implicit ? " points" : " vertices")
+      << (implicit ? (normals.defined() ? " with normals" : " without normals") : "") << "\n";
 
   Session session(options, opened, state, summary);
   if (options.stop_after_epochs == 0)
     throw TrainingStopped("stopped before the first epoch as asked");
-  session.stage_one(shapes);
+  session.stage_one(shapes, normals);
   if (opened.stage == Stage::kAll) session.rounds(shapes, data, opened.data_dir, *backend);
   session.finish(opened.stage, call_start);
   return summary;

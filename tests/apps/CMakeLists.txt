@@ -214,6 +214,28 @@ arapd_data_test(unknown_field PREFIX train_ PROGRAM arapd-train REQUIRES train_d
 arapd_data_test(points_data PREFIX train_ PROGRAM arapd-train REQUIRES data_human_points
                 ARGS --config "${tiny}" --data "${work}/human-points" --out "${work}/train-bad"
                 EXPECT 2 REGEX "kind is \"points\"" ABSENT "${work}/train-bad")
+# The implicit path (issue 18): Stage I on the point clouds with configs/implicit-tiny.toml,
+# random surfaces meshed from it; an implicit config on a mesh dataset and --stage all (issue 19)
+# are refused before anything is written.
+set(implicit_tiny "${PROJECT_SOURCE_DIR}/configs/implicit-tiny.toml")
+arapd_data_test(implicit PREFIX train_ PROGRAM arapd-train SETUP train_implicit
+                REQUIRES data_human_points CLEAN "${work}/train-implicit"
+                ARGS --config "${implicit_tiny}" --data "${work}/human-points"
+                     --out "${work}/train-implicit"
+                REGEX "training shapes of 256 points with normals.*stage I done")
+arapd_data_test(implicit_mesh_data PREFIX train_ PROGRAM arapd-train REQUIRES train_data
+                ARGS --config "${implicit_tiny}" --data "${work}/train-data" --out "${work}/train-bad"
+                EXPECT 2 REGEX "kind is \"mesh\", but config .*implicit-tiny.toml.*\"implicit\""
+                ABSENT "${work}/train-bad")
+arapd_data_test(implicit_stage_all PREFIX train_ PROGRAM arapd-train REQUIRES data_human_points
+                ARGS --config "${implicit_tiny}" --data "${work}/human-points"
+                     --out "${work}/train-bad" --stage all
+                EXPECT 2 REGEX "Stages II and III of the implicit path .* not implemented yet"
+                ABSENT "${work}/train-bad")
+arapd_data_test(sample_implicit PREFIX train_ PROGRAM arapd-sample REQUIRES train_implicit
+                CLEAN "${work}/samples-implicit"
+                ARGS --run "${work}/train-implicit" --n 2 --out "${work}/samples-implicit"
+                REGEX "wrote 2 random surfaces" COUNT_DIR "${work}/samples-implicit" COUNT 4)
 # --stage all: Stage I then tiny.toml's 2 rounds of stages II/III, per-round checkpoints, the
 # final checkpoint that arapd-sample loads; an ablation through --set; a bad --set is refused.
 arapd_data_test(stage_all PREFIX train_ PROGRAM arapd-train SETUP train_all REQUIRES train_data

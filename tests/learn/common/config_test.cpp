@@ -181,6 +181,31 @@ TEST(Config, EqualityComparesEveryField) {
       [](Config& c) { c.scoring.synthetic_weight = 0.25; },
       [](Config& c) { c.scoring.eta_factor = 0.5; },
       [](Config& c) { c.scoring.sampler_steps = 11; },
+      [](Config& c) {
+        c.implicit.centroids = {256, 128};
+      },
+      [](Config& c) {
+        c.implicit.radii = {0.25, 0.4};
+      },
+      [](Config& c) {
+        c.implicit.neighbours = {16, 64};
+      },
+      [](Config& c) {
+        c.implicit.level_widths = {64, 256};
+      },
+      [](Config& c) { c.implicit.global_width = 512; },
+      [](Config& c) { c.implicit.encoder_points = 1024; },
+      [](Config& c) { c.implicit.decoder_width = 256; },
+      [](Config& c) { c.implicit.decoder_layers = 6; },
+      [](Config& c) { c.implicit.decoder_skip = 3; },
+      [](Config& c) { c.implicit.surface_points = 512; },
+      [](Config& c) { c.implicit.far_samples = 128; },
+      [](Config& c) { c.implicit.near_sigma = 0.01; },
+      [](Config& c) { c.implicit.eikonal_weight = 0.2; },
+      [](Config& c) { c.implicit.normal_weight = 0.5; },
+      [](Config& c) { c.implicit.box_padding = 0.2; },
+      [](Config& c) { c.implicit.grid_coarse = 9; },
+      [](Config& c) { c.implicit.grid_levels = 4; },
   };
   const std::size_t field_count = field_keys(to_toml(Config{})).size();
   EXPECT_EQ(changes.size(), field_count) << "a field without a change here";
@@ -199,7 +224,13 @@ TEST_P(ShippedConfig, ParsesAndDocumentsEveryField) {
   const Config c = read_config(path);
   EXPECT_EQ(parse_config(to_toml(c)), c);
   const std::string text = read_text(path);
-  EXPECT_EQ(field_keys(text), field_keys(to_toml(Config{}))) << path << " lacks or adds a field";
+  // Mesh configs leave out [implicit] (read by the implicit architecture only); implicit configs
+  // list every field, the mesh ones marked unused.
+  std::set<std::string> expected = field_keys(to_toml(Config{}));
+  if (c.autoencoder.architecture != AutoencoderArchitecture::kImplicit)
+    for (auto it = expected.begin(); it != expected.end();)
+      it = it->rfind("implicit.", 0) == 0 ? expected.erase(it) : std::next(it);
+  EXPECT_EQ(field_keys(text), expected) << path << " lacks or adds a field";
   EXPECT_EQ(text.rfind("# ", 0), 0u) << path << " starts without a header comment";
   std::istringstream lines(text);
   std::string line;
@@ -211,7 +242,8 @@ TEST_P(ShippedConfig, ParsesAndDocumentsEveryField) {
 }
 
 INSTANTIATE_TEST_SUITE_P(Config, ShippedConfig,
-                         ::testing::Values("tiny", "small", "demo", "quality", "paper"));
+                         ::testing::Values("tiny", "small", "demo", "quality", "paper",
+                                           "implicit-tiny", "implicit-demo", "implicit-paper"));
 
 // The values the configs are meant to have, field by field; paper's are the header defaults.
 TEST(Config, ShippedValues) {
@@ -306,6 +338,44 @@ TEST(Config, ShippedValues) {
   paper.stages.eval_samples = 500;
   paper.stages.eval_fits = 100;
   EXPECT_EQ(read_config(dir + "paper.toml"), paper);
+
+  // The implicit paper config: paper.toml's with the implicit architecture and the header's
+  // [implicit] (PointNet++ SSG, GenCorres' decoder).
+  Config implicit_paper = paper;
+  implicit_paper.autoencoder.architecture = AutoencoderArchitecture::kImplicit;
+  EXPECT_EQ(read_config(dir + "implicit-paper.toml"), implicit_paper);
+  const Config implicit_tiny = read_config(dir + "implicit-tiny.toml");
+  EXPECT_EQ(implicit_tiny.autoencoder.architecture, AutoencoderArchitecture::kImplicit);
+  EXPECT_EQ(implicit_tiny.implicit.centroids, (std::vector<int>{32, 8}));
+  EXPECT_EQ(implicit_tiny.implicit.radii, (std::vector<double>{0.3, 0.6}));
+  EXPECT_EQ(implicit_tiny.implicit.decoder_layers, 3);
+}
+
+TEST(Config, ImplicitSectionIsChecked) {
+  const Config c = parse_config(
+      "[autoencoder]\narchitecture = \"implicit\"\n[implicit]\nradii = [0.1, 1]\n", "t.toml");
+  EXPECT_EQ(c.autoencoder.architecture, AutoencoderArchitecture::kImplicit);
+  EXPECT_EQ(c.implicit.radii, (std::vector<double>{0.1, 1.0}));
+  // Each message names the field and what was expected.
+  const std::vector<std::pair<std::string, std::string>> bad = {
+      {"[implicit]\nradii = [0.1, -1.0]\n", "implicit.radii[1]"},
+      {"[implicit]\nradii = [0.1, \"a\"]\n", "implicit.radii[1]"},
+      {"[implicit]\ncentroids = [128]\n", "one entry per set-abstraction level"},
+      {"[implicit]\ncentroids = [128, 256]\n", "implicit.centroids[1]"},
+      {"[implicit]\nencoder_points = 100\n", "implicit.encoder_points"},
+      {"[implicit]\ndecoder_skip = 8\n", "implicit.decoder_skip"},
+      {"[implicit]\ngrid_coarse = 1\n", "implicit.grid_coarse"},
+      {"[implicit]\nnosuch = 1\n", "unknown field implicit.nosuch"},
+      {"[autoencoder]\narchitecture = \"implicit\"\nvariational = true\n", "variational"},
+  };
+  for (const auto& [text, needle] : bad) {
+    try {
+      parse_config(text, "t.toml");
+      ADD_FAILURE() << "accepted: " << text;
+    } catch (const InputError& e) {
+      EXPECT_NE(std::string(e.what()).find(needle), std::string::npos) << e.what();
+    }
+  }
 }
 
 TEST(Config, OverridesApplyOverTheText) {

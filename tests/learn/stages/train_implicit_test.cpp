@@ -1,0 +1,167 @@
+// Stage I of the implicit path through arapd-train's library entry (issue 18): a points dataset
+// trains the PointNet++ encoder and the implicit decoder with configs/implicit-tiny.toml, then
+// the latent diffusion on the codes; a killed run resumes to the uninterrupted one's state; the
+// trained run samples codes and meshes their surfaces; a config of the other kind is refused.
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+
+#include <nlohmann/json.hpp>
+
+#include "geometry/collection/point_collection.h"
+#include "geometry/core/error.h"
+#include "gpu/make_backend.h"
+#include "learn/learn_fixtures.h"
+#include "learn/stages/checkpoint.h"
+#include "learn/stages/model.h"
+#include "learn/stages/train.h"
+
+namespace arapd::learn {
+namespace {
+namespace fs = std::filesystem;
+
+// small_human() sampled as point clouds of 256 points with normals, written once.
+const std::string& small_human_points_dir() {
+  static const std::string dir = [] {
+    const fs::path path = fs::path(::testing::TempDir()) /
+                          ("arapd_learn_small_human_points_" + std::to_string(::getpid()));
+    fs::remove_all(path);
+    geometry::PointCollectionOptions options;
+    options.points = 256;
+    options.seed = 5;
+    geometry::write_shape_collection(
+        path.string(), geometry::make_point_collection(testing::small_human(), options));
+    return path.string();
+  }();
+  return dir;
+}
+
+std::string implicit_tiny() {
+  return testing::source_path("configs/implicit-tiny.toml");
+}
+
+TrainOptions implicit_options(const fs::path& run, std::ostream& out) {
+  TrainOptions options;
+  options.config_path = implicit_tiny();
+  options.data_dir = small_human_points_dir();
+  options.run_dir = run.string();
+  options.out = &out;
+  return options;
+}
+
+std::vector<nlohmann::json> read_log(const fs::path& run) {
+  std::ifstream in(run / "log.jsonl");
+  std::vector<nlohmann::json> rows;
+  for (std::string line; std::getline(in, line);) rows.push_back(nlohmann::json::parse(line));
+  return rows;
+}
+
+TEST(TrainImplicit, StageOneTrainsResumesAndMeshesSamples) {
+  std::ostringstream out;
+  const fs::path reference = testing::fresh_folder("_reference");
+  const TrainSummary summary = train(implicit_options(reference, out));
+  EXPECT_EQ(summary.autoencoder_epochs, 3);
+  EXPECT_EQ(summary.diffusion_epochs, 3);
+  EXPECT_GT(summary.sigma_data, 0.0);
+  ASSERT_TRUE(fs::is_regular_file(reference / "checkpoints" / "stage1.pt"));
+  EXPECT_NE(out.str().find("of 256 points with normals"), std::string::npos) << out.str();
+
+  // One row per autoencoder epoch with the loss terms; the total is their weighted sum, and the
+  // surface term falls from the geometric initialization's sphere.
+  const Config config = read_config(implicit_tiny());
+  std::vector<double> surface;
+  for (const auto& row : read_log(reference)) {
+    if (row.value("phase", "") != "autoencoder" || !row.contains("loss")) continue;
+    const double total = row["loss"], s = row["surface"], e = row["eikonal"], n = row["normal"];
+    EXPECT_GT(n, 0.0) << "normals are in the data: the normal term is on";
+    EXPECT_NEAR(total, s + config.implicit.eikonal_weight * e + config.implicit.normal_weight * n,
+                1e-4 * total);
+    surface.push_back(s);
+  }
+  ASSERT_EQ(surface.size(), 3u);
+  EXPECT_LT(surface.back(), surface.front());
+
+  // Killed inside the autoencoder epochs and inside the diffusion epochs, then resumed: the
+  // same weights, codes, steps and random state as the uninterrupted run.
+  for (int stop_after : {2, 4}) {
+    const fs::path run = testing::fresh_folder("_" + std::to_string(stop_after));
+    TrainOptions killed = implicit_options(run, out);
+    killed.stop_after_epochs = stop_after;
+    EXPECT_THROW(train(killed), TrainingStopped);
+    TrainOptions resumed = implicit_options(run, out);
+    resumed.resume = true;
+    resumed.config_path.clear();
+    resumed.data_dir.clear();
+    train(resumed);
+    RunState x =
+        load_checkpoint((reference / "checkpoints" / "stage1.pt").string(), config, torch::kCPU);
+    RunState y = load_checkpoint((run / "checkpoints" / "stage1.pt").string(), config, torch::kCPU);
+    EXPECT_TRUE(testing::same_tensors(x.implicit->parameters(), y.implicit->parameters()));
+    EXPECT_TRUE(testing::same_tensors(x.implicit->buffers(), y.implicit->buffers()));
+    EXPECT_TRUE(testing::same_tensors(x.denoiser_ema->parameters(), y.denoiser_ema->parameters()));
+    EXPECT_TRUE(torch::equal(x.codes, y.codes));
+    EXPECT_EQ(x.step, y.step);
+    EXPECT_TRUE(torch::equal(x.generator.get_state(), y.generator.get_state()));
+    fs::remove_all(run);
+  }
+
+  // The trained run: codes reproducible by seed, surfaces meshed on the CPU backend inside the
+  // run's box, the mesh path's calls refused by name, a too-small cloud refused.
+  TrainedModel model = TrainedModel::load(reference.string());
+  ASSERT_TRUE(model.is_implicit());
+  const Eigen::MatrixXd codes = model.sample_codes(2, 7);
+  EXPECT_EQ((codes - model.sample_codes(2, 7)).cwiseAbs().maxCoeff(), 0.0);
+  const std::unique_ptr<gpu::Backend> cpu = gpu::make_backend(gpu::BackendKind::kCpu);
+  const auto surfaces = model.decode_surfaces(codes, *cpu);
+  ASSERT_EQ(surfaces.size(), 2u);
+  for (const auto& s : surfaces) {
+    ASSERT_GT(s.mesh.F.rows(), 0) << "the decoder's zero level set is empty";
+    EXPECT_EQ(s.genus.size(), static_cast<std::size_t>(s.components));
+    EXPECT_LT(s.evaluations, s.dense_samples);
+    EXPECT_EQ(s.dense_samples, 33 * 33 * 33);  // implicit-tiny: (9 - 1) * 2^2 + 1 per axis
+  }
+  const geometry::ShapeCollection points =
+      geometry::read_shape_collection(small_human_points_dir());
+  const Eigen::MatrixXd encoded =
+      model.encode_points({points.shapes.shape(points.split.train[0]).cast<double>()});
+  EXPECT_LT((encoded.row(0) - model.training_codes().row(0)).cwiseAbs().maxCoeff(), 1e-5)
+      << "encode_points of a training cloud is its stored code";
+  EXPECT_THROW(model.encode_points({geometry::MatrixX3d::Zero(10, 3)}), geometry::InputError);
+  EXPECT_THROW(model.decode(codes), geometry::InputError);
+  EXPECT_THROW(model.template_mesh(), geometry::InputError);
+  fs::remove_all(reference);
+}
+
+// A points dataset with a mesh config and a mesh dataset with an implicit config are refused
+// naming both, as are --stage all and a --variant of an implicit run; nothing is created.
+TEST(TrainImplicit, RefusesTheOtherKindBeforeCreatingAnything) {
+  std::ostringstream out;
+  const fs::path run = testing::fresh_folder();
+  auto expect_refused = [&](TrainOptions options, const std::vector<std::string>& needles) {
+    try {
+      train(options);
+      ADD_FAILURE() << "accepted";
+    } catch (const geometry::InputError& e) {
+      for (const std::string& needle : needles)
+        EXPECT_NE(std::string(e.what()).find(needle), std::string::npos) << e.what();
+    }
+    EXPECT_FALSE(fs::exists(run));
+  };
+  TrainOptions mesh_config = implicit_options(run, out);
+  mesh_config.config_path = testing::source_path("configs/tiny.toml");
+  expect_refused(mesh_config, {small_human_points_dir(), "tiny.toml", "kind is \"points\""});
+  TrainOptions mesh_data = implicit_options(run, out);
+  mesh_data.data_dir = testing::small_human_dir();
+  expect_refused(mesh_data, {testing::small_human_dir(), "implicit-tiny.toml", "\"implicit\""});
+  TrainOptions all = implicit_options(run, out);
+  all.stage = Stage::kAll;
+  expect_refused(all, {"--stage all", "issue 19"});
+  TrainOptions variant = implicit_options(run, out);
+  variant.variant = "NoReg";
+  expect_refused(variant, {"--variant NoReg"});
+}
+
+}  // namespace
+}  // namespace arapd::learn
