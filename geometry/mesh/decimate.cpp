@@ -12,9 +12,8 @@
 #include <OpenMesh/Tools/Decimater/ModAspectRatioT.hh>
 #include <OpenMesh/Tools/Decimater/ModNormalFlippingT.hh>
 #include <OpenMesh/Tools/Decimater/ModQuadricT.hh>
-#include <nanoflann.hpp>
-
 #include "geometry/core/error.h"
+#include "geometry/mesh/closest_point.h"
 #include "geometry/mesh/openmesh_convert.h"
 #include "geometry/mesh/surface_topology.h"
 
@@ -116,124 +115,25 @@ std::size_t run_decimater(OmMesh& om, std::size_t num_collapses, const DecimateO
   return decimater.decimate(num_collapses);
 }
 
-// Barycentric coordinates (for a, b, c) of the point of triangle abc closest to p (Ericson,
-// "Real-Time Collision Detection", section 5.1.5: Voronoi regions of vertices, edges, face).
-Eigen::Vector3d closest_barycentric(const Eigen::Vector3d& p, const Eigen::Vector3d& a,
-                                    const Eigen::Vector3d& b, const Eigen::Vector3d& c) {
-  const Eigen::Vector3d ab = b - a, ac = c - a, ap = p - a;
-  const double d1 = ab.dot(ap), d2 = ac.dot(ap);
-  if (d1 <= 0 && d2 <= 0) return {1, 0, 0};
-  const Eigen::Vector3d bp = p - b;
-  const double d3 = ab.dot(bp), d4 = ac.dot(bp);
-  if (d3 >= 0 && d4 <= d3) return {0, 1, 0};
-  const double vc = d1 * d4 - d3 * d2;
-  if (vc <= 0 && d1 >= 0 && d3 <= 0) {
-    const double v = d1 / (d1 - d3);
-    return {1 - v, v, 0};
-  }
-  const Eigen::Vector3d cp = p - c;
-  const double d5 = ab.dot(cp), d6 = ac.dot(cp);
-  if (d6 >= 0 && d5 <= d6) return {0, 0, 1};
-  const double vb = d5 * d2 - d1 * d6;
-  if (vb <= 0 && d2 >= 0 && d6 <= 0) {
-    const double w = d2 / (d2 - d6);
-    return {1 - w, 0, w};
-  }
-  const double va = d3 * d6 - d5 * d4;
-  if (va <= 0 && d4 - d3 >= 0 && d5 - d6 >= 0) {
-    const double w = (d4 - d3) / ((d4 - d3) + (d5 - d6));
-    return {0, 1 - w, w};
-  }
-  const double denom = 1 / (va + vb + vc);
-  const double v = vb * denom, w = vc * denom;
-  Eigen::Vector3d bary(1 - v - w, v, w);
-  bary = bary.cwiseMax(0.0);
-  return bary / bary.sum();
-}
-
-// nanoflann adaptor over the triangle centroids of the decimated mesh.
-struct CentroidAdaptor {
-  const MatrixX3d* centroids = nullptr;
-  std::size_t kdtree_get_point_count() const { return static_cast<std::size_t>(centroids->rows()); }
-  double kdtree_get_pt(std::uint32_t i, std::size_t d) const {
-    return (*centroids)(static_cast<Eigen::Index>(i), static_cast<Eigen::Index>(d));
-  }
-  template <class BBox>
-  bool kdtree_get_bbox(BBox&) const {
-    return false;
-  }
-};
-using CentroidMetric = nanoflann::L2_Simple_Adaptor<double, CentroidAdaptor, double, std::uint32_t>;
-using CentroidTree =
-    nanoflann::KDTreeSingleIndexAdaptor<CentroidMetric, CentroidAdaptor, 3, std::uint32_t>;
-
-// Fills up_vertices / up_weights. The nearest triangle is found exactly: with R the largest
-// distance from a centroid to its triangle's corners, a triangle closer than the best found so
-// far (distance d) has its centroid within d + R, so the k nearest centroids suffice once the
-// k-th is farther than that; k doubles until it is.
+// Fills up_vertices / up_weights: each removed vertex of the input at the closest point of the
+// decimated surface (exact, geometry/mesh/closest_point.h), as the barycentric coordinates of
+// that point in its triangle; a kept vertex maps to itself.
 void compute_upsampling(const TriMesh& input, Decimation& out) {
-  const MatrixX3d& V = out.mesh.V;
-  const MatrixX3i& F = out.mesh.F;
   const Index n_in = static_cast<Index>(input.V.rows());
-  const Index n_faces = static_cast<Index>(F.rows());
-  MatrixX3d centroids(n_faces, 3);
-  double max_reach = 0;
-  for (Index f = 0; f < n_faces; ++f) {
-    centroids.row(f) = (V.row(F(f, 0)) + V.row(F(f, 1)) + V.row(F(f, 2))) / 3.0;
-    for (int c = 0; c < 3; ++c) {
-      max_reach = std::max(max_reach, (V.row(F(f, c)) - centroids.row(f)).norm());
-    }
-  }
-  const CentroidAdaptor adaptor{&centroids};
-  const CentroidTree tree(3, adaptor, nanoflann::KDTreeSingleIndexAdaptorParams(10));
-
   out.up_vertices.resize(n_in, 3);
   out.up_weights.resize(n_in, 3);
   std::vector<Index> output_of(static_cast<std::size_t>(n_in), -1);
   for (Index k = 0; k < static_cast<Index>(out.kept.size()); ++k) output_of[out.kept[k]] = k;
-
-#pragma omp parallel for schedule(dynamic, 64)
+  const std::vector<ClosestPoint> closest = closest_points_on_mesh(out.mesh, input.V);
   for (Index i = 0; i < n_in; ++i) {
     if (output_of[i] >= 0) {
       out.up_vertices.row(i).setConstant(output_of[i]);
       out.up_weights.row(i) << 1.0, 0.0, 0.0;
       continue;
     }
-    const Eigen::Vector3d p = input.V.row(i).transpose();
-    std::vector<std::uint32_t> index;
-    std::vector<double> dist_sq;
-    std::size_t k = std::min<std::size_t>(8, static_cast<std::size_t>(n_faces));
-    double best = std::numeric_limits<double>::infinity();
-    Index best_face = -1;
-    Eigen::Vector3d best_bary(1, 0, 0);
-    std::size_t checked = 0;  // neighbours already evaluated (results are sorted by distance)
-    while (true) {
-      index.resize(k);
-      dist_sq.resize(k);
-      const std::size_t found = tree.knnSearch(p.data(), k, index.data(), dist_sq.data());
-      for (std::size_t r = checked; r < found; ++r) {
-        const Index f = static_cast<Index>(index[r]);
-        const Eigen::Vector3d bary = closest_barycentric(
-            p, V.row(F(f, 0)).transpose(), V.row(F(f, 1)).transpose(), V.row(F(f, 2)).transpose());
-        const Eigen::Vector3d q = bary[0] * V.row(F(f, 0)).transpose() +
-                                  bary[1] * V.row(F(f, 1)).transpose() +
-                                  bary[2] * V.row(F(f, 2)).transpose();
-        const double d = (q - p).norm();
-        if (d < best || (d == best && f < best_face)) {
-          best = d;
-          best_face = f;
-          best_bary = bary;
-        }
-      }
-      checked = found;
-      if (found >= static_cast<std::size_t>(n_faces) ||
-          std::sqrt(dist_sq[found - 1]) > best + max_reach) {
-        break;
-      }
-      k = std::min<std::size_t>(2 * k, static_cast<std::size_t>(n_faces));
-    }
-    out.up_vertices.row(i) = F.row(best_face);
-    out.up_weights.row(i) = best_bary.transpose();
+    const ClosestPoint& c = closest[static_cast<std::size_t>(i)];
+    out.up_vertices.row(i) = out.mesh.F.row(c.face);
+    out.up_weights.row(i) = c.barycentric.transpose();
   }
 }
 

@@ -20,7 +20,10 @@
 #include "geometry/body/body_family.h"
 #include "geometry/collection/shape_collection.h"
 #include "geometry/core/error.h"
+#include "geometry/io/read_mesh.h"
 #include "geometry/mesh/adjacency.h"
+#include "geometry/mesh/closest_point.h"
+#include "geometry/mesh/sample_surface.h"
 #include "gpu/r_deform.h"
 #include "learn/common/placement.h"
 #include "learn/common/tensor_convert.h"
@@ -139,11 +142,14 @@ EvaluatedRun open_run(const EvaluateOptions& options, Evaluation& ev) {
     throw InputError("--run '" + options.run_dir +
                      "': run.json records no data folder; pass --data DIR");
   geometry::ShapeCollection data = geometry::read_shape_collection(ev.data_dir);
-  if (data.manifest.kind != geometry::CollectionKind::kMesh)
-    throw InputError("--data '" + ev.data_dir +
-                     "': manifest.json kind is \"points\"; arapd-eval evaluates mesh runs "
-                     "(the implicit path is not built)");
-  if (data.shapes.num_points != model.num_vertices())
+  const bool points = data.manifest.kind == geometry::CollectionKind::kPoints;
+  if (model.is_implicit() != points)
+    throw InputError("--data '" + ev.data_dir + "': manifest.json kind is \"" +
+                     (points ? "points" : "mesh") + "\", but the run is " +
+                     (model.is_implicit() ? "of the implicit path (it trained on point clouds)"
+                                          : "a mesh run (it trained on kind \"mesh\")"));
+  ev.implicit = model.is_implicit();
+  if (!ev.implicit && data.shapes.num_points != model.num_vertices())
     throw InputError("--data '" + ev.data_dir + "': vertices.npy has " +
                      std::to_string(data.shapes.num_points) + " vertices per shape, the run's " +
                      "template has " + std::to_string(model.num_vertices()));
@@ -157,16 +163,17 @@ EvaluatedRun open_run(const EvaluateOptions& options, Evaluation& ev) {
   ev.paper_units = ev.units == "m";
   ev.train_shapes = static_cast<std::int64_t>(train_indices.size());
   ev.test_shapes = static_cast<std::int64_t>(data.split.test.size());
-  ev.vertices = model.num_vertices();
+  // Vertices of the template, or points per cloud of an implicit run's data.
+  ev.vertices = ev.implicit ? data.shapes.num_points : model.num_vertices();
   geometry::ShapeStack training(ev.train_shapes, ev.vertices);
   for (std::int64_t j = 0; j < ev.train_shapes; ++j)
     training.shape(j) = data.shapes.shape(train_indices[static_cast<std::size_t>(j)]);
   ev.load_seconds = seconds_since(phase);
   say(options, "loaded checkpoint " + ev.checkpoint + ", data " + ev.data_dir + " (" +
                    std::to_string(ev.train_shapes) + " train, " + std::to_string(ev.test_shapes) +
-                   " test shapes of " + std::to_string(ev.vertices) + " vertices, units " +
-                   ev.units + "), kernels on " + ev.backend + " in " + fixed(ev.load_seconds, 2) +
-                   " s");
+                   " test shapes of " + std::to_string(ev.vertices) +
+                   (ev.implicit ? " points" : " vertices") + ", units " + ev.units +
+                   "), kernels on " + ev.backend + " in " + fixed(ev.load_seconds, 2) + " s");
 
   for (std::int64_t i : data.split.test)
     if (std::find(train_indices.begin(), train_indices.end(), i) != train_indices.end()) {
@@ -235,19 +242,22 @@ class KernelThreads {
 // (For `human` with motion poses the frames are spread evenly over the clip for any count, so
 // the poses of a fresh draw interleave the training ones; its shape parameters are new draws.)
 Metric draw_reference(const EvaluateOptions& options, const EvaluatedRun& run, Evaluation& ev,
-                      geometry::ShapeStack& reference) {
+                      geometry::ShapeStack& reference,
+                      geometry::TriMesh* reference_template = nullptr) {
   if (options.reference_shapes == 0) return unavailable("--reference is 0");
   const auto phase = Clock::now();
   geometry::BodyFamilyOptions family;
+  // An implicit run's points dataset keeps its source's template.ply beside the clouds.
+  geometry::TriMesh mine = run.data.template_mesh;
   try {
-    family = geometry::family_options(run.data.manifest, static_cast<Index>(ev.vertices));
+    if (ev.implicit) mine = geometry::read_mesh((fs::path(ev.data_dir) / "template.ply").string());
+    family = geometry::family_options(run.data.manifest, static_cast<Index>(mine.V.rows()));
   } catch (const InputError& e) {
     return unavailable(std::string("no generator for a fresh reference set: ") + e.what());
   }
   family.count = options.reference_shapes;
   family.seed = options.reference_seed != 0 ? options.reference_seed : family.seed + 1;
   const geometry::ShapeCollection drawn = geometry::make_body_family(family);
-  const geometry::TriMesh& mine = run.data.template_mesh;
   const geometry::TriMesh& theirs = drawn.template_mesh;
   const bool same = mine.V.rows() == theirs.V.rows() && mine.F.rows() == theirs.F.rows() &&
                     mine.F == theirs.F && (mine.V - theirs.V).cwiseAbs().maxCoeff() <= 1e-6;
@@ -256,6 +266,7 @@ Metric draw_reference(const EvaluateOptions& options, const EvaluatedRun& run, E
                        " generator rebuilt from manifest.json gives another template than "
                        "template.ply (other options than the manifest records?)");
   reference = drawn.shapes;
+  if (reference_template) *reference_template = theirs;
   ev.reference_shapes = family.count;
   ev.reference_seed = family.seed;
   ev.reference_seconds = seconds_since(phase);
@@ -440,6 +451,156 @@ void measure_correlation(Evaluation& ev) {
   if (!ev.pearson.available) ev.spearman = ev.pearson;
 }
 
+// ---- The implicit path (issue 18) ----
+// An implicit run's shapes are its decoder's surfaces, meshed per code (coarse-to-fine marching
+// cubes on the kernel backend, TrainedModel::decode_surfaces); its data are point clouds. The
+// metrics keep their meaning with shapes as point sets (docs/evaluation.md):
+//   e_r   mean over the test clouds of the mean EXACT distance from each test point (an
+//         area-uniform sample of the true surface) to the reconstructed surface
+//         (geometry/mesh/closest_point.h): the distance of the true surface to the
+//         reconstruction, as the mesh e_r's per-vertex distance is, without a sampling floor on
+//         the reconstruction's side (the reverse direction would measure against 2048 points,
+//         whose spacing, ~1 cm on a body, would dominate a mm-scale error);
+//   d_W, d_W train, d_n  as the mesh path's, with each generated surface represented by as many
+//         area-uniform samples as the data's clouds have points, and each fresh reference shape
+//         of the family generator sampled the same way;
+//   e_t, corr  not yet: fitting the body model to an implicit surface (paper appendix "Implicit
+//         Surface Fitting") and the implicit r_deform come with issue 19.
+
+// Area-uniform samples (count points each, seed + s for shape s) of meshes; the indices of the
+// meshes that have faces go to `kept`.
+geometry::ShapeStack sample_meshes(const std::vector<geometry::TriMesh>& meshes, std::int64_t count,
+                                   std::uint64_t seed, std::vector<std::size_t>* kept = nullptr) {
+  std::vector<std::size_t> with_faces;
+  for (std::size_t s = 0; s < meshes.size(); ++s)
+    if (meshes[s].F.rows() > 0) with_faces.push_back(s);
+  geometry::ShapeStack out(static_cast<std::int64_t>(with_faces.size()), count);
+  for (std::size_t k = 0; k < with_faces.size(); ++k) {
+    geometry::SampleSurfaceOptions o;
+    o.seed = seed + with_faces[k];
+    out.shape(static_cast<std::int64_t>(k)) =
+        geometry::sample_surface(meshes[with_faces[k]], count, o).P.cast<float>();
+  }
+  if (kept) *kept = with_faces;
+  return out;
+}
+
+void measure_implicit_reconstruction(const EvaluateOptions& options, EvaluatedRun& run,
+                                     Evaluation& ev) {
+  ev.e_r_opt = unavailable(
+      "latent optimization is the mesh path's protocol (not built for "
+      "implicit runs)");
+  const geometry::ShapeCollection& data = run.data;
+  if (data.split.test.empty()) {
+    ev.e_r = unavailable("split.json of '" + ev.data_dir + "' has no test shapes");
+    return;
+  }
+  const auto phase = Clock::now();
+  std::vector<MatrixX3d> test;
+  for (std::int64_t i : data.split.test) test.push_back(data.shapes.shape(i).cast<double>());
+  const auto surfaces = run.model.decode_surfaces(run.model.encode_points(test), *run.backend);
+  double sum = 0.0, worst = 0.0;
+  std::int64_t meshed = 0;
+  for (std::size_t t = 0; t < test.size(); ++t) {
+    if (surfaces[t].mesh.F.rows() == 0) continue;
+    double shape_sum = 0.0;
+    for (const auto& c : geometry::closest_points_on_mesh(surfaces[t].mesh, test[t])) {
+      shape_sum += c.distance;
+      worst = std::max(worst, c.distance);
+    }
+    sum += shape_sum / static_cast<double>(test[t].rows());
+    ++meshed;
+  }
+  ev.empty_reconstructions = ev.test_shapes - meshed;
+  if (meshed == 0) {
+    ev.e_r = unavailable("every test reconstruction is empty (g has no zero in the run's box)");
+    return;
+  }
+  ev.e_r = available(sum / static_cast<double>(meshed), meshed, seconds_since(phase));
+  ev.e_r_max = available(worst, meshed, 0.0);
+  say(options, "e_r: " + std::to_string(meshed) + " test clouds reconstructed and measured in " +
+                   fixed(ev.e_r.seconds, 2) + " s" +
+                   (ev.empty_reconstructions > 0 ? " (" + std::to_string(ev.empty_reconstructions) +
+                                                       " empty surfaces left out)"
+                                                 : std::string()));
+}
+
+void measure_implicit_distribution(const EvaluateOptions& options, EvaluatedRun& run,
+                                   const std::vector<geometry::TriMesh>& surfaces, Evaluation& ev) {
+  const KernelThreads threads(options.threads);
+  const geometry::ShapeStack generated = sample_meshes(surfaces, ev.vertices, ev.seed + 1);
+  if (generated.num_shapes == 0) {
+    ev.d_w = ev.d_w_train = ev.d_n = unavailable("every generated surface is empty");
+    return;
+  }
+  auto phase = Clock::now();
+  const WassersteinResult w =
+      wasserstein_distance(*run.backend, generated.view(), run.training.view());
+  ev.d_w_train = available(w.distance, generated.num_shapes, seconds_since(phase));
+  ev.cost_matrix_seconds = w.cost_seconds;
+  ev.ot_seconds = w.ot_seconds;
+  phase = Clock::now();
+  ev.d_n_per_shape =
+      nearest_shape_hausdorff(*run.backend, generated.view(), run.training.view(), w.closest);
+  ev.d_n = available(mean(ev.d_n_per_shape), generated.num_shapes, seconds_since(phase));
+
+  phase = Clock::now();
+  geometry::ShapeStack reference_meshes;
+  geometry::TriMesh reference_template;
+  ev.d_w = draw_reference(options, run, ev, reference_meshes, &reference_template);
+  if (!ev.d_w.available) {
+    say(options, "d_W n/a: " + ev.d_w.reason);
+    return;
+  }
+  std::vector<geometry::TriMesh> meshes(static_cast<std::size_t>(reference_meshes.num_shapes));
+  for (std::int64_t r = 0; r < reference_meshes.num_shapes; ++r)
+    meshes[static_cast<std::size_t>(r)] = {reference_meshes.shape(r).cast<double>(),
+                                           reference_template.F};
+  const geometry::ShapeStack reference =
+      sample_meshes(meshes, ev.vertices, ev.reference_seed * 7919);
+  const WassersteinResult r =
+      wasserstein_distance(*run.backend, generated.view(), reference.view());
+  ev.d_w = available(r.distance, generated.num_shapes, seconds_since(phase));
+  ev.cost_matrix_seconds += r.cost_seconds;
+  ev.ot_seconds += r.ot_seconds;
+  say(options, "d_W: " + std::to_string(generated.num_shapes) + " surfaces x " +
+                   std::to_string(ev.reference_shapes) + " fresh " + run.data.manifest.family +
+                   " shapes, " + std::to_string(ev.vertices) + " samples each, in " +
+                   fixed(ev.d_w.seconds, 2) + " s");
+}
+
+void evaluate_implicit(const EvaluateOptions& options, EvaluatedRun& run, Evaluation& ev) {
+  measure_implicit_reconstruction(options, run, ev);
+  const auto phase = Clock::now();
+  const Eigen::MatrixXd codes = run.model.sample_codes(ev.samples, ev.seed, options.sampler_steps);
+  std::vector<geometry::TriMesh> meshes;
+  for (Eigen::Index begin = 0; begin < codes.rows(); begin += 16) {
+    const Eigen::Index rows = std::min<Eigen::Index>(16, codes.rows() - begin);
+    for (auto& s : run.model.decode_surfaces(codes.middleRows(begin, rows), *run.backend)) {
+      const bool sphere_like =
+          s.components == 1 && s.closed && s.genus.size() == 1 && s.genus[0] == 0;
+      ev.genus0_surfaces += sphere_like;
+      ev.empty_surfaces += s.mesh.F.rows() == 0;
+      ev.decoder_evaluations += s.evaluations;
+      meshes.push_back(std::move(s.mesh));
+    }
+    say(options, "meshed " + std::to_string(meshes.size()) + " / " + std::to_string(ev.samples) +
+                     " sampled surfaces");
+  }
+  ev.sample_seconds = seconds_since(phase);
+  say(options, "sampled and meshed " + std::to_string(ev.samples) + " surfaces in " +
+                   fixed(ev.sample_seconds, 2) + " s: " + std::to_string(ev.genus0_surfaces) +
+                   " one closed genus-0 component, " + std::to_string(ev.empty_surfaces) +
+                   " empty");
+  measure_implicit_distribution(options, run, meshes, ev);
+  const std::string later =
+      "fitting the body model to implicit surfaces (paper appendix "
+      "\"Implicit Surface Fitting\") is not built yet (issue 19)";
+  ev.e_t = unavailable(later);
+  ev.e_t_test = unavailable(later);
+  ev.pearson = ev.spearman = unavailable("needs e_t (" + later + ")");
+}
+
 }  // namespace
 
 Evaluation evaluate(const EvaluateOptions& options) {
@@ -462,6 +623,12 @@ Evaluation evaluate(const EvaluateOptions& options) {
   ev.et_samples = options.et_samples < 0 ? std::min<std::int64_t>(options.samples, 200)
                                          : std::min(options.et_samples, options.samples);
   EvaluatedRun run = open_run(options, ev);
+  if (ev.implicit) {
+    evaluate_implicit(options, run, ev);
+    ev.seconds = seconds_since(start);
+    say(options, "done in " + fixed(ev.seconds, 2) + " s");
+    return ev;
+  }
   measure_reconstruction(options, run, ev);
 
   // Generated shapes.

@@ -105,7 +105,13 @@ struct Evaluation {
   std::int64_t samples = 0;     // N
   std::int64_t et_samples = 0;  // K
   std::uint64_t seed = 0;
+  // vertices: of the template; for an implicit run, points per cloud of its data.
   std::int64_t train_shapes = 0, test_shapes = 0, vertices = 0;
+  // An implicit run (learn/evaluate.cpp "The implicit path"): its sampled surfaces' topology
+  // and cost, and the test clouds whose reconstruction was empty (left out of e_r).
+  bool implicit = false;
+  std::int64_t genus0_surfaces = 0, empty_surfaces = 0, empty_reconstructions = 0;
+  std::int64_t decoder_evaluations = 0;
   Metric e_r, e_r_opt, e_t, d_w, d_n, pearson, spearman;
   Metric d_w_train;                   // d_W against the training shapes
   std::int64_t reference_shapes = 0;  // R drawn for d_W (0 when d_W is n/a)
@@ -134,9 +140,11 @@ struct Evaluation {
   std::vector<int> fit_iterations;      // K values
 };
 
-// Evaluates one run. Throws geometry::InputError for an unknown run or checkpoint, a missing or
-// points dataset, a dataset that does not match the run (vertex count, training indices), or
-// bad options; std::runtime_error otherwise.
+// Evaluates one run (a mesh run on its mesh dataset, an implicit run on its points dataset:
+// e_r, d_W, d_W train and d_n as the header says, with shapes as point samples of the meshed
+// surfaces, evaluate.cpp "The implicit path"). Throws geometry::InputError for an unknown run or
+// checkpoint, a missing dataset or one of the other kind, a dataset that does not match the run
+// (vertex count, training indices), or bad options; std::runtime_error otherwise.
 Evaluation evaluate(const EvaluateOptions& options);
 
 }  // namespace arapd::learn

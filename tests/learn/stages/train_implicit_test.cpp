@@ -13,6 +13,7 @@
 #include "geometry/collection/point_collection.h"
 #include "geometry/core/error.h"
 #include "gpu/make_backend.h"
+#include "learn/evaluation/evaluate.h"
 #include "learn/learn_fixtures.h"
 #include "learn/stages/checkpoint.h"
 #include "learn/stages/model.h"
@@ -33,6 +34,11 @@ const std::string& small_human_points_dir() {
     options.seed = 5;
     geometry::write_shape_collection(
         path.string(), geometry::make_point_collection(testing::small_human(), options));
+    // As arapd-data points does: the source's other files (template.ply, body_model.json, the
+    // skinning) come along, so the family generator can be checked and redrawn.
+    for (const auto& entry : fs::directory_iterator(testing::small_human_dir()))
+      if (!fs::exists(path / entry.path().filename()))
+        fs::copy_file(entry.path(), path / entry.path().filename());
     return path.string();
   }();
   return dir;
@@ -131,6 +137,30 @@ TEST(TrainImplicit, StageOneTrainsResumesAndMeshesSamples) {
   EXPECT_THROW(model.encode_points({geometry::MatrixX3d::Zero(10, 3)}), geometry::InputError);
   EXPECT_THROW(model.decode(codes), geometry::InputError);
   EXPECT_THROW(model.template_mesh(), geometry::InputError);
+
+  // arapd-eval's metrics on the implicit run: e_r on the 3 test clouds (exact point-to-surface
+  // distances), d_W against fresh shapes of the family sampled as clouds, d_W train and d_n; e_t
+  // and corr not yet (issue 19), saying so.
+  EvaluateOptions eval;
+  eval.run_dir = reference.string();
+  eval.samples = 3;
+  eval.reference_shapes = 5;
+  eval.threads = 1;
+  const Evaluation ev = evaluate(eval);
+  EXPECT_TRUE(ev.implicit);
+  EXPECT_EQ(ev.vertices, 256);
+  ASSERT_TRUE(ev.e_r.available) << ev.e_r.reason;
+  EXPECT_GT(ev.e_r.value, 0.0);
+  EXPECT_LT(ev.e_r.value, 1.0);  // metres: inside the box
+  EXPECT_GE(ev.e_r_max.value, ev.e_r.value);
+  EXPECT_EQ(ev.e_r.count + ev.empty_reconstructions, ev.test_shapes);
+  ASSERT_TRUE(ev.d_w.available) << ev.d_w.reason;
+  EXPECT_EQ(ev.reference_shapes, 5);
+  EXPECT_GT(ev.d_w.value, 0.0);
+  EXPECT_TRUE(ev.d_w_train.available && ev.d_n.available);
+  EXPECT_EQ(ev.d_n_per_shape.size(), 3u);
+  EXPECT_FALSE(ev.e_t.available);
+  EXPECT_NE(ev.e_t.reason.find("issue 19"), std::string::npos) << ev.e_t.reason;
   fs::remove_all(reference);
 }
 
