@@ -1,8 +1,9 @@
 // arapd-sample: use a trained run (DESIGN.md section 6): random shapes (EDM sampling, then
 // decoding), interpolation between two shapes in latent space, and reconstruction of a shape
-// with its per-vertex error. A thin layer over arapd::learn::TrainedModel.
-// Outputs go to a temporary sibling folder renamed to --out at the end, so a failure leaves no
-// partial output. Exit codes: 0 success, 2 bad input or usage, 1 other failures.
+// with its per-vertex error; on an implicit run the same modes give meshed surfaces. A thin layer
+// over arapd::learn::TrainedModel. Outputs go to a temporary sibling folder renamed to --out at the
+// end, so a failure leaves no partial output. Exit codes: 0 success, 2 bad input or usage, 1 other
+// failures.
 #include <algorithm>
 #include <cctype>
 #include <cstdlib>
@@ -329,7 +330,10 @@ int main(int argc, char** argv) {
       "Modes: default random (--n shapes: sample_XXX.ply and codes.npy); --interpolate A B "
       "(interpolation_XXX.ply, --steps shapes from A to B); --reconstruct X (reconstruction.ply, "
       "input.ply, vertex_error.npy). A and B and X are shape indices into the run's dataset or "
-      "mesh files registered to its template. summary.json says what was done.\nExit codes: 0 "
+      "mesh files registered to its template. On an implicit run (a points dataset) the shapes are "
+      "surfaces meshed per code (summary.json: vertices, faces, components, closed, genus), A, B "
+      "and X are indices or .ply point files, and --reconstruct reports point-to-surface "
+      "distances instead of vertex_error.npy. summary.json says what was done.\nExit codes: 0 "
       "success, 2 bad input or usage, 1 other failures.");
   Args args;
   app.add_option("--run", args.run, "run folder written by arapd-train (Stage I finished)")

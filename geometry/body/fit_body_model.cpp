@@ -61,11 +61,13 @@ MatrixX3d translated(MatrixX3d V, const Eigen::Vector3d& t) {
   return V;
 }
 
-// One LM run at fixed lambda minimizes E(x, t) = ||p(x) + t - p0||^2 + lambda ||x - x_m||^2.
+// One LM run at fixed lambda minimizes E(x, t) = ||p(x) + t - p0||^2 + lambda ||x - x_m||^2, or
+// with an implicit target f, E(x, t) = sum_i f(p_i(x) + t)^2 + lambda ||x - x_m||^2.
 struct Problem {
   const BodyModel& model;
-  const MatrixX3d& target;
-  const Eigen::VectorXd& anchor;  // x_m
+  const MatrixX3d& target;           // p0 (the mesh fit; empty for an implicit one)
+  const ImplicitFunction* implicit;  // f, or null for the mesh fit
+  const Eigen::VectorXd& anchor;     // x_m
   double lambda;
   bool fit_translation;
   // relevant[k]: parameter k can move a vertex (joint rotations whose subtree has no skinning
@@ -77,6 +79,9 @@ struct State {
   Eigen::VectorXd x;
   Eigen::Vector3d t = Eigen::Vector3d::Zero();
   MatrixX3d vertices;  // p(x) + t
+  // Implicit fit: f and its gradient at the vertices (the residual and its rows dr_i / dp_i).
+  Eigen::VectorXd values;
+  MatrixX3d gradients;
   double fit_term = 0;
   double reg_term = 0;
   double objective(double lambda) const { return fit_term + lambda * reg_term; }
@@ -87,7 +92,19 @@ State evaluate(const Problem& pb, const Eigen::VectorXd& x, const Eigen::Vector3
   s.x = x;
   s.t = t;
   s.vertices = translated(evaluate_checked(pb.model, x), t);
-  s.fit_term = (s.vertices - pb.target).squaredNorm();
+  if (pb.implicit) {
+    (*pb.implicit)(s.vertices, s.values, s.gradients);
+    const Eigen::Index n = s.vertices.rows();
+    if (s.values.size() != n || s.gradients.rows() != n)
+      throw InputError("fit_body_model_to_implicit: f returned " + std::to_string(s.values.size()) +
+                       " values and " + std::to_string(s.gradients.rows()) + " gradients for " +
+                       std::to_string(n) + " points");
+    if (!s.values.allFinite() || !s.gradients.allFinite())
+      throw InputError("fit_body_model_to_implicit: f returned a non-finite value or gradient");
+    s.fit_term = s.values.squaredNorm();
+  } else {
+    s.fit_term = (s.vertices - pb.target).squaredNorm();
+  }
   s.reg_term = (x - pb.anchor).squaredNorm();
   return s;
 }
@@ -115,7 +132,7 @@ std::vector<bool> relevant_parameters(const BodyModel& model) {
 // Jacobian of the stacked vertex coordinates (3n, vertex-major) with respect to x, by central
 // differences, one parameter per OpenMP task (evaluation only reads the model).
 Eigen::MatrixXd jacobian(const Problem& pb, const Eigen::VectorXd& x) {
-  const Eigen::Index n = pb.target.rows();
+  const Eigen::Index n = pb.model.mesh.V.rows();
   const Eigen::Index m = x.size();
   Eigen::MatrixXd Jm = Eigen::MatrixXd::Zero(3 * n, m);
 #pragma omp parallel for schedule(dynamic)
@@ -144,7 +161,7 @@ struct RunResult {
 // is zero, when mu has grown past kMaxDamping times the largest diagonal entry, or after
 // max_iterations steps (accepted or not).
 RunResult levenberg_marquardt(const Problem& pb, const BodyFitOptions& options) {
-  const Eigen::Index n = pb.target.rows();
+  const Eigen::Index n = pb.model.mesh.V.rows();
   const Eigen::Index m = pb.anchor.size();
   const Eigen::Index dim = m + (pb.fit_translation ? 3 : 0);
 
@@ -159,9 +176,25 @@ RunResult levenberg_marquardt(const Problem& pb, const BodyFitOptions& options) 
 
   while (out.iterations < options.max_iterations && E > 0) {
     if (need_linearization) {
-      const Eigen::MatrixXd Jx = jacobian(pb, cur.x);
-      const MatrixX3d R = cur.vertices - pb.target;  // residual r = p(x) + t - p0
-      const Eigen::Map<const Eigen::VectorXd> r(R.data(), 3 * n);
+      Eigen::MatrixXd Jx = jacobian(pb, cur.x);
+      // The residual and its Jacobian in x; d r / d t is, per residual row, the identity (mesh
+      // fit: r = p(x) + t - p0, 3 rows per vertex) or the gradient of f (implicit fit:
+      // r_i = f(p_i(x) + t), one row per vertex, chain rule through the vertex).
+      Eigen::VectorXd r;
+      Eigen::MatrixXd Jt;  // (rows, 3)
+      if (pb.implicit) {
+        Eigen::MatrixXd Jr(n, m);
+        for (Eigen::Index i = 0; i < n; ++i)
+          Jr.row(i) = cur.gradients.row(i) * Jx.middleRows(3 * i, 3);
+        Jx = std::move(Jr);
+        r = cur.values;
+        Jt = cur.gradients;
+      } else {
+        const MatrixX3d R = cur.vertices - pb.target;  // residual r = p(x) + t - p0
+        r = Eigen::Map<const Eigen::VectorXd>(R.data(), 3 * n);
+        Jt = Eigen::MatrixXd::Zero(3 * n, 3);
+        for (Eigen::Index i = 0; i < n; ++i) Jt.middleRows(3 * i, 3).setIdentity();
+      }
       H.setZero();
       Eigen::MatrixXd JtJ = Eigen::MatrixXd::Zero(m, m);
       JtJ.selfadjointView<Eigen::Lower>().rankUpdate(Jx.transpose());  // half the work of J^T J
@@ -170,15 +203,10 @@ RunResult levenberg_marquardt(const Problem& pb, const BodyFitOptions& options) 
       g.head(m).noalias() = Jx.transpose() * r;
       g.head(m) += pb.lambda * (cur.x - pb.anchor);
       if (pb.fit_translation) {
-        // d r / d t = I per vertex: J_t^T J_x sums the Jacobian's rows per axis.
-        for (int a = 0; a < 3; ++a) {
-          Eigen::RowVectorXd s = Eigen::RowVectorXd::Zero(m);
-          for (Eigen::Index i = 0; i < n; ++i) s += Jx.row(3 * i + a);
-          H.block(m + a, 0, 1, m) = s;
-          H.block(0, m + a, m, 1) = s.transpose();
-          H(m + a, m + a) = static_cast<double>(n);
-          g(m + a) = R.col(a).sum();
-        }
+        H.block(m, 0, 3, m) = Jt.transpose() * Jx;
+        H.block(0, m, m, 3) = H.block(m, 0, 3, m).transpose();
+        H.block(m, m, 3, 3) = Jt.transpose() * Jt;
+        g.tail(3) = Jt.transpose() * r;
       }
       max_diag = std::max(H.diagonal().maxCoeff(), std::numeric_limits<double>::min());
       if (mu < 0) mu = kInitialDamping * max_diag;
@@ -237,6 +265,13 @@ MatrixX3d pose_body_params(const BodyModel& model, const Eigen::VectorXd& params
   return pose_body(model, pose_of(model, params), params.tail(model.num_shape_parameters()));
 }
 
+namespace {
+
+BodyFit fit(const BodyModel& model, const MatrixX3d& target, const ImplicitFunction* implicit,
+            const Eigen::VectorXd& init, const BodyFitOptions& options);
+
+}  // namespace
+
 BodyFit fit_body_model(const BodyModel& model, const MatrixX3d& target, const Eigen::VectorXd& init,
                        const BodyFitOptions& options) {
   model.check();
@@ -244,12 +279,27 @@ BodyFit fit_body_model(const BodyModel& model, const MatrixX3d& target, const Ei
     throw InputError("fit_body_model: target has " + std::to_string(target.rows()) +
                      " vertices (rows), the model has " + std::to_string(model.mesh.V.rows()));
   }
+  if (!target.allFinite()) throw InputError("fit_body_model: target has NaN/Inf coordinates");
+  return fit(model, target, nullptr, init, options);
+}
+
+BodyFit fit_body_model_to_implicit(const BodyModel& model, const ImplicitFunction& f,
+                                   const Eigen::VectorXd& init, const BodyFitOptions& options) {
+  model.check();
+  if (!f) throw InputError("fit_body_model_to_implicit: no implicit function");
+  const MatrixX3d none;
+  return fit(model, none, &f, init, options);
+}
+
+namespace {
+
+BodyFit fit(const BodyModel& model, const MatrixX3d& target, const ImplicitFunction* implicit,
+            const Eigen::VectorXd& init, const BodyFitOptions& options) {
   if (init.size() != num_body_params(model)) {
     throw InputError(
         "fit_body_model: init has " + std::to_string(init.size()) +
         " entries, expected num_body_params = " + std::to_string(num_body_params(model)));
   }
-  if (!target.allFinite()) throw InputError("fit_body_model: target has NaN/Inf coordinates");
   if (!init.allFinite()) throw InputError("fit_body_model: init has NaN/Inf entries");
   if (options.max_iterations < 1) {
     throw InputError("fit_body_model: max_iterations is " + std::to_string(options.max_iterations) +
@@ -270,6 +320,7 @@ BodyFit fit_body_model(const BodyModel& model, const MatrixX3d& target, const Ei
   const bool balanced = options.lambda < 0;
   Problem pb{model,
              target,
+             implicit,
              init,
              balanced ? 1.0 : options.lambda,
              options.fit_translation,
@@ -363,4 +414,5 @@ BodyFit fit_body_model(const BodyModel& model, const MatrixX3d& target, const Ei
   return fit;
 }
 
+}  // namespace
 }  // namespace arapd::geometry

@@ -15,6 +15,8 @@
 // Parameter vectors use the params.npy layout of geometry/body/body_family.h: the J joints'
 // axis-angle rotations (joint-major, 3 each), then the model's shape parameters beta.
 
+#include <functional>
+
 #include "geometry/body/body_model.h"
 #include "geometry/core/types.h"
 
@@ -74,5 +76,18 @@ struct BodyFit {
 // model only); uses OpenMP threads for the Jacobian.
 BodyFit fit_body_model(const BodyModel& model, const MatrixX3d& target, const Eigen::VectorXd& init,
                        const BodyFitOptions& options = {});
+
+// An implicit surface {x : f(x) = 0}: values (n) and gradients (n by 3) of f at points (n by 3).
+using ImplicitFunction =
+    std::function<void(const MatrixX3d& points, Eigen::VectorXd& values, MatrixX3d& gradients)>;
+
+// The paper's appendix "Implicit Surface Fitting": the same fit with the fitting term
+// sum_i f(p_i(theta, beta) + t)^2 (the residual of each vertex is f there; its Jacobian, the
+// gradient of f times the vertex's), from init, with the same options (lambda in squared units
+// of f per squared parameter unit). BodyFit::fit_term is that sum. f is called from the calling
+// thread only. Throws InputError as fit_body_model, and when f is empty or returns the wrong
+// sizes or non-finite values.
+BodyFit fit_body_model_to_implicit(const BodyModel& model, const ImplicitFunction& f,
+                                   const Eigen::VectorXd& init, const BodyFitOptions& options = {});
 
 }  // namespace arapd::geometry

@@ -464,8 +464,10 @@ void measure_correlation(Evaluation& ev) {
 //   d_W, d_W train, d_n  as the mesh path's, with each generated surface represented by as many
 //         area-uniform samples as the data's clouds have points, and each fresh reference shape
 //         of the family generator sampled the same way;
-//   e_t, corr  not yet: fitting the body model to an implicit surface (paper appendix "Implicit
-//         Surface Fitting") and the implicit r_deform come with issue 19.
+//   e_t   the body model fitted to g(., z) = 0 itself (paper appendix "Implicit Surface
+//         Fitting"; measure_implicit_fits), then the symmetric Hausdorff distance between the
+//         fit and the meshed surface, exact from each one's vertices to the other's surface;
+//   corr  not yet: the implicit r_deform comes with issue 19.
 
 // Area-uniform samples (count points each, seed + s for shape s) of meshes; the indices of the
 // meshes that have faces go to `kept`.
@@ -502,6 +504,9 @@ void measure_implicit_reconstruction(const EvaluateOptions& options, EvaluatedRu
   double sum = 0.0, worst = 0.0;
   std::int64_t meshed = 0;
   for (std::size_t t = 0; t < test.size(); ++t) {
+    const auto& g = surfaces[t].genus;
+    ev.genus0_reconstructions +=
+        surfaces[t].components == 1 && surfaces[t].closed && g.size() == 1 && g[0] == 0;
     if (surfaces[t].mesh.F.rows() == 0) continue;
     double shape_sum = 0.0;
     for (const auto& c : geometry::closest_points_on_mesh(surfaces[t].mesh, test[t])) {
@@ -525,13 +530,23 @@ void measure_implicit_reconstruction(const EvaluateOptions& options, EvaluatedRu
                                                  : std::string()));
 }
 
-void measure_implicit_distribution(const EvaluateOptions& options, EvaluatedRun& run,
-                                   const std::vector<geometry::TriMesh>& surfaces, Evaluation& ev) {
+// The generated surfaces that have faces (indices into the sampled codes) and, for each, the
+// closest training shape (index into run.training) by the Chamfer cost of d_W train.
+struct MeshedSamples {
+  std::vector<std::size_t> kept;
+  std::vector<Index> closest;
+};
+
+MeshedSamples measure_implicit_distribution(const EvaluateOptions& options, EvaluatedRun& run,
+                                            const std::vector<geometry::TriMesh>& surfaces,
+                                            Evaluation& ev) {
   const KernelThreads threads(options.threads);
-  const geometry::ShapeStack generated = sample_meshes(surfaces, ev.vertices, ev.seed + 1);
+  MeshedSamples out;
+  const geometry::ShapeStack generated =
+      sample_meshes(surfaces, ev.vertices, ev.seed + 1, &out.kept);
   if (generated.num_shapes == 0) {
     ev.d_w = ev.d_w_train = ev.d_n = unavailable("every generated surface is empty");
-    return;
+    return out;
   }
   auto phase = Clock::now();
   const WassersteinResult w =
@@ -539,6 +554,7 @@ void measure_implicit_distribution(const EvaluateOptions& options, EvaluatedRun&
   ev.d_w_train = available(w.distance, generated.num_shapes, seconds_since(phase));
   ev.cost_matrix_seconds = w.cost_seconds;
   ev.ot_seconds = w.ot_seconds;
+  out.closest = w.closest;
   phase = Clock::now();
   ev.d_n_per_shape =
       nearest_shape_hausdorff(*run.backend, generated.view(), run.training.view(), w.closest);
@@ -550,7 +566,7 @@ void measure_implicit_distribution(const EvaluateOptions& options, EvaluatedRun&
   ev.d_w = draw_reference(options, run, ev, reference_meshes, &reference_template);
   if (!ev.d_w.available) {
     say(options, "d_W n/a: " + ev.d_w.reason);
-    return;
+    return out;
   }
   std::vector<geometry::TriMesh> meshes(static_cast<std::size_t>(reference_meshes.num_shapes));
   for (std::int64_t r = 0; r < reference_meshes.num_shapes; ++r)
@@ -567,6 +583,67 @@ void measure_implicit_distribution(const EvaluateOptions& options, EvaluatedRun&
                    std::to_string(ev.reference_shapes) + " fresh " + run.data.manifest.family +
                    " shapes, " + std::to_string(ev.vertices) + " samples each, in " +
                    fixed(ev.d_w.seconds, 2) + " s");
+  return out;
+}
+
+// The largest exact distance from a vertex of `a` to the surface of `b`, and from `b`'s to
+// `a`'s: the symmetric Hausdorff distance of the two surfaces, as far as their vertices see.
+double vertex_surface_hausdorff(const geometry::TriMesh& a, const geometry::TriMesh& b) {
+  double worst = 0.0;
+  for (const auto& c : geometry::closest_points_on_mesh(b, a.V))
+    worst = std::max(worst, c.distance);
+  for (const auto& c : geometry::closest_points_on_mesh(a, b.V))
+    worst = std::max(worst, c.distance);
+  return worst;
+}
+
+// e_t of an implicit run (paper appendix "Implicit Surface Fitting"): the body model fitted to
+// g(., z) = 0 of the first K non-empty surfaces from the closest training shape's parameters
+// (sum over the model's vertices of g^2 plus lambda times the distance to those parameters,
+// geometry::fit_body_model_to_implicit, Gauss-Newton with the mesh path's options), then the
+// symmetric vertex-to-surface Hausdorff distance between the fitted body and the meshed surface.
+void measure_implicit_fits(const EvaluateOptions& options, EvaluatedRun& run,
+                           const Eigen::MatrixXd& codes,
+                           const std::vector<geometry::TriMesh>& surfaces,
+                           const MeshedSamples& meshed, Evaluation& ev) {
+  const fs::path model_file = fs::path(ev.data_dir) / "body_model.json";
+  if (ev.et_samples == 0) {
+    ev.e_t = unavailable("--et-samples is 0");
+    return;
+  }
+  if (!fs::is_regular_file(model_file)) {
+    ev.e_t = unavailable("the dataset has no body model (no " + model_file.string() + ")");
+    return;
+  }
+  if (meshed.closest.empty()) {
+    ev.e_t = unavailable("every generated surface is empty");
+    return;
+  }
+  const geometry::BodyModel body = geometry::read_body_model(ev.data_dir);
+  const Index P = geometry::num_body_params(body);
+  if (run.data.params.cols() != P)
+    throw InputError("--data '" + ev.data_dir + "': params.npy has " +
+                     std::to_string(run.data.params.cols()) + " columns, the body model needs " +
+                     std::to_string(P));
+  const std::size_t K =
+      std::min<std::size_t>(static_cast<std::size_t>(ev.et_samples), meshed.kept.size());
+  say(options, "e_t: fitting the body model to " + std::to_string(K) + " implicit surfaces ...");
+  const auto phase = Clock::now();
+  const std::vector<std::int64_t>& train_indices = run.model.train_indices();
+  for (std::size_t k = 0; k < K; ++k) {
+    const std::size_t s = meshed.kept[k];
+    const std::int64_t shape = train_indices[static_cast<std::size_t>(meshed.closest[k])];
+    const Eigen::VectorXd init = run.data.params.row(shape).transpose().cast<double>();
+    const geometry::BodyFit fit = geometry::fit_body_model_to_implicit(
+        body, run.model.implicit_function(codes.row(static_cast<Eigen::Index>(s)).transpose()),
+        init, options.fit);
+    ev.e_t_per_shape.push_back(vertex_surface_hausdorff({fit.vertices, body.mesh.F}, surfaces[s]));
+    ev.fit_iterations.push_back(fit.iterations);
+  }
+  ev.e_t = available(mean(ev.e_t_per_shape), static_cast<std::int64_t>(K), seconds_since(phase));
+  ev.seconds_per_fit = ev.e_t.seconds / static_cast<double>(K);
+  say(options, "e_t: " + std::to_string(K) + " fits in " + fixed(ev.e_t.seconds, 2) + " s (" +
+                   fixed(ev.seconds_per_fit, 3) + " s per surface)");
 }
 
 void evaluate_implicit(const EvaluateOptions& options, EvaluatedRun& run, Evaluation& ev) {
@@ -592,13 +669,13 @@ void evaluate_implicit(const EvaluateOptions& options, EvaluatedRun& run, Evalua
                    fixed(ev.sample_seconds, 2) + " s: " + std::to_string(ev.genus0_surfaces) +
                    " one closed genus-0 component, " + std::to_string(ev.empty_surfaces) +
                    " empty");
-  measure_implicit_distribution(options, run, meshes, ev);
-  const std::string later =
-      "fitting the body model to implicit surfaces (paper appendix "
-      "\"Implicit Surface Fitting\") is not built yet (issue 19)";
-  ev.e_t = unavailable(later);
-  ev.e_t_test = unavailable(later);
-  ev.pearson = ev.spearman = unavailable("needs e_t (" + later + ")");
+  const MeshedSamples meshed = measure_implicit_distribution(options, run, meshes, ev);
+  measure_implicit_fits(options, run, codes, meshes, meshed, ev);
+  ev.e_t_test =
+      unavailable("the test shapes are point clouds, which the body model is not fitted to");
+  ev.pearson = ev.spearman = unavailable(
+      "r_deform of implicit surfaces (the GenCorres deformation of the closest training shape) "
+      "comes with issue 19");
 }
 
 }  // namespace

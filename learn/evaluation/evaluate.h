@@ -111,6 +111,7 @@ struct Evaluation {
   // and cost, and the test clouds whose reconstruction was empty (left out of e_r).
   bool implicit = false;
   std::int64_t genus0_surfaces = 0, empty_surfaces = 0, empty_reconstructions = 0;
+  std::int64_t genus0_reconstructions = 0;
   std::int64_t decoder_evaluations = 0;
   Metric e_r, e_r_opt, e_t, d_w, d_n, pearson, spearman;
   Metric d_w_train;                   // d_W against the training shapes

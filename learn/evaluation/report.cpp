@@ -112,9 +112,17 @@ std::string format_table(const std::vector<Evaluation>& evaluations) {
         << "\n";
   for (const Evaluation& ev : evaluations)
     if (ev.e_r_max.available)
-      out << run_name(ev.run_dir) << ": largest vertex error of e_r's reconstructions "
+      out << run_name(ev.run_dir)
+          << (ev.implicit ? ": largest distance of a test point to its reconstruction "
+                          : ": largest vertex error of e_r's reconstructions ")
           << fixed(ev.e_r_max.value * report_scale(ev, "e_r_max"), 1) << " "
           << report_unit(ev, "e_r_max") << "\n";
+  for (const Evaluation& ev : evaluations)
+    if (ev.implicit)
+      out << run_name(ev.run_dir)
+          << ": surfaces with one closed genus-0 component: " << ev.genus0_reconstructions << " of "
+          << ev.test_shapes << " test reconstructions, " << ev.genus0_surfaces << " of "
+          << ev.samples << " samples (" << ev.empty_surfaces << " empty)\n";
   for (const Evaluation& ev : evaluations)
     if (ev.e_t_test.available)
       out << run_name(ev.run_dir) << ": e_t of the " << ev.e_t_test.count

@@ -203,6 +203,27 @@ std::vector<TrainedModel::Surface> TrainedModel::decode_surfaces(const Eigen::Ma
   return out;
 }
 
+geometry::ImplicitFunction TrainedModel::implicit_function(const Eigen::VectorXd& code) {
+  RunState& s = state_->stage;
+  if (!s.is_implicit())
+    throw geometry::InputError("implicit_function: the run is a mesh run (no implicit decoder)");
+  if (code.size() != latent_dim())
+    throw geometry::InputError("implicit_function: the code has " + std::to_string(code.size()) +
+                               " entries, the model's latent_dim is " +
+                               std::to_string(latent_dim()));
+  const torch::Tensor z = matrix_to_tensor(code.transpose(), s.device);
+  ImplicitDecoder decoder = s.implicit->decoder;
+  return [decoder, z](const geometry::MatrixX3d& points, Eigen::VectorXd& values,
+                      geometry::MatrixX3d& gradients) mutable {
+    torch::AutoGradMode grad_mode(true);
+    const torch::Tensor x = to_tensor(points, z.device()).requires_grad_(true);
+    const torch::Tensor g = decoder->forward(x, z);
+    const torch::Tensor grad = torch::autograd::grad({g.sum()}, {x})[0];
+    values = to_eigen(g.detach().to(torch::kCPU).t()).col(0);
+    gradients = to_matrix(grad.detach().to(torch::kCPU), 0);
+  };
+}
+
 Eigen::MatrixXd TrainedModel::encode_points(const std::vector<geometry::MatrixX3d>& clouds) {
   RunState& s = state_->stage;
   if (!s.is_implicit())

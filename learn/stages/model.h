@@ -9,6 +9,7 @@
 
 #include <Eigen/Core>
 
+#include "geometry/body/fit_body_model.h"
 #include "geometry/core/types.h"
 #include "gpu/backend.h"
 #include "learn/common/config.h"
@@ -95,6 +96,10 @@ class TrainedModel {
     double seconds = 0.0;
   };
   std::vector<Surface> decode_surfaces(const Eigen::MatrixXd& codes, gpu::Backend& backend);
+  // Implicit runs: g(., z) of one code (d) as a function of points, values and gradients in x
+  // (for fitting the body model to the surface, geometry/body/fit_body_model.h). The function
+  // refers to this model: it must not outlive it.
+  geometry::ImplicitFunction implicit_function(const Eigen::VectorXd& code);
   // Implicit runs: point clouds (each at least the encoder's points, the data's units and
   // frame) -> codes (count by d). Throws InputError naming the cloud that is too small.
   Eigen::MatrixXd encode_points(const std::vector<geometry::MatrixX3d>& clouds);

@@ -239,7 +239,7 @@ arapd_data_test(sample_implicit PREFIX train_ PROGRAM arapd-sample REQUIRES trai
 arapd_data_test(eval_implicit PREFIX train_ PROGRAM arapd-eval REQUIRES train_implicit
                 ARGS --run "${work}/train-implicit" --samples 3 --reference 4
                      --json "${work}/eval-implicit.json"
-                REGEX "sampled and meshed 3 surfaces.*d_W: 3 surfaces x 4 fresh human shapes, 256 samples each.*e_t n/a: fitting the body model to implicit surfaces")
+                REGEX "sampled and meshed 3 surfaces.*d_W: 3 surfaces x 4 fresh human shapes, 256 samples each.*e_t: 3 fits in")
 # --stage all: Stage I then tiny.toml's 2 rounds of stages II/III, per-round checkpoints, the
 # final checkpoint that arapd-sample loads; an ablation through --set; a bad --set is refused.
 arapd_data_test(stage_all PREFIX train_ PROGRAM arapd-train SETUP train_all REQUIRES train_data

@@ -23,6 +23,7 @@
 #include "geometry/body/body_family.h"
 #include "geometry/core/error.h"
 #include "geometry/kernels/chamfer_hausdorff.h"
+#include "geometry/mesh/closest_point.h"
 
 namespace arapd::geometry {
 
@@ -145,6 +146,49 @@ TEST_P(FitBodyModel, RecoversShapeFromAnotherShapesParameters) {
   const BodyFit fit = fit_body_model(fam.model, target, init, o);
   EXPECT_GT(before, 0.02);
   EXPECT_LT(max_vertex_error(fit.vertices, target), 1e-3) << "from " << before << " m";
+}
+
+// The implicit fit (appendix "Implicit Surface Fitting") against f = the distance to a posed body
+// surface (gradient: the unit vector from the closest point): from a perturbed start the fitted
+// vertices end on the surface, and f's sum of squares drops by orders of magnitude.
+TEST_P(FitBodyModel, ImplicitFitPutsTheVerticesOnTheSurface) {
+  REQUIRE_CLIP_FOR(GetParam());
+  const Family& fam = family(GetParam());
+  const TriMesh surface{fam.shape(2), fam.model.mesh.F};
+  const ImplicitFunction distance = [&](const MatrixX3d& p, Eigen::VectorXd& values,
+                                        MatrixX3d& gradients) {
+    const std::vector<ClosestPoint> closest = closest_points_on_mesh(surface, p);
+    values.resize(p.rows());
+    gradients.setZero(p.rows(), 3);
+    for (Eigen::Index i = 0; i < p.rows(); ++i) {
+      const ClosestPoint& c = closest[static_cast<std::size_t>(i)];
+      values(i) = c.distance;
+      const Eigen::Vector3d q = c.barycentric[0] * surface.V.row(surface.F(c.face, 0)) +
+                                c.barycentric[1] * surface.V.row(surface.F(c.face, 1)) +
+                                c.barycentric[2] * surface.V.row(surface.F(c.face, 2));
+      if (c.distance > 0) gradients.row(i) = (p.row(i).transpose() - q).transpose() / c.distance;
+    }
+  };
+  const Eigen::VectorXd init = perturbed(fam.params(2), 0.05, 5);
+  const MatrixX3d start = pose_body_params(fam.model, init);
+  Eigen::VectorXd before;
+  MatrixX3d unused;
+  distance(start, before, unused);
+  BodyFitOptions o;
+  o.lambda = 1e-6;
+  const BodyFit fit = fit_body_model_to_implicit(fam.model, distance, init, o);
+  Eigen::VectorXd after;
+  distance(fit.vertices, after, unused);
+  EXPECT_GT(before.maxCoeff(), 0.01);  // the start is centimetres off the surface
+  EXPECT_LT(after.maxCoeff(), 2e-3) << "from " << before.maxCoeff() << " m";
+  EXPECT_LT(fit.fit_term, 1e-3 * before.squaredNorm());
+  EXPECT_NEAR(fit.fit_term, after.squaredNorm(), 1e-12);
+  // f returning the wrong number of values is refused by name.
+  const ImplicitFunction wrong = [](const MatrixX3d&, Eigen::VectorXd& v, MatrixX3d& g) {
+    v.resize(1);
+    g.resize(1, 3);
+  };
+  EXPECT_THROW(fit_body_model_to_implicit(fam.model, wrong, init, o), InputError);
 }
 
 TEST_P(FitBodyModel, TranslationAbsorbsAGlobalShift) {

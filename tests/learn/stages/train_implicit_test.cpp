@@ -4,6 +4,7 @@
 // trained run samples codes and meshes their surfaces; a config of the other kind is refused.
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
@@ -139,8 +140,8 @@ TEST(TrainImplicit, StageOneTrainsResumesAndMeshesSamples) {
   EXPECT_THROW(model.template_mesh(), geometry::InputError);
 
   // arapd-eval's metrics on the implicit run: e_r on the 3 test clouds (exact point-to-surface
-  // distances), d_W against fresh shapes of the family sampled as clouds, d_W train and d_n; e_t
-  // and corr not yet (issue 19), saying so.
+  // distances), d_W against fresh shapes of the family sampled as clouds, d_W train, d_n and
+  // e_t; corr not yet (issue 19), saying so.
   EvaluateOptions eval;
   eval.run_dir = reference.string();
   eval.samples = 3;
@@ -159,8 +160,13 @@ TEST(TrainImplicit, StageOneTrainsResumesAndMeshesSamples) {
   EXPECT_GT(ev.d_w.value, 0.0);
   EXPECT_TRUE(ev.d_w_train.available && ev.d_n.available);
   EXPECT_EQ(ev.d_n_per_shape.size(), 3u);
-  EXPECT_FALSE(ev.e_t.available);
-  EXPECT_NE(ev.e_t.reason.find("issue 19"), std::string::npos) << ev.e_t.reason;
+  // e_t: the body model fitted to each surface's g = 0, then measured against its mesh.
+  ASSERT_TRUE(ev.e_t.available) << ev.e_t.reason;
+  EXPECT_EQ(ev.e_t_per_shape.size(), 3u);
+  EXPECT_GT(ev.e_t.value, 0.0);
+  EXPECT_TRUE(std::isfinite(ev.e_t.value));
+  EXPECT_FALSE(ev.pearson.available);
+  EXPECT_NE(ev.pearson.reason.find("issue 19"), std::string::npos) << ev.pearson.reason;
   fs::remove_all(reference);
 }
 
