@@ -236,6 +236,26 @@ arapd_data_test(sample_implicit PREFIX train_ PROGRAM arapd-sample REQUIRES trai
                 CLEAN "${work}/samples-implicit"
                 ARGS --run "${work}/train-implicit" --n 2 --out "${work}/samples-implicit"
                 REGEX "wrote 2 random surfaces" COUNT_DIR "${work}/samples-implicit" COUNT 4)
+# implicit-paper.toml (PointNet++ SSG, 8 x 512 decoder) runs a step on clouds of 2048 points,
+# with fewer decoder points per step so that it stays a CI step; implicit-demo on clouds of 256
+# points, fewer than its encoder samples, is refused before anything is written.
+arapd_data_test(points_human_2048 SETUP data_human_points_2048 REQUIRES data_human
+                ARGS points --in "${work}/human" --out "${work}/human-points-2048" --points 2048
+                     --seed 3 --overwrite
+                REGEX "wrote 4 shapes \\(points, 2048 points")
+arapd_data_test(implicit_paper_config PREFIX train_ PROGRAM arapd-train
+                REQUIRES data_human_points_2048 CLEAN "${work}/train-implicit-paper"
+                ARGS --config "${PROJECT_SOURCE_DIR}/configs/implicit-paper.toml"
+                     --data "${work}/human-points-2048" --out "${work}/train-implicit-paper"
+                     --set autoencoder.epochs=1 --set diffusion.epochs=1
+                     --set implicit.surface_points=64 --set implicit.far_samples=16
+                REGEX "stage I autoencoder: done, 1 epoch .*stage I done")
+arapd_data_test(implicit_too_few_points PREFIX train_ PROGRAM arapd-train
+                REQUIRES data_human_points
+                ARGS --config "${PROJECT_SOURCE_DIR}/configs/implicit-demo.toml"
+                     --data "${work}/human-points" --out "${work}/train-bad"
+                EXPECT 2 REGEX "clouds of 256 points, fewer than the config's implicit.encoder_points \\(1024\\)"
+                ABSENT "${work}/train-bad")
 arapd_data_test(eval_implicit PREFIX train_ PROGRAM arapd-eval REQUIRES train_implicit
                 ARGS --run "${work}/train-implicit" --samples 3 --reference 4
                      --json "${work}/eval-implicit.json"
