@@ -16,6 +16,7 @@
 #include <torch/torch.h>
 
 #include "bench.h"
+#include "geometry/core/simd_level.h"
 #include "learn/implicit/implicit_decoder.h"
 #include "learn/implicit/implicit_mesh.h"
 
@@ -56,33 +57,64 @@ void bench_implicit(Bench& bench) {
           },
           3);
       bench.add("implicit_decode", std::string(size.name) + " threads=" + std::to_string(threads),
-                t, double(points), "points/s", 0.0, "g(x, z) under NoGrad, batches of 65536");
+                t, double(points), "points/s", 0.0,
+                "LibTorch forward under NoGrad, batches of 65536");
 
-      learn::ImplicitMeshOptions mesh_options;  // 17 coarse, 3 halvings: 129^3
-      learn::ImplicitMesh mesh;
-      const double t_mesh = bench.time(
-          [&] { mesh = learn::mesh_implicit(decoder, z, bench.backend(), mesh_options); }, 1);
-      double worst = 0;
-      if (!mesh.empty) {
+      // The fused CPU forward (learn/implicit/implicit_decoder_kernels.h) on the same points; its
+      // error column: the largest difference from LibTorch's values.
+      const learn::PackedDecoder packed = decoder->pack(z);
+      const torch::Tensor xd = x.squeeze(0).to(torch::kDouble).contiguous();
+      std::vector<float> fused(static_cast<std::size_t>(points));
+      const double t_fused = bench.time(
+          [&] {
+            learn::implicit_decoder_forward(packed, xd.data_ptr<double>(), points, 3, fused.data());
+          },
+          3);
+      double fused_error = 0;
+      {
         torch::NoGradGuard no_grad;
-        const torch::Tensor v =
-            torch::from_blob(mesh.mesh.V.data(), {mesh.mesh.V.rows(), 3}, torch::kDouble)
-                .to(torch::kFloat)
-                .unsqueeze(0);
-        worst = decoder->forward(v, z.unsqueeze(0)).abs().max().item<double>();
+        const torch::Tensor ref = decoder->forward(x, z.unsqueeze(0)).squeeze(0);
+        fused_error = (torch::from_blob(fused.data(), {points}, torch::kFloat) - ref)
+                          .abs()
+                          .max()
+                          .item<double>();
       }
-      char note[200];
-      std::snprintf(note, sizeof note,
-                    "%lld of %lld grid samples evaluated (%.1f%%), %lld faces, %d component(s), "
-                    "genus %d; grid %.3f s, marching cubes %.3f s on %s",
-                    (long long)mesh.evaluations, (long long)mesh.dense_samples,
-                    100.0 * double(mesh.evaluations) / double(mesh.dense_samples),
-                    (long long)mesh.mesh.F.rows(), mesh.components,
-                    mesh.genus.empty() ? -1 : mesh.genus[0], mesh.grid_seconds,
-                    mesh.marching_seconds, bench.backend_name().c_str());
-      bench.add("implicit_mesh",
-                std::string(size.name) + " 129^3 threads=" + std::to_string(threads), t_mesh, 1.0,
-                "meshes/s", worst, note);
+      bench.add("implicit_decode",
+                std::string(size.name) + " fused threads=" + std::to_string(threads), t_fused,
+                double(points), "points/s", fused_error,
+                std::string("fused CPU forward, ISA path ") +
+                    geometry::simd_level_name(geometry::best_simd_level()) +
+                    "; error: max |fused - LibTorch|");
+
+      for (const bool use_fused : {true, false}) {
+        learn::ImplicitMeshOptions mesh_options;  // 17 coarse, 3 halvings: 129^3
+        mesh_options.fused = use_fused;
+        learn::ImplicitMesh mesh;
+        const double t_mesh = bench.time(
+            [&] { mesh = learn::mesh_implicit(decoder, z, bench.backend(), mesh_options); }, 1);
+        double worst = 0;
+        if (!mesh.empty) {
+          torch::NoGradGuard no_grad;
+          const torch::Tensor v =
+              torch::from_blob(mesh.mesh.V.data(), {mesh.mesh.V.rows(), 3}, torch::kDouble)
+                  .to(torch::kFloat)
+                  .unsqueeze(0);
+          worst = decoder->forward(v, z.unsqueeze(0)).abs().max().item<double>();
+        }
+        char note[200];
+        std::snprintf(note, sizeof note,
+                      "%lld of %lld grid samples evaluated (%.1f%%), %lld faces, %d component(s), "
+                      "genus %d; grid %.3f s, marching cubes %.3f s on %s",
+                      (long long)mesh.evaluations, (long long)mesh.dense_samples,
+                      100.0 * double(mesh.evaluations) / double(mesh.dense_samples),
+                      (long long)mesh.mesh.F.rows(), mesh.components,
+                      mesh.genus.empty() ? -1 : mesh.genus[0], mesh.grid_seconds,
+                      mesh.marching_seconds, bench.backend_name().c_str());
+        bench.add("implicit_mesh",
+                  std::string(size.name) + (use_fused ? " fused" : " LibTorch") +
+                      " 129^3 threads=" + std::to_string(threads),
+                  t_mesh, 1.0, "meshes/s", worst, note);
+      }
     }
   }
   torch::set_num_threads(restore_threads);

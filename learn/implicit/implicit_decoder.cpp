@@ -55,6 +55,53 @@ torch::Tensor ImplicitDecoderImpl::forward(const torch::Tensor& x, const torch::
   return out_->forward(h).squeeze(2);
 }
 
+PackedDecoder ImplicitDecoderImpl::pack(const torch::Tensor& z) const {
+  torch::NoGradGuard no_grad;
+  const auto as_double = [](const torch::Tensor& t) {
+    return t.detach().to(torch::kCPU, torch::kDouble).contiguous();
+  };
+  const auto to_vector = [](const torch::Tensor& t) {
+    const torch::Tensor f = t.to(torch::kFloat).contiguous();
+    return std::vector<float>(f.data_ptr<float>(), f.data_ptr<float>() + f.numel());
+  };
+  const torch::Tensor code = as_double(z).reshape({-1});
+  TORCH_CHECK(code.numel() == options_.latent_dim, "ImplicitDecoder::pack: z has ", code.numel(),
+              " entries, latent_dim is ", options_.latent_dim);
+  const torch::Tensor centre = as_double(centre_);
+  const int w = options_.width;
+  PackedDecoder p;
+  p.width = w;
+  p.layers = options_.layers;
+  p.skip = options_.skip;
+  p.weight.resize(std::size_t(options_.layers));
+  p.bias.resize(std::size_t(options_.layers));
+  const double root2 = std::sqrt(2.0);
+  for (int l = 0; l < options_.layers; ++l) {
+    const torch::Tensor W = as_double(hidden_[std::size_t(l)]->weight);
+    const torch::Tensor b = as_double(hidden_[std::size_t(l)]->bias);
+    if (l == 0) {
+      // pre = W_x (x - c) + W_z z + b.
+      const torch::Tensor Wx = W.narrow(1, 0, 3);
+      p.first_x = to_vector(Wx);
+      p.first_bias =
+          to_vector(b + W.narrow(1, 3, options_.latent_dim).matmul(code) - Wx.matmul(centre));
+    } else if (options_.skip > 0 && l == options_.skip) {
+      // pre = W [h, x - c, z] / sqrt(2) + b.
+      const torch::Tensor Wx = W.narrow(1, w, 3) / root2;
+      p.weight[std::size_t(l)] = to_vector(W.narrow(1, 0, w) / root2);
+      p.skip_x = to_vector(Wx);
+      p.bias[std::size_t(l)] = to_vector(
+          b + W.narrow(1, w + 3, options_.latent_dim).matmul(code) / root2 - Wx.matmul(centre));
+    } else {
+      p.weight[std::size_t(l)] = to_vector(W);
+      p.bias[std::size_t(l)] = to_vector(b);
+    }
+  }
+  p.out_weight = to_vector(as_double(out_->weight).reshape({-1}));
+  p.out_bias = static_cast<float>(as_double(out_->bias).item<double>());
+  return p;
+}
+
 torch::Tensor spatial_gradient(const torch::Tensor& g, const torch::Tensor& x) {
   return torch::autograd::grad({g}, {x}, {torch::ones_like(g)}, /*retain_graph=*/true,
                                /*create_graph=*/true)[0];

@@ -18,6 +18,8 @@
 
 #include <torch/torch.h>
 
+#include "learn/implicit/implicit_decoder_kernels.h"
+
 namespace arapd::learn {
 
 struct ImplicitDecoderOptions {
@@ -35,6 +37,9 @@ class ImplicitDecoderImpl : public torch::nn::Module {
   // x (B, Q, 3) query points, z (B, d) codes -> g (B, Q).
   torch::Tensor forward(const torch::Tensor& x, const torch::Tensor& z);
   const ImplicitDecoderOptions& options() const { return options_; }
+  // The weights for the fused CPU forward of g(., z) (learn/implicit/implicit_decoder_kernels.h)
+  // with the code z (d) folded into the first and the skip layer's biases.
+  PackedDecoder pack(const torch::Tensor& z) const;
 
  private:
   ImplicitDecoderOptions options_;

@@ -19,8 +19,16 @@ ImplicitMesh mesh_implicit(ImplicitDecoder& decoder, const torch::Tensor& z, gpu
     ~EvalMode() { d->train(was_training); }
   } mode{decoder, decoder->is_training()};
   decoder->eval();
+  // On the CPU, the fused forward with the code folded in (learn/implicit/
+  // implicit_decoder_kernels.h); elsewhere LibTorch's.
+  const bool fused = device.is_cpu() && options.fused;
+  const PackedDecoder packed = fused ? decoder->pack(z) : PackedDecoder{};
   const geometry::GridFunction f = [&](const Eigen::Ref<const geometry::MatrixX3d>& p,
                                        Eigen::Ref<Eigen::VectorXf> values) {
+    if (fused) {
+      implicit_decoder_forward(packed, p.data(), p.rows(), p.outerStride(), values.data());
+      return;
+    }
     torch::NoGradGuard no_grad;
     // MatrixX3d is row-major: (P, 3) with the Ref's outer stride.
     const torch::Tensor x = torch::from_blob(const_cast<double*>(p.data()), {p.rows(), 3},

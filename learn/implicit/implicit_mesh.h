@@ -27,6 +27,9 @@ struct ImplicitMeshOptions {
     g.levels = 3;
     return g;
   }();
+  // CPU decoders: evaluate with the fused forward (implicit_decoder_kernels.h; agrees with
+  // LibTorch's to ~1e-6 relative) rather than LibTorch's layers.
+  bool fused = true;
 };
 
 struct ImplicitMesh {
