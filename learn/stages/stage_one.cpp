@@ -33,6 +33,23 @@ void set_sigma_data(EDMPrecond& net, double sigma_data) {
     if (item.key() == "sigma_data") item.value().fill_(sigma_data);
 }
 
+// The rest of a fresh state, after its shape model (`shape_parameters`, drawn from the seed
+// already): the denoiser and its EMA (weights continue the same torch seed), both optimizers,
+// the run's generator and empty codes.
+void add_latent_model(RunState& state, std::vector<torch::Tensor> shape_parameters) {
+  const Config& config = state.config;
+  state.denoiser = make_denoiser(config, 0.5, state.device);
+  state.denoiser_ema = make_denoiser(config, 0.5, state.device);
+  copy_weights(state.denoiser_ema, state.denoiser);
+  state.autoencoder_optimizer = make_adam(std::move(shape_parameters), config.autoencoder.lr,
+                                          config.autoencoder.weight_decay);
+  state.denoiser_optimizer = make_adam(state.denoiser->parameters(), config.diffusion.lr, 0.0);
+  state.generator = at::make_generator<at::CPUGeneratorImpl>(config.run.seed);
+  const int d = config.autoencoder.latent_dim;
+  state.codes = torch::zeros({0, d});
+  state.latent_mean = torch::zeros({d});
+}
+
 }  // namespace
 
 void copy_weights(EDMPrecond& to, EDMPrecond& from) {
@@ -79,16 +96,7 @@ RunState make_stage_one(const Config& config, const geometry::TriMesh& template_
   torch::manual_seed(config.run.seed);
   auto [mean, std] = vertex_statistics(training_shapes.to(torch::kCPU));
   state.autoencoder = MeshAutoencoder(used.autoencoder, state.hierarchy, mean, std, device);
-  state.denoiser = make_denoiser(config, 0.5, device);
-  state.denoiser_ema = make_denoiser(config, 0.5, device);
-  copy_weights(state.denoiser_ema, state.denoiser);
-  state.autoencoder_optimizer = make_adam(state.autoencoder->parameters(), config.autoencoder.lr,
-                                          config.autoencoder.weight_decay);
-  state.denoiser_optimizer = make_adam(state.denoiser->parameters(), config.diffusion.lr, 0.0);
-  state.generator = at::make_generator<at::CPUGeneratorImpl>(config.run.seed);
-  const int d = config.autoencoder.latent_dim;
-  state.codes = torch::zeros({0, d});
-  state.latent_mean = torch::zeros({d});
+  add_latent_model(state, state.autoencoder->parameters());
   return state;
 }
 
@@ -103,16 +111,7 @@ RunState make_stage_one_implicit(const Config& config, const torch::Tensor& trai
   auto [lo, hi] = padded_box(training_points, config.implicit.box_padding);
   state.implicit = ImplicitAutoencoder(config, lo, hi);
   state.implicit->to(device);
-  state.denoiser = make_denoiser(config, 0.5, device);
-  state.denoiser_ema = make_denoiser(config, 0.5, device);
-  copy_weights(state.denoiser_ema, state.denoiser);
-  state.autoencoder_optimizer = make_adam(state.implicit->parameters(), config.autoencoder.lr,
-                                          config.autoencoder.weight_decay);
-  state.denoiser_optimizer = make_adam(state.denoiser->parameters(), config.diffusion.lr, 0.0);
-  state.generator = at::make_generator<at::CPUGeneratorImpl>(config.run.seed);
-  const int d = config.autoencoder.latent_dim;
-  state.codes = torch::zeros({0, d});
-  state.latent_mean = torch::zeros({d});
+  add_latent_model(state, state.implicit->parameters());
   return state;
 }
 

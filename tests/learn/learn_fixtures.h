@@ -6,8 +6,11 @@
 #include <gtest/gtest.h>
 
 #include <filesystem>
+#include <fstream>
 #include <string>
 #include <vector>
+
+#include <nlohmann/json.hpp>
 
 #include <torch/torch.h>
 
@@ -64,6 +67,14 @@ inline bool same_tensors(const std::vector<torch::Tensor>& p, const std::vector<
   for (std::size_t i = 0; i < p.size(); ++i)
     if (!torch::equal(p[i], q[i])) return false;
   return true;
+}
+
+// RUN/log.jsonl, one object per line.
+inline std::vector<nlohmann::json> read_log(const std::filesystem::path& run) {
+  std::ifstream in(run / "log.jsonl");
+  std::vector<nlohmann::json> rows;
+  for (std::string line; std::getline(in, line);) rows.push_back(nlohmann::json::parse(line));
+  return rows;
 }
 
 // A fresh folder under the test temp dir named after the running test.

@@ -58,12 +58,7 @@ TrainOptions implicit_options(const fs::path& run, std::ostream& out) {
   return options;
 }
 
-std::vector<nlohmann::json> read_log(const fs::path& run) {
-  std::ifstream in(run / "log.jsonl");
-  std::vector<nlohmann::json> rows;
-  for (std::string line; std::getline(in, line);) rows.push_back(nlohmann::json::parse(line));
-  return rows;
-}
+using testing::read_log;
 
 TEST(TrainImplicit, StageOneTrainsResumesAndMeshesSamples) {
   std::ostringstream out;

@@ -39,12 +39,7 @@ void expect_same_checkpoints(const fs::path& a, const fs::path& b) {
   EXPECT_TRUE(torch::equal(x.generator.get_state(), y.generator.get_state()));
 }
 
-std::vector<nlohmann::json> read_log(const fs::path& run) {
-  std::ifstream in(run / "log.jsonl");
-  std::vector<nlohmann::json> rows;
-  for (std::string line; std::getline(in, line);) rows.push_back(nlohmann::json::parse(line));
-  return rows;
-}
+using testing::read_log;
 
 // Resume equals uninterrupted: a run killed in the autoencoder phase and one killed in the
 // diffusion phase both end with the weights, codes and RNG state of an uninterrupted run.
