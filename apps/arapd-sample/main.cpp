@@ -103,6 +103,15 @@ void write_shapes(const fs::path& dir, const std::string& stem,
                                 {format == "ply"});
 }
 
+// The sampled codes (count by d) as DIR/codes.npy, float32.
+void write_codes(const fs::path& dir, const Eigen::MatrixXd& codes) {
+  const Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> rows =
+      codes.cast<float>();
+  arapd::geometry::write_npy(
+      (dir / "codes.npy").string(),
+      arapd::geometry::make_npy_array<float>({rows.rows(), rows.cols()}, rows.data()));
+}
+
 // Implicit runs (issue 18): a shape is a point cloud, by index into the run's points dataset
 // (or --data) or a .ply point file in the collection's units and frame.
 MatrixX3d load_cloud(const std::string& which, const arapd::geometry::ShapeCollection* data) {
@@ -152,10 +161,8 @@ void run_implicit(const Args& args, arapd::learn::TrainedModel& model,
                   nlohmann::json& summary) {
   const std::unique_ptr<arapd::gpu::Backend> backend = arapd::gpu::make_backend(args.gpu_backend);
   auto genus0 = [](const std::vector<arapd::learn::TrainedModel::Surface>& surfaces) {
-    int count = 0;
-    for (const auto& s : surfaces)
-      count += s.components == 1 && s.closed && s.genus.size() == 1 && s.genus[0] == 0;
-    return count;
+    return std::count_if(surfaces.begin(), surfaces.end(),
+                         [](const auto& s) { return s.is_sphere_like(); });
   };
   if (!args.interpolate.empty()) {
     const Eigen::MatrixXd ends = model.encode_points(
@@ -204,11 +211,7 @@ void run_implicit(const Args& args, arapd::learn::TrainedModel& model,
     const Eigen::MatrixXd codes = model.sample_codes(args.n, args.seed, args.sampler_steps);
     const auto surfaces = model.decode_surfaces(codes, *backend);
     summary["surfaces"] = write_surfaces(dir, "sample", surfaces, args.format);
-    const Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> rows =
-        codes.cast<float>();
-    arapd::geometry::write_npy(
-        (dir / "codes.npy").string(),
-        arapd::geometry::make_npy_array<float>({rows.rows(), rows.cols()}, rows.data()));
+    write_codes(dir, codes);
     summary["mode"] = "random";
     summary["count"] = args.n;
     summary["seed"] = args.seed;
@@ -274,11 +277,7 @@ int run(const Args& args) {
     } else {
       const Eigen::MatrixXd codes = model.sample_codes(args.n, args.seed, args.sampler_steps);
       write_shapes(temporary, "sample", model.decode(codes), tmpl, args.format);
-      const Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> rows =
-          codes.cast<float>();
-      arapd::geometry::write_npy(
-          (temporary / "codes.npy").string(),
-          arapd::geometry::make_npy_array<float>({rows.rows(), rows.cols()}, rows.data()));
+      write_codes(temporary, codes);
       summary["mode"] = "random";
       summary["count"] = args.n;
       summary["seed"] = args.seed;

@@ -124,16 +124,22 @@ void compute_upsampling(const TriMesh& input, Decimation& out) {
   out.up_weights.resize(n_in, 3);
   std::vector<Index> output_of(static_cast<std::size_t>(n_in), -1);
   for (Index k = 0; k < static_cast<Index>(out.kept.size()); ++k) output_of[out.kept[k]] = k;
-  const std::vector<ClosestPoint> closest = closest_points_on_mesh(out.mesh, input.V);
+  // Only the removed vertices are searched.
+  std::vector<Index> removed;
   for (Index i = 0; i < n_in; ++i) {
     if (output_of[i] >= 0) {
       out.up_vertices.row(i).setConstant(output_of[i]);
       out.up_weights.row(i) << 1.0, 0.0, 0.0;
-      continue;
+    } else {
+      removed.push_back(i);
     }
-    const ClosestPoint& c = closest[static_cast<std::size_t>(i)];
-    out.up_vertices.row(i) = out.mesh.F.row(c.face);
-    out.up_weights.row(i) = c.barycentric.transpose();
+  }
+  MatrixX3d queries(static_cast<Index>(removed.size()), 3);
+  for (std::size_t k = 0; k < removed.size(); ++k) queries.row(Index(k)) = input.V.row(removed[k]);
+  const std::vector<ClosestPoint> closest = closest_points_on_mesh(out.mesh, queries);
+  for (std::size_t k = 0; k < removed.size(); ++k) {
+    out.up_vertices.row(removed[k]) = out.mesh.F.row(closest[k].face);
+    out.up_weights.row(removed[k]) = closest[k].barycentric.transpose();
   }
 }
 

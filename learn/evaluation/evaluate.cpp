@@ -275,23 +275,30 @@ Metric draw_reference(const EvaluateOptions& options, const EvaluatedRun& run, E
   return m;
 }
 
+// d_W train: generated shapes against the run's training shapes (its cost and OT times start
+// ev's); the result's `closest` are d_n's and e_t's nearest training shapes.
+WassersteinResult measure_d_w_train(EvaluatedRun& run, const geometry::ShapeStack& generated,
+                                    Evaluation& ev) {
+  const auto phase = Clock::now();
+  WassersteinResult w = wasserstein_distance(*run.backend, generated.view(), run.training.view());
+  ev.d_w_train = available(w.distance, generated.num_shapes, seconds_since(phase));
+  ev.cost_matrix_seconds = w.cost_seconds;
+  ev.ot_seconds = w.ot_seconds;
+  return w;
+}
+
 // d_W against a fresh reference set and against the training shapes, and d_n against the
 // closest training shapes (by Chamfer) of the latter's cost matrix; returns those closest shapes
 // (indices into run.training), which e_t starts from.
 std::vector<Index> measure_distribution(const EvaluateOptions& options, EvaluatedRun& run,
                                         const geometry::ShapeStack& generated, Evaluation& ev) {
   const KernelThreads threads(options.threads);
-  auto phase = Clock::now();
-  const WassersteinResult w =
-      wasserstein_distance(*run.backend, generated.view(), run.training.view());
-  ev.d_w_train = available(w.distance, ev.samples, seconds_since(phase));
-  ev.cost_matrix_seconds = w.cost_seconds;
-  ev.ot_seconds = w.ot_seconds;
+  const WassersteinResult w = measure_d_w_train(run, generated, ev);
   say(options, "d_W train: " + std::to_string(ev.samples) + " x " +
                    std::to_string(ev.train_shapes) + " Chamfer costs in " +
                    fixed(w.cost_seconds, 2) + " s, exact OT in " + fixed(w.ot_seconds, 2) + " s");
 
-  phase = Clock::now();
+  auto phase = Clock::now();
   geometry::ShapeStack reference;
   ev.d_w = draw_reference(options, run, ev, reference);
   if (ev.d_w.available) {
@@ -504,9 +511,7 @@ void measure_implicit_reconstruction(const EvaluateOptions& options, EvaluatedRu
   double sum = 0.0, worst = 0.0;
   std::int64_t meshed = 0;
   for (std::size_t t = 0; t < test.size(); ++t) {
-    const auto& g = surfaces[t].genus;
-    ev.genus0_reconstructions +=
-        surfaces[t].components == 1 && surfaces[t].closed && g.size() == 1 && g[0] == 0;
+    ev.genus0_reconstructions += surfaces[t].is_sphere_like();
     if (surfaces[t].mesh.F.rows() == 0) continue;
     double shape_sum = 0.0;
     for (const auto& c : geometry::closest_points_on_mesh(surfaces[t].mesh, test[t])) {
@@ -548,14 +553,9 @@ MeshedSamples measure_implicit_distribution(const EvaluateOptions& options, Eval
     ev.d_w = ev.d_w_train = ev.d_n = unavailable("every generated surface is empty");
     return out;
   }
-  auto phase = Clock::now();
-  const WassersteinResult w =
-      wasserstein_distance(*run.backend, generated.view(), run.training.view());
-  ev.d_w_train = available(w.distance, generated.num_shapes, seconds_since(phase));
-  ev.cost_matrix_seconds = w.cost_seconds;
-  ev.ot_seconds = w.ot_seconds;
+  const WassersteinResult w = measure_d_w_train(run, generated, ev);
   out.closest = w.closest;
-  phase = Clock::now();
+  auto phase = Clock::now();
   ev.d_n_per_shape =
       nearest_shape_hausdorff(*run.backend, generated.view(), run.training.view(), w.closest);
   ev.d_n = available(mean(ev.d_n_per_shape), generated.num_shapes, seconds_since(phase));
@@ -654,9 +654,7 @@ void evaluate_implicit(const EvaluateOptions& options, EvaluatedRun& run, Evalua
   for (Eigen::Index begin = 0; begin < codes.rows(); begin += 16) {
     const Eigen::Index rows = std::min<Eigen::Index>(16, codes.rows() - begin);
     for (auto& s : run.model.decode_surfaces(codes.middleRows(begin, rows), *run.backend)) {
-      const bool sphere_like =
-          s.components == 1 && s.closed && s.genus.size() == 1 && s.genus[0] == 0;
-      ev.genus0_surfaces += sphere_like;
+      ev.genus0_surfaces += s.is_sphere_like();
       ev.empty_surfaces += s.mesh.F.rows() == 0;
       ev.decoder_evaluations += s.evaluations;
       meshes.push_back(std::move(s.mesh));

@@ -94,6 +94,10 @@ class TrainedModel {
     std::int64_t evaluations = 0;  // decoder evaluations spent, and the dense grid's count
     std::int64_t dense_samples = 0;
     double seconds = 0.0;
+    // One closed component of genus 0 (ImplicitMesh::is_sphere_like).
+    bool is_sphere_like() const {
+      return components == 1 && closed && genus.size() == 1 && genus[0] == 0;
+    }
   };
   std::vector<Surface> decode_surfaces(const Eigen::MatrixXd& codes, gpu::Backend& backend);
   // Implicit runs: g(., z) of one code (d) as a function of points, values and gradients in x
