@@ -25,6 +25,11 @@ add_executable(arapd-sample arapd-sample/main.cpp)
 arapd_target_defaults(arapd-sample)
 target_link_libraries(arapd-sample PRIVATE arapd::learn CLI11::CLI11)
 
+# arapd-complete: completions of partial scans by a run's conditional model.
+add_executable(arapd-complete arapd-complete/main.cpp)
+arapd_target_defaults(arapd-complete)
+target_link_libraries(arapd-complete PRIVATE arapd::learn CLI11::CLI11 nlohmann_json::nlohmann_json)
+
 # arapd-eval: the paper's Table 1 metrics of trained runs (learn/evaluation/evaluate.h).
 add_executable(arapd-eval arapd-eval/main.cpp)
 arapd_target_defaults(arapd-eval)

@@ -11,15 +11,19 @@
 #      reconstructs a test shape with its per-vertex error;
 #   4. arapd-eval measures the run: e_r on the test shapes, e_t, d_W, d_n and the r_deform
 #      correlation on 200 generated shapes (the paper's Table 1 metrics; table + JSON);
-#   5. arapd-demo runs every geometry kernel on a shape and two deformations of it;
-#   6. arapd-report writes an HTML report of all of it (3-D galleries, training curves, the
+#   5. arapd-train --stage conditional trains a conditional model on the run's fixed decoder
+#      (partial views of the training shapes as conditions; paper section "Conditional
+#      Generation"), and arapd-complete completes a held-out partial view of a test shape;
+#   6. arapd-demo runs every geometry kernel on a shape and two deformations of it;
+#   7. arapd-report writes an HTML report of all of it (3-D galleries, training curves, the
 #      eval table; docs/report.md), with PNG renders when Chromium is installed.
 # Then it prints where the results are and the path of the report's index.html.
 set -euo pipefail
 root=$(cd "$(dirname "$0")/.." && pwd)
 out="${1:-$root/out/demo}"
 "$root/scripts/install-deps.sh"
-"$root/scripts/build.sh" arapd-demo arapd-data arapd-train arapd-sample arapd-eval arapd-report
+"$root/scripts/build.sh" arapd-demo arapd-data arapd-train arapd-sample arapd-eval arapd-complete \
+  arapd-report
 bin="${ARAPD_BUILD_DIR:-$root/build}/apps"
 mkdir -p "$out"
 for family in human animal; do
@@ -44,6 +48,15 @@ test_shape=$(python3 -c "import json,sys;print(json.load(open(sys.argv[1]))['tes
 "$bin/arapd-sample" --run "$run" --interpolate 0 50 --steps 6 --out "$out/interpolation" --overwrite
 "$bin/arapd-sample" --run "$run" --reconstruct "$test_shape" --out "$out/reconstruction" --overwrite
 "$bin/arapd-eval" --run "$run" --samples 200 --et-samples 50 --seed 1 --json "$out/eval.json"
+if [[ -f "$run/conditional/final.pt" ]]; then
+  echo "demo: $run/conditional has finished; keeping it"
+elif [[ -f "$run/conditional/last.pt" ]]; then
+  "$bin/arapd-train" --stage conditional --run "$run" --resume
+else
+  rm -rf "$run/conditional"
+  "$bin/arapd-train" --stage conditional --run "$run"
+fi
+"$bin/arapd-complete" --run "$run" --reconstruct-test --shapes 1 --n 8 --seed 1 --out "$out/completion" --overwrite
 "$bin/arapd-demo" --out "$out/kernels"
 png=()
 if command -v chromium >/dev/null 2>&1; then png=(--png); fi
@@ -59,6 +72,7 @@ echo "  samples/                      8 random shapes (sample_XXX.ply) and their
 echo "  interpolation/                6 shapes from training shape 0 to 50 through latent space"
 echo "  reconstruction/               test shape $test_shape, its reconstruction and vertex_error.npy"
 echo "  eval.json                     arapd-eval's metrics (the table above), per-shape values"
+echo "  completion/                   8 completions of a held-out partial view of test shape $test_shape (scan.ply, ground_truth.ply, completion_XXX.ply, scan_distance.npy, summary.json)"
 echo "  kernels/                      arapd-demo meshes and summary.json"
 echo "  report/                       the HTML report (open index.html from disk; png/ holds renders when Chromium is installed)"
 echo

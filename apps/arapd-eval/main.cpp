@@ -18,8 +18,11 @@
 #include "apps/exit_codes.h"
 #include "apps/number_checks.h"
 
+#include "geometry/collection/shape_collection.h"
 #include "geometry/core/error.h"
 #include "geometry/core/file_util.h"
+#include "learn/conditional/conditional_model.h"
+#include "learn/evaluation/completion_eval.h"
 #include "learn/evaluation/evaluate.h"
 #include "learn/evaluation/report.h"
 #include "learn/stages/model.h"
@@ -30,6 +33,8 @@ using arapd::geometry::InputError;
 
 struct Args {
   arapd::learn::EvaluateOptions options;
+  bool conditional = false;
+  arapd::learn::CompletionEvalOptions completion;
   std::vector<std::string> compare;
   std::string json;
 };
@@ -40,6 +45,10 @@ void check_before_work(const Args& args) {
   arapd::learn::TrainedModel::check_run(args.options.run_dir, args.options.checkpoint);
   for (const std::string& other : args.compare)
     arapd::learn::TrainedModel::check_run(other, args.options.checkpoint);
+  if (args.conditional) {
+    arapd::learn::ConditionalModel::check_run(args.options.run_dir);
+    for (const std::string& other : args.compare) arapd::learn::ConditionalModel::check_run(other);
+  }
   const std::string& data = args.options.data_dir;
   if (!data.empty() && !fs::is_regular_file(fs::path(data) / "manifest.json"))
     throw InputError("--data '" + data + "': not a dataset folder (no manifest.json)");
@@ -56,8 +65,35 @@ void check_before_work(const Args& args) {
   }
 }
 
+// --conditional: completions of the test shapes' held-out partial views, one row per run.
+int run_conditional(Args& args) {
+  std::vector<arapd::learn::CompletionEval> evaluations;
+  args.completion.seed = args.options.seed;
+  args.completion.sampler_steps = args.options.sampler_steps;
+  std::vector<std::string> runs = {args.options.run_dir};
+  runs.insert(runs.end(), args.compare.begin(), args.compare.end());
+  for (const std::string& run_dir : runs) {
+    arapd::learn::ConditionalModel model =
+        arapd::learn::ConditionalModel::load(run_dir, args.options.gpu_backend);
+    const std::string data_dir =
+        !args.options.data_dir.empty() ? args.options.data_dir : model.base().data_dir();
+    std::cerr << "completing test views of " << data_dir << " with " << model.checkpoint_path()
+              << "\n";
+    evaluations.push_back(arapd::learn::evaluate_completions(
+        model, run_dir, arapd::geometry::read_shape_collection(data_dir), args.completion));
+  }
+  std::cout << arapd::learn::format_completion_table(evaluations);
+  if (!args.json.empty()) {
+    arapd::geometry::write_file_atomically(
+        args.json, arapd::learn::completion_json(evaluations, args.completion));
+    std::cout << "wrote " << args.json << "\n";
+  }
+  return 0;
+}
+
 int run(Args& args) {
   check_before_work(args);
+  if (args.conditional) return run_conditional(args);
   args.options.progress = &std::cerr;
   std::vector<arapd::learn::Evaluation> evaluations;
   evaluations.push_back(arapd::learn::evaluate(args.options));
@@ -147,6 +183,20 @@ int main(int argc, char** argv) {
                                   "cpu | vulkan | cuda | auto (kernels and networks)");
   app.add_option("--compare", args.compare, "other runs evaluated the same way, one row each");
   app.add_option("--json", args.json, "write every number as JSON to this file");
+  app.add_flag("--conditional", args.conditional,
+               "completion errors of the run's conditional model on held-out partial views of "
+               "the test shapes instead of Table 1 (mean-of-n and best-of-n vertex error, "
+               "diversity, scan-to-completion distance; docs/evaluation.md \"Completion\")");
+  app.add_option("--n", args.completion.n, "--conditional: completions per view")
+      ->check(arapd::apps::kPositive)
+      ->capture_default_str();
+  app.add_option("--shapes", args.completion.shapes,
+                 "--conditional: the first K test shapes (0: all)")
+      ->check(arapd::apps::kNonNegative)
+      ->capture_default_str();
+  app.add_option("--views", args.completion.views, "--conditional: held-out views per test shape")
+      ->check(arapd::apps::kPositive)
+      ->capture_default_str();
   try {
     app.parse(argc, argv);
     if (et_lambda == "balanced") {

@@ -1,5 +1,5 @@
 // arapd-train: train a run (DESIGN.md section 6; paper sections "Stage I: Pretraining",
-// "Stage II", "Stage III").
+// "Stage II", "Stage III", "Conditional Generation").
 // A thin layer over arapd::learn::train. Exit codes: 0 success, 2 bad input or usage (the
 // message names the file, field or option), 1 any other failure (a non-finite loss names the
 // step and the term). A killed run continues with --resume.
@@ -13,6 +13,7 @@
 
 #include "geometry/core/error.h"
 #include "learn/common/progress.h"
+#include "learn/conditional/train_conditional.h"
 #include "learn/stages/train.h"
 
 int main(int argc, char** argv) {
@@ -41,12 +42,18 @@ int main(int argc, char** argv) {
   app.add_option("--data", options.data_dir,
                  "dataset folder of kind mesh (arapd-data make/import); with --resume the run's "
                  "recorded folder is the default");
-  app.add_option("--out", options.run_dir, "run folder (new, or empty; with --resume: existing)")
-      ->required();
+  std::string run_dir;
+  app.add_option("--out", options.run_dir, "run folder (new, or empty; with --resume: existing)");
+  app.add_option("--run", run_dir,
+                 "with --stage conditional: the trained run whose decoder the conditional model "
+                 "uses (its model goes to RUN/conditional)");
   app.add_option("--stage", stage,
                  "I: Stage I only (the default for a new run); all: Stage I then the rounds of "
-                 "stages II/III (a finished Stage I run resumed with --stage all goes on)")
-      ->check(CLI::IsMember({"I", "all"}));
+                 "stages II/III (a finished Stage I run resumed with --stage all goes on); "
+                 "conditional: a conditional model for completing partial scans, on a trained "
+                 "run's fixed decoder (--run RUN; [conditional] of its config, --set "
+                 "conditional.field=value)")
+      ->check(CLI::IsMember({"I", "all", "conditional"}));
   app.add_option("--set", options.overrides,
                  "section.field=value over the config (repeatable), e.g. stages.rounds=2; the "
                  "run's config.toml records the result");
@@ -64,10 +71,40 @@ int main(int argc, char** argv) {
     const int code = app.exit(e);
     return code == 0 ? 0 : 2;
   }
+  options.terminal = !plain && l::stdout_is_terminal();
+  if (stage == "conditional") {
+    return arapd::apps::run_with_exit_codes("arapd-train: ", [&] {
+      if (run_dir.empty())
+        throw arapd::geometry::InputError(
+            "--stage conditional needs --run RUN (a trained run; the model goes to "
+            "RUN/conditional)");
+      if (!options.config_path.empty() || !options.data_dir.empty() || !options.variant.empty() ||
+          !options.run_dir.empty())
+        throw arapd::geometry::InputError(
+            "--stage conditional takes --run, --set conditional.*, --resume and --gpu-backend; "
+            "--config, --data, --out and --variant belong to the run's own training");
+      l::ConditionalTrainOptions c;
+      c.run_dir = run_dir;
+      c.overrides = options.overrides;
+      c.resume = options.resume;
+      c.gpu_backend = options.gpu_backend;
+      c.terminal = options.terminal;
+      l::train_conditional(c);
+      return 0;
+    });
+  }
+  if (!run_dir.empty()) {
+    std::cerr << "arapd-train: --run is for --stage conditional; a run's own training takes "
+                 "--out\n";
+    return 2;
+  }
+  if (options.run_dir.empty()) {
+    std::cerr << "arapd-train: --out is required\n";
+    return 2;
+  }
   options.stage = stage == "all" ? l::Stage::kAll
                   : stage == "I" ? l::Stage::kI
                                  : l::Stage::kDefault;
-  options.terminal = !plain && l::stdout_is_terminal();
   return arapd::apps::run_with_exit_codes("arapd-train: ", [&] {
     l::train(options);
     return 0;

@@ -22,59 +22,76 @@ constexpr double kCandidateFactor = 2.5;
 // Partial views: give up after this many rounds (never reached for a closed surface).
 constexpr int kMaxRounds = 64;
 
-// Samples of one shape. Without a partial view these are sample_surface(seed + k) as they come.
-// With one, the viewpoint direction is uniform on the sphere and a sample is kept when its
-// normal faces the viewpoint, n . (view - p) > 0: back-face culling, an approximation of
-// visibility that ignores occlusion (a hand in front of the torso does not hide it). Candidates
-// are drawn in rounds (each round a fresh seed) until `points` front-facing samples exist; the
-// first `points` of them are kept, so they stay independent and area-uniform on the visible side.
+// Samples of one shape: sample_surface(seed + k) as they come, or a partial view from a
+// direction drawn from the shape's seed; then the noise.
 PointSet sample_shape(const TriMesh& mesh, std::int64_t k, const PointCollectionOptions& o) {
-  SampleSurfaceOptions so;
-  so.normals = SampleNormals::kFace;
-  so.seed = o.seed + static_cast<std::uint64_t>(k);
+  const std::uint64_t seed = o.seed + static_cast<std::uint64_t>(k);
   PointSet out;
   if (!o.partial) {
+    SampleSurfaceOptions so;
+    so.normals = SampleNormals::kFace;
+    so.seed = seed;
     out = sample_surface(mesh, o.points, so);
   } else {
-    detail::FamilyRng view_rng(detail::mix_seed(so.seed, 101));
-    Eigen::Vector3d d(view_rng.normal(), view_rng.normal(), view_rng.normal());
-    while (d.norm() < 1e-12) d = Eigen::Vector3d(view_rng.normal(), view_rng.normal(), 1.0);
-    d.normalize();
-    const Eigen::Vector3d lo = mesh.V.colwise().minCoeff().transpose();
-    const Eigen::Vector3d hi = mesh.V.colwise().maxCoeff().transpose();
-    const Eigen::Vector3d view = 0.5 * (lo + hi) + kViewDistance * (hi - lo).norm() * d;
-    out.P.resize(o.points, 3);
-    out.N.resize(o.points, 3);
-    Index kept = 0;
-    for (int round = 0; kept < o.points; ++round) {
-      if (round == kMaxRounds) {
-        throw InputError("make_point_collection: shape " + std::to_string(k) +
-                         " shows too little surface towards its viewpoint for " +
-                         std::to_string(o.points) + " points");
-      }
-      const Index missing = o.points - kept;
-      const Index n = static_cast<Index>(std::ceil(kCandidateFactor * missing)) + 16;
-      if (round > 0) so.seed = detail::mix_seed(o.seed + static_cast<std::uint64_t>(k), round);
-      const PointSet c = sample_surface(mesh, n, so);
-      for (Index i = 0; i < n && kept < o.points; ++i) {
-        if (c.N.row(i).dot(view.transpose() - c.P.row(i)) > 0) {
-          out.P.row(kept) = c.P.row(i);
-          out.N.row(kept) = c.N.row(i);
-          ++kept;
-        }
-      }
-    }
+    out = sample_partial_view(mesh, random_view_direction(detail::mix_seed(seed, 101)), o.points,
+                              seed);
   }
-  if (o.noise > 0) {
-    detail::FamilyRng noise_rng(detail::mix_seed(o.seed + static_cast<std::uint64_t>(k), 202));
-    for (Index i = 0; i < out.P.rows(); ++i) {
-      for (int a = 0; a < 3; ++a) out.P(i, a) += o.noise * noise_rng.normal();
+  if (o.noise > 0) add_point_noise(out.P, o.noise, detail::mix_seed(seed, 202));
+  return out;
+}
+
+}  // namespace
+
+Eigen::Vector3d random_view_direction(std::uint64_t seed) {
+  detail::FamilyRng rng(seed);
+  Eigen::Vector3d d(rng.normal(), rng.normal(), rng.normal());
+  while (d.norm() < 1e-12) d = Eigen::Vector3d(rng.normal(), rng.normal(), 1.0);
+  return d.normalized();
+}
+
+PointSet sample_partial_view(const TriMesh& mesh, const Eigen::Vector3d& direction, Index points,
+                             std::uint64_t seed) {
+  if (points < 1)
+    throw InputError("sample_partial_view: points is " + std::to_string(points) +
+                     ", expected >= 1");
+  if (!(std::abs(direction.norm() - 1.0) < 1e-6))
+    throw InputError("sample_partial_view: the view direction is not a unit vector");
+  SampleSurfaceOptions so;
+  so.normals = SampleNormals::kFace;
+  so.seed = seed;
+  const Eigen::Vector3d lo = mesh.V.colwise().minCoeff().transpose();
+  const Eigen::Vector3d hi = mesh.V.colwise().maxCoeff().transpose();
+  const Eigen::Vector3d view = 0.5 * (lo + hi) + kViewDistance * (hi - lo).norm() * direction;
+  PointSet out;
+  out.P.resize(points, 3);
+  out.N.resize(points, 3);
+  Index kept = 0;
+  for (int round = 0; kept < points; ++round) {
+    if (round == kMaxRounds) {
+      throw InputError("the shape shows too little surface towards its viewpoint for " +
+                       std::to_string(points) + " points");
+    }
+    const Index missing = points - kept;
+    const Index n = static_cast<Index>(std::ceil(kCandidateFactor * missing)) + 16;
+    if (round > 0) so.seed = detail::mix_seed(seed, round);
+    const PointSet c = sample_surface(mesh, n, so);
+    for (Index i = 0; i < n && kept < points; ++i) {
+      if (c.N.row(i).dot(view.transpose() - c.P.row(i)) > 0) {
+        out.P.row(kept) = c.P.row(i);
+        out.N.row(kept) = c.N.row(i);
+        ++kept;
+      }
     }
   }
   return out;
 }
 
-}  // namespace
+void add_point_noise(MatrixX3d& points, double noise, std::uint64_t seed) {
+  detail::FamilyRng rng(seed);
+  for (Index i = 0; i < points.rows(); ++i) {
+    for (int a = 0; a < 3; ++a) points(i, a) += noise * rng.normal();
+  }
+}
 
 ShapeCollection make_point_collection(const ShapeCollection& meshes,
                                       const PointCollectionOptions& options) {

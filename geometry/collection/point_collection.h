@@ -22,6 +22,24 @@ struct PointCollectionOptions {
   bool partial = false;
 };
 
+// A view direction uniform on the unit sphere, a function of `seed` only.
+Eigen::Vector3d random_view_direction(std::uint64_t seed);
+
+// One partial view of a mesh (a simulated single-view scan, for the implicit path's partial
+// collections and for conditional generation): `points` area-uniform samples of the side of the
+// surface facing a viewpoint at 3 times the bounding-box diagonal from the box centre along the
+// unit `direction`, with the unit normals of their triangles. A sample is kept when its normal
+// faces the viewpoint, n . (view - p) > 0: back-face culling, which ignores occlusion (exact for
+// convex shapes only). Candidates are drawn in rounds (round 0 with `seed`, each later round
+// with a seed mixed from it) until `points` front-facing samples exist; the first `points` are
+// kept, so they stay independent and area-uniform on the visible side. Throws InputError when
+// the mesh shows too little surface towards the viewpoint.
+PointSet sample_partial_view(const TriMesh& mesh, const Eigen::Vector3d& direction, Index points,
+                             std::uint64_t seed);
+
+// Adds Gaussian noise of std `noise` (data units) to every coordinate of `points`, from `seed`.
+void add_point_noise(MatrixX3d& points, double noise, std::uint64_t seed);
+
 // Samples every shape of a mesh collection (kind mesh): area-uniform points with the unit
 // normals of their triangles (sample_surface, SampleNormals::kFace; without a partial view
 // shape k gets exactly sample_surface(shape k, points, seed + k)). The result has kind points,

@@ -520,6 +520,12 @@ void check_cross_fields(const Config& c, const std::string& source) {
                      " must be at least diffusion.s_tmin = " + format_double(dm.s_tmin));
   }
   check_implicit(c, source);
+  if (c.conditional.tokens > c.conditional.view_points) {
+    throw InputError(
+        source + ": conditional.tokens = " + std::to_string(c.conditional.tokens) +
+        " exceeds conditional.view_points = " + std::to_string(c.conditional.view_points) +
+        " (the tokens are centroids drawn from the view's points)");
+  }
 }
 
 const char* name(AutoencoderArchitecture a) {
@@ -593,6 +599,12 @@ auto fields(const ImplicitConfig& c) {
                   c.box_padding, c.grid_coarse, c.grid_levels);
 }
 
+auto fields(const ConditionalConfig& c) {
+  return std::tie(c.views, c.view_points, c.view_noise, c.tokens, c.radius, c.neighbours, c.width,
+                  c.epochs, c.rounds, c.round_epochs, c.latent_weighting, c.synthetic_factor,
+                  c.synthetic_weight);
+}
+
 // Applies one "section.field=value" override to the parsed tree. The value is read as TOML; a
 // bare word that is not TOML ("prior") is taken as a string.
 void apply_override(toml::table& root, const std::string& override_text) {
@@ -627,6 +639,22 @@ void apply_override(toml::table& root, const std::string& override_text) {
 
 }  // namespace
 
+void read_conditional(SectionReader& r, ConditionalConfig& c) {
+  r.integer("views", c.views, 1);
+  r.integer("view_points", c.view_points, 16);
+  r.real("view_noise", c.view_noise, non_negative());
+  r.integer("tokens", c.tokens, 1);
+  r.real("radius", c.radius, positive());
+  r.integer("neighbours", c.neighbours, 1);
+  r.integer("width", c.width, 2);
+  r.integer("epochs", c.epochs, 0);
+  r.integer("rounds", c.rounds, 0);
+  r.integer("round_epochs", c.round_epochs, 0);
+  r.boolean("latent_weighting", c.latent_weighting);
+  r.integer("synthetic_factor", c.synthetic_factor, 0);
+  r.real("synthetic_weight", c.synthetic_weight, non_negative());
+}
+
 Config parse_config(std::string_view toml_text, const std::string& source,
                     const std::vector<std::string>& overrides) {
   toml::table root;
@@ -641,8 +669,9 @@ Config parse_config(std::string_view toml_text, const std::string& source,
 
   for (const std::string& o : overrides) apply_override(root, o);
 
-  const std::vector<std::string> sections = {"run",         "autoencoder", "diffusion", "stages",
-                                             "regularizer", "scoring",     "implicit"};
+  const std::vector<std::string> sections = {"run",      "autoencoder", "diffusion",
+                                             "stages",   "regularizer", "scoring",
+                                             "implicit", "conditional"};
   for (const auto& [key, node] : root) {
     bool known = false;
     for (const std::string& s : sections) known = known || key.str() == s;
@@ -672,6 +701,7 @@ Config parse_config(std::string_view toml_text, const std::string& source,
   read_section("regularizer", read_regularizer, config.regularizer);
   read_section("scoring", read_scoring, config.scoring);
   read_section("implicit", read_implicit, config.implicit);
+  read_section("conditional", read_conditional, config.conditional);
 
   check_cross_fields(config, source);
   return config;
@@ -795,6 +825,21 @@ std::string to_toml(const Config& config) {
       << "box_padding = " << format_double(im.box_padding) << "\n"
       << "grid_coarse = " << im.grid_coarse << "\n"
       << "grid_levels = " << im.grid_levels << "\n";
+  const ConditionalConfig& cg = config.conditional;
+  out << "\n[conditional]\n"
+      << "views = " << cg.views << "\n"
+      << "view_points = " << cg.view_points << "\n"
+      << "view_noise = " << format_double(cg.view_noise) << "\n"
+      << "tokens = " << cg.tokens << "\n"
+      << "radius = " << format_double(cg.radius) << "\n"
+      << "neighbours = " << cg.neighbours << "\n"
+      << "width = " << cg.width << "\n"
+      << "epochs = " << cg.epochs << "\n"
+      << "rounds = " << cg.rounds << "\n"
+      << "round_epochs = " << cg.round_epochs << "\n"
+      << "latent_weighting = " << boolean_text(cg.latent_weighting) << "\n"
+      << "synthetic_factor = " << cg.synthetic_factor << "\n"
+      << "synthetic_weight = " << format_double(cg.synthetic_weight) << "\n";
   return out.str();
 }
 
@@ -802,7 +847,7 @@ bool operator==(const Config& a, const Config& b) {
   return fields(a.run) == fields(b.run) && fields(a.autoencoder) == fields(b.autoencoder) &&
          fields(a.diffusion) == fields(b.diffusion) && fields(a.stages) == fields(b.stages) &&
          fields(a.regularizer) == fields(b.regularizer) && fields(a.scoring) == fields(b.scoring) &&
-         fields(a.implicit) == fields(b.implicit);
+         fields(a.implicit) == fields(b.implicit) && fields(a.conditional) == fields(b.conditional);
 }
 
 }  // namespace arapd::learn

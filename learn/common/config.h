@@ -249,6 +249,39 @@ struct ImplicitConfig {
   int grid_levels = 3;
 };
 
+// Conditional generation (paper section "Conditional Generation", eq. Eq:DM:Loss3): with the
+// decoder of a finished run fixed, a conditional denoiser D(z + n; sigma, c) is trained on the
+// run's training codes, the condition c a partial view of the shape encoded into tokens
+// (learn/conditional/condition_encoder.h), then `rounds` rounds that draw p_sync^c from the
+// current conditional model and train on the data term plus mu times the w-weighted synthetic
+// term (sigma <= sigma_0). The denoiser's size, batch, learning rate, EMA decay, sampler and
+// repeats are [diffusion]'s; the scores and eta are [scoring]'s. Read by `arapd-train --stage
+// conditional` only; implicit configs leave the section out.
+struct ConditionalConfig {
+  // Partial views per training shape (>= 1): each the front-facing side of the shape from a
+  // random direction (geometry/collection/point_collection.h sample_partial_view), with
+  // view_points points (>= 16) and Gaussian noise of std view_noise per coordinate (data
+  // units, >= 0).
+  int views = 8;
+  int view_points = 512;
+  double view_noise = 0.002;
+  // The condition encoder: `tokens` farthest-point centroids of the view (>= 1, <=
+  // view_points), each a token from the `neighbours` (>= 1) nearest points within `radius`
+  // (data units, > 0) through a shared MLP of width `width` (>= 2), plus one global token.
+  int tokens = 16;
+  double radius = 0.2;
+  int neighbours = 32;
+  int width = 128;
+  int epochs = 100;       // conditional diffusion epochs on p_data before the rounds (>= 0)
+  int rounds = 2;         // rounds of (draw p_sync^c, round_epochs epochs of eq. Loss3) (>= 0)
+  int round_epochs = 20;  // epochs per round (>= 0)
+  // The weighted p_sync^c term (false: the rounds train on p_data only, the NoLaReg-style
+  // ablation with the same epochs).
+  bool latent_weighting = true;
+  int synthetic_factor = 1;       // codes in p_sync^c per round = factor * N training codes (>= 0)
+  double synthetic_weight = 1.0;  // mu of eq. Eq:DM:Loss3 (>= 0)
+};
+
 struct Config {
   RunConfig run;
   AutoencoderConfig autoencoder;
@@ -257,6 +290,7 @@ struct Config {
   RegularizerConfig regularizer;
   ScoringConfig scoring;
   ImplicitConfig implicit;
+  ConditionalConfig conditional;
 };
 
 // Parses TOML text. `source` names the text in errors (a path, or "<string>").

@@ -15,4 +15,10 @@ namespace arapd::learn {
 // state.generator.
 torch::Tensor denoising_loss(RunState& state, const torch::Tensor& z, double sigma_max);
 
+// EDM's loss (edm_loss) with ln sigma ~ N(p_mean, p_std^2) conditioned on sigma <= sigma_max
+// (all levels when sigma_max is infinite), for the conditional model too (`condition` tokens).
+torch::Tensor bounded_edm_loss(EDMPrecond& net, const torch::Tensor& z, const EdmSchedule& schedule,
+                               at::Generator& generator, double sigma_max,
+                               const torch::Tensor& condition = {});
+
 }  // namespace arapd::learn

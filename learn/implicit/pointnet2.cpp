@@ -8,9 +8,6 @@
 #include "geometry/mesh/farthest_point_sampling.h"
 
 namespace arapd::learn {
-namespace {
-
-// Linear + ReLU per width, applied to the last dimension.
 torch::nn::Sequential shared_mlp(int in, const std::vector<int>& widths) {
   torch::nn::Sequential mlp;
   for (int w : widths) {
@@ -20,8 +17,6 @@ torch::nn::Sequential shared_mlp(int in, const std::vector<int>& widths) {
   }
   return mlp;
 }
-
-}  // namespace
 
 torch::Tensor sample_centroids(const torch::Tensor& points, int count) {
   torch::NoGradGuard no_grad;

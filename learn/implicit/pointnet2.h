@@ -58,6 +58,9 @@ torch::Tensor sample_centroids(const torch::Tensor& points, int count);
 torch::Tensor ball_query(const torch::Tensor& centroids, const torch::Tensor& points, double radius,
                          int count);
 
+// Linear + ReLU per width, applied to the last dimension (a PointNet shared MLP).
+torch::nn::Sequential shared_mlp(int in, const std::vector<int>& widths);
+
 // rows of values (B, N, C) at indices (B, ...) -> (B, ..., C).
 torch::Tensor gather_points(const torch::Tensor& values, const torch::Tensor& indices);
 

@@ -260,6 +260,50 @@ arapd_data_test(eval_implicit PREFIX train_ PROGRAM arapd-eval REQUIRES train_im
                 ARGS --run "${work}/train-implicit" --samples 3 --reference 4
                      --json "${work}/eval-implicit.json"
                 REGEX "sampled and meshed 3 surfaces.*d_W: 3 surfaces x 4 fresh human shapes, 256 samples each.*e_t: 3 fits in")
+# Conditional generation (issue 20): a conditional model on a copy of the tiny run, completions
+# of the held-out test views and of a scan file, the completion metrics; a run without a
+# conditional model and bad scans are refused, writing nothing.
+arapd_data_test(conditional PREFIX train_ PROGRAM arapd-train SETUP train_conditional
+                REQUIRES train_run COPY_FROM "${work}/train-run" COPY_TO "${work}/train-conditional"
+                ARGS --stage conditional --run "${work}/train-conditional"
+                REGEX "conditional \\(p_data\\).*conditional round 1.*conditional model: .*conditional/final\\.pt \\(1 round")
+arapd_data_test(conditional_bad_set PREFIX train_ PROGRAM arapd-train REQUIRES train_run
+                COPY_FROM "${work}/train-run" COPY_TO "${work}/train-conditional-bad"
+                ARGS --stage conditional --run "${work}/train-conditional-bad"
+                     --set stages.rounds=3
+                EXPECT 2 REGEX "only conditional\\.\\* fields can be set"
+                ABSENT "${work}/train-conditional-bad/conditional")
+arapd_data_test(complete_test PREFIX train_ PROGRAM arapd-complete SETUP complete_test
+                REQUIRES train_conditional CLEAN "${work}/complete-test"
+                ARGS --run "${work}/train-conditional" --reconstruct-test --n 2 --shapes 2
+                     --out "${work}/complete-test"
+                REGEX "1 scan x 2 completions: error mean-of-n [0-9.]+ mm, best-of-n [0-9.]+ mm.*wrote 1 completed test view"
+                COUNT_DIR "${work}/complete-test" COUNT 1)
+arapd_data_test(complete_scan PREFIX train_ PROGRAM arapd-complete REQUIRES complete_test
+                CLEAN "${work}/complete-scan"
+                ARGS --run "${work}/train-conditional" --n 3
+                     --points "${work}/complete-test/test_00004_view0/scan.ply"
+                     --out "${work}/complete-scan"
+                REGEX "wrote 3 completions of 64 scan points: mean scan-to-completion distance [0-9]"
+                COUNT_DIR "${work}/complete-scan" COUNT 6)
+arapd_data_test(complete_no_model PREFIX train_ PROGRAM arapd-complete REQUIRES train_run
+                ARGS --run "${work}/train-run" --reconstruct-test --out "${work}/complete-bad"
+                EXPECT 2 REGEX "no conditional model .*train one with arapd-train --stage conditional --run"
+                ABSENT "${work}/complete-bad")
+arapd_data_test(complete_scan_mm PREFIX train_ PROGRAM arapd-complete REQUIRES train_conditional
+                ARGS --run "${work}/train-conditional" --points "${learn_in}/scan_mm.xyz"
+                     --out "${work}/complete-bad"
+                EXPECT 2 REGEX "scan_mm\\.xyz.*outside the training shapes' box.*collection's units and frame"
+                ABSENT "${work}/complete-bad")
+arapd_data_test(complete_scan_few PREFIX train_ PROGRAM arapd-complete REQUIRES train_conditional
+                ARGS --run "${work}/train-conditional" --points "${learn_in}/scan_few.xyz"
+                     --out "${work}/complete-bad"
+                EXPECT 2 REGEX "scan_few\\.xyz.*5 points; a scan needs at least 16"
+                ABSENT "${work}/complete-bad")
+arapd_data_test(eval_conditional PREFIX train_ PROGRAM arapd-eval REQUIRES train_conditional
+                ARGS --run "${work}/train-conditional" --conditional --n 2 --shapes 3
+                     --json "${work}/eval-conditional.json"
+                REGEX "1 scan x 2 completions: error mean-of-n [0-9.]+ mm, best-of-n [0-9.]+ mm, diversity [0-9.]+ mm, scan-to-completion [0-9.]+ mm")
 # --stage all: Stage I then tiny.toml's 2 rounds of stages II/III, per-round checkpoints, the
 # final checkpoint that arapd-sample loads; an ablation through --set; a bad --set is refused.
 arapd_data_test(stage_all PREFIX train_ PROGRAM arapd-train SETUP train_all REQUIRES train_data

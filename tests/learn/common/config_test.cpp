@@ -206,6 +206,19 @@ TEST(Config, EqualityComparesEveryField) {
       [](Config& c) { c.implicit.box_padding = 0.2; },
       [](Config& c) { c.implicit.grid_coarse = 9; },
       [](Config& c) { c.implicit.grid_levels = 4; },
+      [](Config& c) { c.conditional.views = 3; },
+      [](Config& c) { c.conditional.view_points = 256; },
+      [](Config& c) { c.conditional.view_noise = 0.0; },
+      [](Config& c) { c.conditional.tokens = 8; },
+      [](Config& c) { c.conditional.radius = 0.3; },
+      [](Config& c) { c.conditional.neighbours = 16; },
+      [](Config& c) { c.conditional.width = 64; },
+      [](Config& c) { c.conditional.epochs = 7; },
+      [](Config& c) { c.conditional.rounds = 5; },
+      [](Config& c) { c.conditional.round_epochs = 3; },
+      [](Config& c) { c.conditional.latent_weighting = false; },
+      [](Config& c) { c.conditional.synthetic_factor = 2; },
+      [](Config& c) { c.conditional.synthetic_weight = 0.5; },
   };
   const std::size_t field_count = field_keys(to_toml(Config{})).size();
   EXPECT_EQ(changes.size(), field_count) << "a field without a change here";
@@ -225,11 +238,13 @@ TEST_P(ShippedConfig, ParsesAndDocumentsEveryField) {
   EXPECT_EQ(parse_config(to_toml(c)), c);
   const std::string text = read_text(path);
   // Mesh configs leave out [implicit] (read by the implicit architecture only); implicit configs
-  // list every field, the mesh ones marked unused.
+  // list every field, the mesh ones marked unused, except [conditional] (mesh runs only so far).
   std::set<std::string> expected = field_keys(to_toml(Config{}));
-  if (c.autoencoder.architecture != AutoencoderArchitecture::kImplicit)
-    for (auto it = expected.begin(); it != expected.end();)
-      it = it->rfind("implicit.", 0) == 0 ? expected.erase(it) : std::next(it);
+  const char* left_out = c.autoencoder.architecture == AutoencoderArchitecture::kImplicit
+                             ? "conditional."
+                             : "implicit.";
+  for (auto it = expected.begin(); it != expected.end();)
+    it = it->rfind(left_out, 0) == 0 ? expected.erase(it) : std::next(it);
   EXPECT_EQ(field_keys(text), expected) << path << " lacks or adds a field";
   EXPECT_EQ(text.rfind("# ", 0), 0u) << path << " starts without a header comment";
   std::istringstream lines(text);
@@ -283,6 +298,15 @@ TEST(Config, ShippedValues) {
   tiny.regularizer.sampler_steps = 4;
   tiny.scoring.synthetic_factor = 1;
   tiny.scoring.sampler_steps = 4;
+  tiny.conditional.views = 2;
+  tiny.conditional.view_points = 64;
+  tiny.conditional.tokens = 4;
+  tiny.conditional.radius = 0.3;
+  tiny.conditional.neighbours = 8;
+  tiny.conditional.width = 16;
+  tiny.conditional.epochs = 3;
+  tiny.conditional.rounds = 1;
+  tiny.conditional.round_epochs = 1;
   EXPECT_EQ(read_config(dir + "tiny.toml"), tiny);
 
   // The recipe for ~200 shapes (the demo config until issue 15; docs/results.md's Table 1).
@@ -307,6 +331,8 @@ TEST(Config, ShippedValues) {
   small.regularizer.samples_per_step = 4;
   small.regularizer.samples_per_epoch = 256;
   small.regularizer.directions = 6;
+  small.conditional.width = 64;
+  small.conditional.epochs = 200;
   EXPECT_EQ(read_config(dir + "small.toml"), small);
 
   // The small config's network, twice as wide, on ~10x the shapes: demo trains it for 150
@@ -321,6 +347,11 @@ TEST(Config, ShippedValues) {
   demo.diffusion.epochs = 40;
   demo.stages.autoencoder_epochs = 1;
   demo.stages.diffusion_epochs = 2;
+  // 10x the codes per epoch: fewer views of fewer points, fewer epochs.
+  demo.conditional.views = 4;
+  demo.conditional.view_points = 384;
+  demo.conditional.epochs = 60;
+  demo.conditional.round_epochs = 10;
   EXPECT_EQ(read_config(dir + "demo.toml"), demo);
 
   Config quality = small;
@@ -330,6 +361,7 @@ TEST(Config, ShippedValues) {
   quality.autoencoder.epochs = 500;
   quality.autoencoder.lr_decay = 0.991;
   quality.diffusion.epochs = 60;
+  quality.conditional = demo.conditional;
   EXPECT_EQ(read_config(dir + "quality.toml"), quality);
 
   // Paper appendix "Hyper Parameters": 200 + 200 epochs, the header's defaults.
