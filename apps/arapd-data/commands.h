@@ -51,6 +51,7 @@ struct PointsArgs {
   int points = 2048;       // samples per shape
   double noise = 0.0;      // Gaussian noise std-dev per axis, the data's units
   bool partial = false;    // keep the side visible from a random viewpoint per shape
+  int views = 1;           // partial views per shape (cloud k * views + j: view j of shape k)
   std::uint64_t seed = 0;  // sampling seed
   bool overwrite = false;  // replace an existing non-empty --out
 };

@@ -139,6 +139,12 @@ int main(int argc, char** argv) {
       ->capture_default_str();
   points_cmd->add_flag("--partial", points.partial,
                        "keep only the side visible from a random viewpoint per shape");
+  points_cmd
+      ->add_option("--views", points.views,
+                   "with --partial: views per shape, each from its own viewpoint (cloud k * "
+                   "views + j is view j of shape k; view_directions.npy records each viewpoint)")
+      ->check(arapd::apps::kPositive)
+      ->capture_default_str();
   points_cmd->add_option("--seed", points.seed, "sampling seed")->capture_default_str();
   points_cmd->add_flag("--overwrite", points.overwrite, "replace an existing non-empty --out");
 

@@ -16,6 +16,7 @@
 #include "geometry/io/import_npy_stack.h"
 #include "geometry/io/import_options.h"
 #include "geometry/io/import_point_folder.h"
+#include "geometry/io/npy.h"
 
 namespace arapd::data {
 
@@ -150,7 +151,12 @@ int run_points(const PointsArgs& args) {
   o.noise = args.noise;
   o.partial = args.partial;
   o.seed = args.seed;
-  g::ShapeCollection c = g::make_point_collection(meshes, o);
+  o.views = args.views;
+  if (args.views > 1 && !args.partial)
+    throw InputError("--views " + std::to_string(args.views) +
+                     ": several views per shape are partial views; add --partial");
+  g::MatrixX3d directions;
+  g::ShapeCollection c = g::make_point_collection(meshes, o, &directions);
   c.manifest.attributes["points_source"] = fs::absolute(args.in).lexically_normal().string();
 
   // Files beside the standard ones (a body model: skeleton, skinning weights) travel with the
@@ -167,6 +173,10 @@ int run_points(const PointsArgs& args) {
       if (!fs::exists(from)) continue;
       fs::copy(from, fs::path(tmp) / name, fs::copy_options::recursive);
     }
+    // The viewpoint of every partial cloud: (clouds, 3) unit vectors from the shape's centre.
+    if (args.partial)
+      g::write_npy((fs::path(tmp) / "view_directions.npy").string(),
+                   g::make_npy_array<double>({directions.rows(), 3}, directions.data()));
   };
   ParentFolders parents(args.out);
   g::write_shape_collection(args.out, c, w);

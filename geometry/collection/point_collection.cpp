@@ -22,19 +22,22 @@ constexpr double kCandidateFactor = 2.5;
 // Partial views: give up after this many rounds (never reached for a closed surface).
 constexpr int kMaxRounds = 64;
 
-// Samples of one shape: sample_surface(seed + k) as they come, or a partial view from a
-// direction drawn from the shape's seed; then the noise.
-PointSet sample_shape(const TriMesh& mesh, std::int64_t k, const PointCollectionOptions& o) {
-  const std::uint64_t seed = o.seed + static_cast<std::uint64_t>(k);
+// Samples of one shape: sample_surface(seed + k) as they come, or partial view j from a
+// direction drawn from the shape's seed (view 0 as before views existed); then the noise.
+PointSet sample_shape(const TriMesh& mesh, std::int64_t k, int j, const PointCollectionOptions& o,
+                      Eigen::Vector3d* direction) {
+  const std::uint64_t base = o.seed + static_cast<std::uint64_t>(k);
+  const std::uint64_t seed = j == 0 ? base : detail::mix_seed(base, 1000 + j);
   PointSet out;
   if (!o.partial) {
     SampleSurfaceOptions so;
     so.normals = SampleNormals::kFace;
     so.seed = seed;
     out = sample_surface(mesh, o.points, so);
+    direction->setZero();
   } else {
-    out = sample_partial_view(mesh, random_view_direction(detail::mix_seed(seed, 101)), o.points,
-                              seed);
+    *direction = random_view_direction(detail::mix_seed(seed, 101));
+    out = sample_partial_view(mesh, *direction, o.points, seed);
   }
   if (o.noise > 0) add_point_noise(out.P, o.noise, detail::mix_seed(seed, 202));
   return out;
@@ -94,7 +97,8 @@ void add_point_noise(MatrixX3d& points, double noise, std::uint64_t seed) {
 }
 
 ShapeCollection make_point_collection(const ShapeCollection& meshes,
-                                      const PointCollectionOptions& options) {
+                                      const PointCollectionOptions& options,
+                                      MatrixX3d* view_directions) {
   if (meshes.manifest.kind != CollectionKind::kMesh) {
     throw InputError("make_point_collection: collection '" + meshes.manifest.name +
                      "' holds points, expected meshes");
@@ -102,6 +106,10 @@ ShapeCollection make_point_collection(const ShapeCollection& meshes,
   if (options.points < 1) {
     throw InputError("make_point_collection: points is " + std::to_string(options.points) +
                      ", expected >= 1");
+  }
+  if (options.views < 1 || (options.views > 1 && !options.partial)) {
+    throw InputError("make_point_collection: views is " + std::to_string(options.views) +
+                     ", expected 1, or more with partial views");
   }
   if (!(options.noise >= 0) || !std::isfinite(options.noise)) {
     throw InputError("make_point_collection: noise is " + std::to_string(options.noise) +
@@ -124,34 +132,65 @@ ShapeCollection make_point_collection(const ShapeCollection& meshes,
   out.manifest.attributes["points_noise"] = noise.str();
   out.manifest.attributes["points_partial"] =
       options.partial ? "front-facing side from a random viewpoint (no occlusion test)" : "false";
-  out.params = meshes.params;
-  out.split = meshes.split;
-  out.shapes = ShapeStack(S, options.points);
-  out.normals = ShapeStack(S, options.points);
+  const std::int64_t V = options.views;
+  if (V > 1) out.manifest.attributes["points_views"] = std::to_string(V);
+  // Cloud k * V + j is view j of shape k: names, params and the split follow the shapes.
+  if (V == 1) {
+    out.params = meshes.params;
+    out.split = meshes.split;
+  } else {
+    if (meshes.params.rows() > 0) {
+      out.params.resize(S * V, meshes.params.cols());
+      for (std::int64_t r = 0; r < S * V; ++r) out.params.row(r) = meshes.params.row(r / V);
+    }
+    out.split = meshes.split;
+    for (auto* part : {&out.split.train, &out.split.test}) {
+      std::vector<std::int64_t> clouds;
+      for (std::int64_t k : *part)
+        for (std::int64_t j = 0; j < V; ++j) clouds.push_back(k * V + j);
+      *part = std::move(clouds);
+    }
+    out.manifest.shape_names.clear();
+    for (std::int64_t r = 0; r < S * V; ++r) {
+      const std::int64_t k = r / V;
+      const std::string shape = meshes.manifest.shape_names.empty()
+                                    ? "shape " + std::to_string(k)
+                                    : meshes.manifest.shape_names[static_cast<std::size_t>(k)];
+      out.manifest.shape_names.push_back(shape + " view " + std::to_string(r % V));
+    }
+  }
+  out.shapes = ShapeStack(S * V, options.points);
+  out.normals = ShapeStack(S * V, options.points);
+  MatrixX3d directions = MatrixX3d::Zero(S * V, 3);
 
-  std::vector<std::exception_ptr> errors(static_cast<std::size_t>(S));
+  std::vector<std::exception_ptr> errors(static_cast<std::size_t>(S * V));
 #pragma omp parallel for schedule(dynamic)
-  for (std::int64_t k = 0; k < S; ++k) {
+  for (std::int64_t r = 0; r < S * V; ++r) {
     try {
       TriMesh mesh;
       mesh.F = meshes.template_mesh.F;
-      mesh.V = meshes.shapes.shape(k).cast<double>();
-      const PointSet p = sample_shape(mesh, k, options);
-      out.shapes.shape(k) = p.P.cast<float>();
+      mesh.V = meshes.shapes.shape(r / V).cast<double>();
+      Eigen::Vector3d direction;
+      const PointSet p = sample_shape(mesh, r / V, static_cast<int>(r % V), options, &direction);
+      out.shapes.shape(r) = p.P.cast<float>();
       // Normals come from the float32-rounded triangles in double; renormalize after rounding.
-      out.normals.shape(k) = p.N.rowwise().normalized().cast<float>();
+      out.normals.shape(r) = p.N.rowwise().normalized().cast<float>();
+      directions.row(r) = direction.transpose();
     } catch (...) {
-      errors[static_cast<std::size_t>(k)] = std::current_exception();
+      errors[static_cast<std::size_t>(r)] = std::current_exception();
     }
   }
-  for (std::int64_t k = 0; k < S; ++k) {
-    if (!errors[static_cast<std::size_t>(k)]) continue;
+  for (std::int64_t r = 0; r < S * V; ++r) {
+    if (!errors[static_cast<std::size_t>(r)]) continue;
     try {
-      std::rethrow_exception(errors[static_cast<std::size_t>(k)]);
+      std::rethrow_exception(errors[static_cast<std::size_t>(r)]);
     } catch (const InputError& e) {
-      throw InputError("make_point_collection: shape " + std::to_string(k) + ": " + e.what());
+      throw InputError("make_point_collection: shape " + std::to_string(r / V) +
+                       (V > 1 ? ", view " + std::to_string(r % V) : std::string()) + ": " +
+                       e.what());
     }
   }
+  if (view_directions) *view_directions = std::move(directions);
   return out;
 }
 

@@ -20,6 +20,10 @@ struct PointCollectionOptions {
   // normal faces the viewpoint, n . (view - p) > 0. This is back-face culling, an approximation
   // of visibility that ignores occlusion (exact for convex shapes only).
   bool partial = false;
+  // Partial views per shape (>= 1; > 1 needs partial): cloud k * views + j is view j of shape
+  // k, each from its own random viewpoint (view 0 is the single view above); shape names, params
+  // and the split follow the shapes (every view of a training shape is a training cloud).
+  int views = 1;
 };
 
 // A view direction uniform on the unit sphere, a function of `seed` only.
@@ -46,8 +50,12 @@ void add_point_noise(MatrixX3d& points, double noise, std::uint64_t seed);
 // the same manifest fields (family, units, parameter names, shape names; attributes gain
 // points_*), params and split, no template, and shapes of exactly options.points points
 // (partial views draw candidates until that many front-facing samples exist). Throws
-// InputError for a points collection, points < 1 or a negative or non-finite noise.
+// InputError for a points collection, points < 1, views < 1 (or > 1 without partial) or a
+// negative or non-finite noise.
+// view_directions, when given, receives the unit direction of each cloud's viewpoint (S * views
+// rows; zero rows without partial views).
 ShapeCollection make_point_collection(const ShapeCollection& meshes,
-                                      const PointCollectionOptions& options = {});
+                                      const PointCollectionOptions& options = {},
+                                      MatrixX3d* view_directions = nullptr);
 
 }  // namespace arapd::geometry

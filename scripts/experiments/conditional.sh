@@ -7,7 +7,7 @@
 #   NoLaReg-c  the same with conditional.latent_weighting = false (same epochs, p_data only)
 #   ARAPReg    the same conditional diffusion on the ARAPReg baseline's VAE decoder (the paper's
 #              baseline construction)
-# with [conditional] as configs/small.toml has it (width 64, 200 epochs, 2 rounds of 20), then
+# with [conditional] as configs/small.toml has it (8 tokens of width 64, 200 epochs, 2 rounds of 20), then
 # arapd-eval --conditional (n = 8 completions of 2 held-out views of each of the 22 test shapes).
 # Resumable: a finished model or evaluation is kept, a killed training resumed. Results:
 # $OUT/conditional.md (mean +- std over seeds) and $OUT/eval/*.json.
@@ -22,7 +22,7 @@ out="${OUT:-$root/runs/conditional}"
 families="${FAMILIES:-human animal}"
 seeds="${SEEDS:-1 2}"
 mkdir -p "$out/runs" "$out/eval" "$out/logs"
-small=(--set conditional.width=64 --set conditional.epochs=200 --set conditional.views=8
+small=(--set conditional.width=64 --set conditional.epochs=200 --set conditional.tokens=8 --set conditional.views=8
        --set conditional.view_points=512 --set conditional.rounds=2 --set conditional.round_epochs=20)
 
 for family in $families; do

@@ -239,6 +239,14 @@ arapd_data_test(sample_implicit PREFIX train_ PROGRAM arapd-sample REQUIRES trai
 # implicit-paper.toml (PointNet++ SSG, 8 x 512 decoder) runs a step on clouds of 2048 points,
 # with fewer decoder points per step so that it stays a CI step; implicit-demo on clouds of 256
 # points, fewer than its encoder samples, is refused before anything is written.
+arapd_data_test(points_views REQUIRES data_human CLEAN "${work}/human-views"
+                ARGS points --in "${work}/human" --out "${work}/human-views" --points 64
+                     --partial --views 3 --seed 2
+                REGEX "wrote 12 shapes \\(points, 64 points")
+arapd_data_test(points_views_need_partial REQUIRES data_human
+                ARGS points --in "${work}/human" --out "${work}/bad-views" --views 3
+                EXPECT 2 REGEX "--views 3: several views per shape are partial views; add --partial"
+                ABSENT "${work}/bad-views")
 arapd_data_test(points_human_2048 SETUP data_human_points_2048 REQUIRES data_human
                 ARGS points --in "${work}/human" --out "${work}/human-points-2048" --points 2048
                      --seed 3 --overwrite

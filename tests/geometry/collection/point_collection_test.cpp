@@ -183,6 +183,42 @@ TEST(PointCollection, PartialViewsKeepOnlyTheSideFacingOneViewpoint) {
   EXPECT_LT(full.normals.shape(0).cast<double>().colwise().mean().norm(), 0.05);
 }
 
+// Several views per shape: cloud k * V + j is view j of shape k, view 0 the single view of
+// views = 1; each view faces its own recorded direction; names, params and split follow.
+TEST(PointCollection, ManyPartialViewsPerShapeRecordTheirViewpoints) {
+  ShapeCollection c = meshes();
+  c.split.train = {0, 2};
+  c.split.test = {1};
+  PointCollectionOptions o;
+  o.points = 300;
+  o.partial = true;
+  o.seed = 4;
+  const ShapeCollection one = make_point_collection(c, o);
+  o.views = 3;
+  MatrixX3d directions;
+  const ShapeCollection p = make_point_collection(c, o, &directions);
+  ASSERT_EQ(p.shapes.num_shapes, 9);
+  ASSERT_EQ(directions.rows(), 9);
+  EXPECT_EQ(p.split.train, (std::vector<std::int64_t>{0, 1, 2, 6, 7, 8}));
+  EXPECT_EQ(p.split.test, (std::vector<std::int64_t>{3, 4, 5}));
+  EXPECT_EQ(p.params.rows(), 9);
+  EXPECT_EQ(p.params.row(4), c.params.row(1));
+  ASSERT_EQ(p.manifest.shape_names.size(), 9u);
+  EXPECT_EQ(p.manifest.attributes.at("points_views"), "3");
+  for (std::int64_t k = 0; k < 3; ++k)
+    EXPECT_EQ(p.shapes.shape(3 * k), one.shapes.shape(k)) << "view 0 of shape " << k;
+  for (std::int64_t r = 0; r < 9; ++r) {
+    EXPECT_NEAR(directions.row(r).norm(), 1.0, 1e-12);
+    // On the unit sphere (shape 0) every kept normal faces the viewpoint's side.
+    if (r < 3)
+      EXPECT_GT((p.normals.shape(r).cast<double>() * directions.row(r).transpose()).minCoeff(),
+                0.0);
+  }
+  EXPECT_LT(directions.row(0).dot(directions.row(1)), 0.999);  // views differ
+  o.partial = false;
+  EXPECT_THROW(make_point_collection(c, o), InputError);
+}
+
 TEST(PointCollection, DeterministicAndIndependentPerShape) {
   ShapeCollection c = meshes();
   c.shapes.shape(1) = c.shapes.shape(0);  // the same surface twice

@@ -331,6 +331,7 @@ TEST(Config, ShippedValues) {
   small.regularizer.samples_per_step = 4;
   small.regularizer.samples_per_epoch = 256;
   small.regularizer.directions = 6;
+  small.conditional.tokens = 8;
   small.conditional.width = 64;
   small.conditional.epochs = 200;
   EXPECT_EQ(read_config(dir + "small.toml"), small);
@@ -350,8 +351,8 @@ TEST(Config, ShippedValues) {
   // 10x the codes per epoch: fewer views of fewer points, fewer epochs.
   demo.conditional.views = 4;
   demo.conditional.view_points = 384;
-  demo.conditional.epochs = 60;
-  demo.conditional.round_epochs = 10;
+  demo.conditional.epochs = 30;
+  demo.conditional.round_epochs = 5;
   EXPECT_EQ(read_config(dir + "demo.toml"), demo);
 
   Config quality = small;
