@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
+#include <iomanip>
 #include <sstream>
 
 #include <nlohmann/json.hpp>
@@ -83,10 +84,22 @@ CompletionEval evaluate_completions(ConditionalModel& model, const std::string& 
   ev.units = data.manifest.units;
   ev.paper_units = data.manifest.units == "m";
   ev.n = options.n;
-  std::vector<double> means, bests, diversities, scan_distances;
+  std::vector<double> means, bests, diversities, scan_distances, prior_means, prior_bests,
+      reconstructions;
   for (std::int64_t t = 0; t < count; ++t) {
     const std::int64_t s = test[static_cast<std::size_t>(t)];
     const geometry::MatrixX3d truth = data.shapes.shape(s).cast<double>();
+    // The references: n unconditional samples (seeds apart from the completions') and the
+    // reconstruction of the whole shape.
+    std::vector<double> prior;
+    for (const geometry::MatrixX3d& V : model.base().decode(model.base().sample_codes(
+             options.n, options.seed + 0x9e3779b9ULL + static_cast<std::uint64_t>(t),
+             options.sampler_steps)))
+      prior.push_back(mean_distance(V, truth));
+    const double reconstruction = model.base().reconstruct(truth).vertex_error.mean();
+    prior_means.push_back(mean(prior));
+    prior_bests.push_back(*std::min_element(prior.begin(), prior.end()));
+    reconstructions.push_back(reconstruction);
     for (int v = 0; v < options.views; ++v) {
       const PartialView view = model.test_view(truth, s, v);
       ScanCompletion c =
@@ -96,6 +109,8 @@ CompletionEval evaluate_completions(ConditionalModel& model, const std::string& 
       c.shape = s;
       c.view = v;
       c.direction = view.direction;
+      c.unconditional_error = prior;
+      c.reconstruction_error = reconstruction;
       means.push_back(mean(c.vertex_error));
       bests.push_back(*std::min_element(c.vertex_error.begin(), c.vertex_error.end()));
       diversities.push_back(c.diversity);
@@ -107,24 +122,32 @@ CompletionEval evaluate_completions(ConditionalModel& model, const std::string& 
   ev.best_of_n = mean(bests);
   ev.diversity = mean(diversities);
   ev.scan_distance = mean(scan_distances);
+  ev.unconditional_mean_of_n = mean(prior_means);
+  ev.unconditional_best_of_n = mean(prior_bests);
+  ev.reconstruction = mean(reconstructions);
   ev.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   return ev;
 }
 
 std::string format_completion_table(const std::vector<CompletionEval>& evaluations) {
   std::ostringstream out;
-  char line[512];
   for (const CompletionEval& ev : evaluations) {
     const double f = ev.paper_units ? 1000.0 : 1.0;
-    const std::string unit = ev.paper_units ? "mm" : ev.units;
-    std::snprintf(line, sizeof line,
-                  "%s: %zu scan%s x %d completion%s: error mean-of-n %.2f %s, best-of-n %.2f %s, "
-                  "diversity %.2f %s, scan-to-completion %.2f %s (%.1f s)\n",
-                  ev.run_dir.c_str(), ev.scans.size(), ev.scans.size() == 1 ? "" : "s", ev.n,
-                  ev.n == 1 ? "" : "s", f * ev.mean_of_n, unit.c_str(), f * ev.best_of_n,
-                  unit.c_str(), f * ev.diversity, unit.c_str(), f * ev.scan_distance, unit.c_str(),
-                  ev.seconds);
-    out << line;
+    const std::string unit = ev.paper_units ? " mm" : " " + ev.units;
+    auto value = [&](double v) {
+      char text[32];
+      std::snprintf(text, sizeof text, "%.2f", f * v);
+      return text + unit;
+    };
+    out << ev.run_dir << ": " << ev.scans.size() << (ev.scans.size() == 1 ? " scan" : " scans")
+        << " x " << ev.n << (ev.n == 1 ? " completion" : " completions") << ": error mean-of-n "
+        << value(ev.mean_of_n) << ", best-of-n " << value(ev.best_of_n) << ", diversity "
+        << value(ev.diversity) << ", scan-to-completion " << value(ev.scan_distance)
+        << "; unconditional samples: mean-of-n " << value(ev.unconditional_mean_of_n)
+        << ", best-of-n " << value(ev.unconditional_best_of_n) << "; reconstruction "
+        << value(ev.reconstruction) << " (" << std::fixed << std::setprecision(1) << ev.seconds
+        << " s)\n";
+    out.unsetf(std::ios::floatfield);
   }
   return out.str();
 }
@@ -140,7 +163,9 @@ std::string completion_json(const std::vector<CompletionEval>& evaluations,
                        {"direction", {c.direction.x(), c.direction.y(), c.direction.z()}},
                        {"vertex_error", c.vertex_error},
                        {"scan_distance", c.scan_distance},
-                       {"diversity", c.diversity}});
+                       {"diversity", c.diversity},
+                       {"unconditional_error", c.unconditional_error},
+                       {"reconstruction_error", c.reconstruction_error}});
     runs.push_back({{"run", ev.run_dir},
                     {"checkpoint", ev.checkpoint},
                     {"units", ev.units},
@@ -150,6 +175,9 @@ std::string completion_json(const std::vector<CompletionEval>& evaluations,
                     {"best_of_n", ev.best_of_n},
                     {"diversity", ev.diversity},
                     {"scan_to_completion", ev.scan_distance},
+                    {"unconditional_mean_of_n", ev.unconditional_mean_of_n},
+                    {"unconditional_best_of_n", ev.unconditional_best_of_n},
+                    {"reconstruction", ev.reconstruction},
                     {"seconds", ev.seconds},
                     {"per_scan", scans}});
   }

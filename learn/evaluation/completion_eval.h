@@ -14,6 +14,11 @@
 //   scan distance    per completion, the mean distance of the scan's points to its surface
 //                    (exact point-to-triangle, geometry/mesh/closest_point.h): agreement with
 //                    what was observed.
+// and two references that say what the errors mean, per test shape:
+//   unconditional    the same mean-of-n and best-of-n errors of n codes drawn from the run's
+//                    own (unconditional) generator: what a scan adds;
+//   reconstruction   the full shape through the run's encoder and decoder: the floor the
+//                    decoder sets for any code.
 // Each summary figure is the mean over the scans. No LibTorch in this header.
 
 #include <cstdint>
@@ -48,6 +53,9 @@ struct ScanCompletion {
   std::vector<double> scan_distance;                    // n values
   Eigen::MatrixXd scan_point_distance;                  // (scan points, n) with keep_shapes
   double diversity = 0.0;
+  // evaluate_completions only: the references above for this test shape (data units).
+  std::vector<double> unconditional_error;  // n values
+  double reconstruction_error = 0.0;
 };
 
 // n completions of one scan, with the distances above; `truth` (the shape's vertices) gives the
@@ -63,6 +71,7 @@ struct CompletionEval {
   int n = 0;
   std::vector<ScanCompletion> scans;
   double mean_of_n = 0.0, best_of_n = 0.0, diversity = 0.0, scan_distance = 0.0;  // data units
+  double unconditional_mean_of_n = 0.0, unconditional_best_of_n = 0.0, reconstruction = 0.0;
   double seconds = 0.0;
 };
 

@@ -261,6 +261,11 @@ TEST(ConditionalModel, CompletesScansChecksThemAndNoticesAChangedDecoder) {
   EXPECT_GT(ev.best_of_n, 0.0);
   EXPECT_GT(ev.diversity, 0.0);
   EXPECT_GT(ev.scan_distance, 0.0);
+  // The references: unconditional samples of the run, and the decoder's floor.
+  EXPECT_LE(ev.unconditional_best_of_n, ev.unconditional_mean_of_n);
+  EXPECT_GT(ev.unconditional_best_of_n, 0.0);
+  EXPECT_GT(ev.reconstruction, 0.0);
+  EXPECT_EQ(ev.scans[0].unconditional_error.size(), 3u);
   for (const ScanCompletion& c : ev.scans) {
     ASSERT_EQ(c.vertex_error.size(), 3u);
     const double best = *std::min_element(c.vertex_error.begin(), c.vertex_error.end());
