@@ -13,6 +13,7 @@
 #include "apps/backend_option.h"
 #include "apps/exit_codes.h"
 #include "apps/number_checks.h"
+#include "apps/staged_folder.h"
 
 #include "geometry/collection/shape_collection.h"
 #include "geometry/core/error.h"
@@ -104,9 +105,7 @@ nlohmann::json write_scan(const fs::path& dir, const arapd::learn::ScanCompletio
 }
 
 int run(const Args& args) {
-  const fs::path out(args.out);
-  if (fs::exists(out) && !args.overwrite && !(fs::is_directory(out) && fs::is_empty(out)))
-    throw InputError("--out '" + args.out + "' exists and is not empty (use --overwrite)");
+  arapd::apps::check_output_folder(args.out, args.overwrite);
   if (args.reconstruct_test == !args.points.empty())
     throw InputError("give either --points SCAN or --reconstruct-test");
   arapd::learn::ConditionalModel::check_run(args.run);
@@ -121,16 +120,13 @@ int run(const Args& args) {
     for (const std::string& w : warnings) std::cerr << "arapd-complete: warning: " << w << "\n";
   }
 
-  const fs::path parent = fs::absolute(out).parent_path();
-  fs::create_directories(parent);
-  const fs::path temporary = parent / ("." + out.filename().string() + ".tmp-arapd-complete");
-  fs::remove_all(temporary);
-  fs::create_directories(temporary);
+  arapd::apps::StagedFolder staged(args.out, "arapd-complete");
+  const fs::path& temporary = staged.path();
   const arapd::geometry::TriMesh& tmpl = model.base().template_mesh();
   nlohmann::json summary = {{"run", args.run},      {"checkpoint", model.checkpoint_path()},
                             {"n", args.n},          {"seed", args.seed},
                             {"warnings", warnings}, {"distance_units", "the collection's"}};
-  try {
+  {
     if (!args.points.empty()) {
       const arapd::learn::ScanCompletion c = arapd::learn::complete_scan(
           model, scan, nullptr, args.n, args.seed, args.sampler_steps, /*keep_shapes=*/true);
@@ -177,14 +173,9 @@ int run(const Args& args) {
     }
     arapd::geometry::write_file_atomically((temporary / "summary.json").string(),
                                            summary.dump(2) + "\n");
-    if (fs::exists(out)) fs::remove_all(out);
-    fs::rename(temporary, out);
-  } catch (...) {
-    std::error_code ignored;
-    fs::remove_all(temporary, ignored);
-    throw;
+    staged.commit();
   }
-  std::cout << " to " << out.string() << "\n";
+  std::cout << " to " << args.out << "\n";
   return 0;
 }
 

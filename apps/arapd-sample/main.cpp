@@ -20,6 +20,7 @@
 #include "apps/backend_option.h"
 #include "apps/exit_codes.h"
 #include "apps/number_checks.h"
+#include "apps/staged_folder.h"
 
 #include "geometry/collection/shape_collection.h"
 #include "geometry/core/error.h"
@@ -221,9 +222,7 @@ void run_implicit(const Args& args, arapd::learn::TrainedModel& model,
 }
 
 int run(const Args& args) {
-  const fs::path out(args.out);
-  if (fs::exists(out) && !args.overwrite && !(fs::is_directory(out) && fs::is_empty(out)))
-    throw InputError("--out '" + args.out + "' exists and is not empty (use --overwrite)");
+  arapd::apps::check_output_folder(args.out, args.overwrite);
   arapd::learn::TrainedModel model = arapd::learn::TrainedModel::load(args.run, args.gpu_backend);
   std::cout << "model: " << model.checkpoint_path();
   if (!model.checkpoint_note().empty()) std::cout << " (" << model.checkpoint_note() << ")";
@@ -237,13 +236,10 @@ int run(const Args& args) {
     data = std::make_unique<arapd::geometry::ShapeCollection>(
         arapd::geometry::read_shape_collection(data_dir));
 
-  const fs::path parent = fs::absolute(out).parent_path();
-  fs::create_directories(parent);
-  const fs::path temporary = parent / ("." + out.filename().string() + ".tmp-arapd-sample");
-  fs::remove_all(temporary);
-  fs::create_directories(temporary);
+  arapd::apps::StagedFolder staged(args.out, "arapd-sample");
+  const fs::path& temporary = staged.path();
   nlohmann::json summary = {{"run", args.run}, {"checkpoint", model.checkpoint_path()}};
-  try {
+  {
     if (model.is_implicit()) {
       run_implicit(args, model, data.get(), temporary, summary);
     } else if (const arapd::geometry::TriMesh& tmpl = model.template_mesh();
@@ -285,14 +281,9 @@ int run(const Args& args) {
     }
     arapd::geometry::write_file_atomically((temporary / "summary.json").string(),
                                            summary.dump(2) + "\n");
-    if (fs::exists(out)) fs::remove_all(out);
-    fs::rename(temporary, out);
-  } catch (...) {
-    std::error_code ignored;
-    fs::remove_all(temporary, ignored);
-    throw;
+    staged.commit();
   }
-  std::cout << " to " << out.string() << "\n";
+  std::cout << " to " << args.out << "\n";
   return 0;
 }
 

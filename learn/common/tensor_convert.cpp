@@ -2,6 +2,8 @@
 
 #include <vector>
 
+#include "geometry/core/file_util.h"
+
 namespace arapd::learn {
 
 namespace {
@@ -211,6 +213,15 @@ double read_scalar(torch::serialize::InputArchive& archive, const std::string& k
   torch::Tensor t;
   archive.read(key, t);
   return t.item<double>();
+}
+
+void save_archive_atomically(const std::string& path, torch::serialize::OutputArchive& archive) {
+  std::string bytes;
+  archive.save_to([&bytes](const void* data, std::size_t size) {
+    bytes.append(static_cast<const char*>(data), size);
+    return size;
+  });
+  geometry::write_file_atomically(path, bytes);
 }
 
 }  // namespace arapd::learn

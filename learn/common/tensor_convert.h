@@ -67,4 +67,10 @@ MeshHierarchy read_hierarchy(torch::serialize::InputArchive& archive);
 void write_scalar(torch::serialize::OutputArchive& archive, const std::string& key, double value);
 double read_scalar(torch::serialize::InputArchive& archive, const std::string& key);
 
+// Writes an archive to `path` through geometry::write_file_atomically (serialized in memory
+// first: torch's own file writer throws from its destructor when a write fails mid-archive, a
+// full disk, which ends the process with std::terminate instead of an error the caller can
+// report). Throws geometry::OutputError naming the file.
+void save_archive_atomically(const std::string& path, torch::serialize::OutputArchive& archive);
+
 }  // namespace arapd::learn

@@ -85,12 +85,7 @@ void save_conditional(const std::string& path, ConditionalState& state) {
     archive.write("synthetic_weights", state.synthetic_weights);
     archive.write("synthetic_scores", state.synthetic_scores);
   }
-  std::string bytes;
-  archive.save_to([&bytes](const void* data, std::size_t size) {
-    bytes.append(static_cast<const char*>(data), size);
-    return size;
-  });
-  geometry::write_file_atomically(path, bytes);
+  save_archive_atomically(path, archive);
 }
 
 ConditionalState load_conditional(const std::string& path, const Config& config,

@@ -60,15 +60,7 @@ void save_checkpoint(const std::string& path, RunState& state) {
   archive.write("synthetic_scores", state.synthetic_scores.defined()
                                         ? state.synthetic_scores.to(torch::kCPU)
                                         : torch::zeros({0}));
-  // Serialized in memory, then written by the checked atomic writer: torch's file writer throws
-  // from its destructor when a write fails mid-archive (a full disk), which ends the process
-  // with std::terminate instead of an error the caller can report.
-  std::string bytes;
-  archive.save_to([&bytes](const void* data, std::size_t size) {
-    bytes.append(static_cast<const char*>(data), size);
-    return size;
-  });
-  geometry::write_file_atomically(path, bytes);
+  save_archive_atomically(path, archive);
 }
 
 RunState load_checkpoint(const std::string& path, const Config& config,

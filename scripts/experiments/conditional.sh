@@ -71,18 +71,21 @@ for f in sorted((out / "eval").glob("*.json")):
     mean_w = draws[-1]["mean_w"] if draws else float("nan")
     rows.setdefault((family, variant), []).append(
         [1000 * run["mean_of_n"], 1000 * run["best_of_n"], 1000 * run["diversity"],
-         1000 * run["scan_to_completion"], mean_w, seconds])
+         1000 * run["scan_to_completion"], 1000 * run["unconditional_mean_of_n"],
+         1000 * run["unconditional_best_of_n"], 1000 * run["reconstruction"], mean_w, seconds])
 def cell(values, digits=1):
     values = [v for v in values if v == v]
     if not values: return "n/a"
     m = statistics.mean(values)
     s = statistics.stdev(values) if len(values) > 1 else 0.0
     return f"{m:.{digits}f} ± {s:.{digits}f}"
-print("| family | conditional model | seeds | error mean-of-8 (mm) | best-of-8 (mm) | diversity (mm) | scan-to-completion (mm) | mean w of last p_sync^c | training s |")
-print("|---|---|---|---|---|---|---|---|---|")
+print("| family | conditional model | seeds | error mean-of-8 (mm) | best-of-8 (mm) | diversity (mm) | "
+      "scan-to-completion (mm) | unconditional mean-of-8 (mm) | unconditional best-of-8 (mm) | "
+      "reconstruction (mm) | mean w of last p_sync^c | training s |")
+print("|---|---|---|---|---|---|---|---|---|---|---|---|")
 for (family, variant), r in sorted(rows.items()):
     cols = list(zip(*r))
-    print(f"| {family} | {variant} | {len(r)} | {cell(cols[0])} | {cell(cols[1])} | {cell(cols[2])} | "
-          f"{cell(cols[3])} | {cell(cols[4], 3)} | {cell(cols[5], 0)} |")
+    print(f"| {family} | {variant} | {len(r)} | " + " | ".join(cell(c) for c in cols[:7]) +
+          f" | {cell(cols[7], 3)} | {cell(cols[8], 0)} |")
 PY
 cat "$out/conditional.md"
