@@ -72,7 +72,7 @@ echo "  samples/                      8 random shapes (sample_XXX.ply) and their
 echo "  interpolation/                6 shapes from training shape 0 to 50 through latent space"
 echo "  reconstruction/               test shape $test_shape, its reconstruction and vertex_error.npy"
 echo "  eval.json                     arapd-eval's metrics (the table above), per-shape values"
-echo "  completion/                   8 completions of a held-out partial view of test shape $test_shape (scan.ply, ground_truth.ply, completion_XXX.ply, scan_distance.npy, summary.json)"
+echo "  completion/                   8 completions of a held-out partial view of test shape $test_shape (scan.ply, ground_truth.ply, completion_000.ply, completion_001.ply, ..., scan_distance.npy, summary.json)"
 echo "  kernels/                      arapd-demo meshes and summary.json"
 echo "  report/                       the HTML report (open index.html from disk; png/ holds renders when Chromium is installed)"
 echo

@@ -76,7 +76,8 @@ std::string numbered(const std::string& stem, std::size_t i) {
   return name;
 }
 
-// The completions of one scan into `dir`: completion_XXX.ply, scan.ply and scan_distance.npy
+// The completions of one scan into `dir`: completion_000.ply, completion_001.ply, ..., scan.ply and
+// scan_distance.npy
 // ((P, n) float32: the distance of every scan point to every completion's surface).
 nlohmann::json write_scan(const fs::path& dir, const arapd::learn::ScanCompletion& c,
                           const arapd::geometry::TriMesh& tmpl, const MatrixX3d* truth) {
@@ -187,7 +188,8 @@ int main(int argc, char** argv) {
       "arapd-train --stage conditional --run RUN)."};
   app.footer(
       "--points SCAN (.ply, .obj, .xyz or .npy; in the collection's units and frame): --n "
-      "completions as completion_XXX.ply, scan.ply, scan_distance.npy ((points, n): each scan "
+      "completions as completion_000.ply, completion_001.ply, ..., scan.ply, scan_distance.npy "
+      "((points, n): each scan "
       "point's distance to each completion's surface) and summary.json. --reconstruct-test: the "
       "same for held-out views of the run's test shapes (one folder each, with "
       "ground_truth.ply), and the completion errors of docs/evaluation.md \"Completion\".\nExit "

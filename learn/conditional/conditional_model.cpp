@@ -128,8 +128,8 @@ Eigen::MatrixXd ConditionalModel::complete_codes(const geometry::MatrixX3d& scan
         {torch::arange(n, torch::kLong), torch::randint(n, {P - n}, generator, torch::kLong)});
   }
   const torch::Tensor points = to_tensor(scan, torch::kCPU)[0].index_select(0, rows);
-  const torch::Tensor views = points.unsqueeze(0).expand({count, P, 3}).contiguous();
-  const torch::Tensor codes = sample_conditional(s, s.ema, views, generator, sampler_steps);
+  const torch::Tensor codes =
+      sample_conditional(s, s.ema, points.unsqueeze(0), generator, sampler_steps, count);
   const torch::Tensor c = codes.to(torch::kDouble).contiguous();
   return Eigen::Map<const Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>>(
       c.data_ptr<double>(), c.size(0), c.size(1));

@@ -156,15 +156,17 @@ ConditionalState load_conditional(const std::string& path, const Config& config,
 }
 
 torch::Tensor sample_conditional(ConditionalState& state, ConditionalNet& net,
-                                 const torch::Tensor& views, at::Generator& generator, int steps) {
+                                 const torch::Tensor& views, at::Generator& generator, int steps,
+                                 std::int64_t per_view) {
   torch::NoGradGuard no_grad;
   EdmSchedule schedule = state.schedule();
   if (steps > 0) schedule.steps = steps;
   const bool was_training = net->is_training();
   net->eval();
-  const torch::Tensor tokens = net->encode(views.to(state.device, torch::kFloat));
+  torch::Tensor tokens = net->encode(views.to(state.device, torch::kFloat));
+  if (per_view > 1) tokens = tokens.repeat_interleave(per_view, 0);
   const torch::Tensor z =
-      edm_sample(net->denoiser, views.size(0), schedule, generator, state.device, tokens);
+      edm_sample(net->denoiser, tokens.size(0), schedule, generator, state.device, tokens);
   if (was_training) net->train();
   return z.to(torch::kCPU, torch::kFloat) + state.latent_mean;
 }

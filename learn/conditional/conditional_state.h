@@ -70,11 +70,12 @@ void save_conditional(const std::string& path, ConditionalState& state);
 ConditionalState load_conditional(const std::string& path, const Config& config,
                                   const torch::Device& device);
 
-// Raw codes (B, d, CPU float) drawn by `net` for condition views (B, P, 3): the Heun sampler
-// (EDM Algorithm 2) with the views' tokens, plus latent_mean. NoGrad; steps > 0 overrides
-// diffusion.steps.
+// Raw codes (B * per_view, d, CPU float) drawn by `net` for condition views (B, P, 3), per_view
+// draws of each view (rows v * per_view .. (v + 1) * per_view - 1: view v; the view is encoded
+// once): the Heun sampler (EDM Algorithm 2) with the views' tokens, plus latent_mean. NoGrad;
+// steps > 0 overrides diffusion.steps.
 torch::Tensor sample_conditional(ConditionalState& state, ConditionalNet& net,
                                  const torch::Tensor& views, at::Generator& generator,
-                                 int steps = 0);
+                                 int steps = 0, std::int64_t per_view = 1);
 
 }  // namespace arapd::learn
