@@ -26,11 +26,16 @@ SimdLevel requested_cap() {
 SimdLevel hardware_simd_level() {
   static const SimdLevel level = [] {
     __builtin_cpu_init();
-    if (__builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512dq") &&
+    // POPCNT, BMI1 and BMI2 came with AVX2 on every x86 CPU (Haswell, Excavator, Zen); the bit
+    // kernels (marching_cubes) use them on both levels.
+    const bool bits = __builtin_cpu_supports("popcnt") && __builtin_cpu_supports("bmi") &&
+                      __builtin_cpu_supports("bmi2");
+    if (bits && __builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512dq") &&
         __builtin_cpu_supports("avx512vl") && __builtin_cpu_supports("avx512bw") &&
         __builtin_cpu_supports("fma"))
       return SimdLevel::kAvx512;
-    if (__builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma")) return SimdLevel::kAvx2;
+    if (bits && __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma"))
+      return SimdLevel::kAvx2;
     return SimdLevel::kDefault;
   }();
   return level;

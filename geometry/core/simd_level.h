@@ -1,9 +1,9 @@
 #pragma once
 // The instruction set the SIMD kernels dispatch to (svd3x3, fit_rotations, chamfer_hausdorff,
-// the fused Chebyshev kernels of learn/mesh): the best this CPU runs, capped by the environment
-// variable ARAPD_ISA = generic | avx2 | avx512, so that every path can be measured and tested on
-// any machine (an AVX-512 CPU runs the AVX2 and baseline paths too). A cap above the CPU's level
-// changes nothing; an unknown value is an InputError at the first dispatch.
+// marching_cubes, the fused Chebyshev kernels of learn/mesh): the best this CPU runs, capped by the
+// environment variable ARAPD_ISA = generic | avx2 | avx512, so that every path can be measured and
+// tested on any machine (an AVX-512 CPU runs the AVX2 and baseline paths too). A cap above the
+// CPU's level changes nothing; an unknown value is an InputError at the first dispatch.
 
 #include <string>
 
@@ -13,8 +13,8 @@ namespace arapd::geometry {
 // differs), within each kernel's stated accuracy.
 enum class SimdLevel {
   kDefault,  // baseline x86-64 (SSE2): "generic"
-  kAvx2,     // AVX2 + FMA: "avx2"
-  kAvx512,   // AVX-512 F/DQ/VL/BW + FMA: "avx512"
+  kAvx2,     // AVX2 + FMA (+ POPCNT, BMI1/2): "avx2"
+  kAvx512,   // AVX-512 F/DQ/VL/BW + FMA (+ POPCNT, BMI1/2): "avx512"
 };
 
 // The highest level this CPU runs (checked once).

@@ -38,10 +38,15 @@
 // y), one per OpenMP thread; a slab also classifies the ny + 1 rows after it (its halo), so the
 // only synchronisation is the serial scan over slab totals between two parallel loops. A GPU
 // port maps (1)-(2) to one thread per row or cube, (3) to a device scan, (4) to the same writes.
+// Passes (1), (2) and (4) have one copy per ISA path (geometry/core/simd_level.h): AVX-512 / AVX2
+// compares for (1), POPCNT and BMI2 for the bit arithmetic of (2) and (4), and a baseline x86-64
+// copy; all give the same mesh. (4) finds a cube's 12 vertex indices from 8 prefix popcounts (the
+// edge lists at k; an edge at k + 1 is the next vertex of its list when the list crosses at k).
 
 #include <vector>
 
 #include "geometry/core/scalar_grid.h"
+#include "geometry/core/simd_level.h"
 #include "geometry/core/types.h"
 
 namespace arapd::geometry {
@@ -49,6 +54,10 @@ namespace arapd::geometry {
 struct MarchingCubesOptions {
   // OpenMP threads to use; 0 = omp_get_max_threads(). The output does not depend on it.
   int num_threads = 0;
+  // Instruction set of the classification and bit passes (default: best_simd_level(), which
+  // ARAPD_ISA caps); a level above hardware_simd_level() is rejected. The output does not depend
+  // on it.
+  SimdLevel simd = best_simd_level();
 };
 
 // Extracts the iso-surface {value = iso} of `grid` (nx by ny by nz float32 samples, z fastest) as

@@ -5,6 +5,7 @@
 # kept, so a killed run continues where it stopped.
 #   scripts/experiments/kernels.sh                 everything (~15 minutes on 2 cores)
 #   OUT=folder (default out/experiments/kernels) FAMILIES=distances,... ISAS="avx2" THREADS="1"
+#   PEER_CASES=c (default abcde: peers.py's cases; c is marching cubes)
 #   MATRIX=2000: also one call of the 2000 x 2000 cost matrix per ISA path at 2 threads (minutes)
 set -euo pipefail
 root=$(cd "$(dirname "$0")/../.." && pwd)
@@ -33,7 +34,8 @@ if [[ -n ${MATRIX:-} ]]; then
   done
 fi
 if [[ ! -f $out/peers.txt ]]; then
-  /usr/bin/python3 "$root/../shared/bench/peers.py" --json "$out/peers.json.part" |
+  /usr/bin/python3 "$root/../shared/bench/peers.py" --cases "${PEER_CASES:-abcde}" \
+    --json "$out/peers.json.part" |
     tee "$out/peers.txt.part"
   mv "$out/peers.json.part" "$out/peers.json"
   mv "$out/peers.txt.part" "$out/peers.txt"

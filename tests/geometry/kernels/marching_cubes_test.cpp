@@ -19,6 +19,7 @@
 #include <Eigen/Geometry>
 
 #include "geometry/core/error.h"
+#include "geometry/core/simd_level.h"
 #include "geometry/kernels/marching_cubes.h"
 #include "geometry/kernels/marching_cubes_table.h"
 #include "geometry/mesh/enclosed_volume.h"
@@ -536,6 +537,57 @@ TEST(MarchingCubes, BatchedEqualsOneByOne) {
     expect_identical(meshes[s], marching_cubes(big[s], 0.0f, {1}));
   }
   EXPECT_TRUE(marching_cubes(std::vector<ScalarGridView>{}).empty());
+}
+
+// Every ISA path (the copies ARAPD_ISA selects) gives the reference mesh, on sizes around the
+// 64-sample words and the 16- and 8-lane vectors, with values exactly on iso, for 1 and 2
+// threads, and finds a NaN anywhere in a row (the vector tails included).
+class MarchingCubesSimd : public ::testing::TestWithParam<SimdLevel> {};
+
+TEST_P(MarchingCubesSimd, EveryPathGivesTheReferenceMesh) {
+  const SimdLevel level = GetParam();
+  if (level > hardware_simd_level()) GTEST_SKIP() << "this CPU has no " << simd_level_name(level);
+  const std::vector<std::array<Index, 3>> sizes = {{4, 5, 3},   {6, 7, 15},  {5, 4, 17},
+                                                   {7, 5, 63},  {4, 6, 64},  {5, 5, 65},
+                                                   {3, 9, 129}, {9, 4, 131}, {4, 3, 200}};
+  std::uint64_t seed = 100;
+  for (const auto& s : sizes) {
+    for (const bool integer_values : {false, true}) {
+      SCOPED_TRACE(std::to_string(s[0]) + "x" + std::to_string(s[1]) + "x" + std::to_string(s[2]));
+      const ScalarGrid g = noise_grid(s[0], s[1], s[2], seed++, integer_values);
+      const TriMesh reference = reference_marching_cubes(g.view(), 0.0f);
+      for (int threads : {1, 2}) {
+        MarchingCubesOptions options;
+        options.num_threads = threads;
+        options.simd = level;
+        expect_identical(marching_cubes(g, 0.0f, options), reference);
+      }
+    }
+  }
+  const ScalarGrid sphere = sample(sphere_sdf({0.05, -0.1, 0.02}, 0.7), 41, 37, 99);
+  MarchingCubesOptions options;
+  options.simd = level;
+  expect_identical(marching_cubes(sphere, 0.0f, options),
+                   reference_marching_cubes(sphere.view(), 0.0f));
+  for (const Index k : {Index{0}, Index{15}, Index{16}, Index{63}, Index{64}, Index{98}}) {
+    ScalarGrid bad = sphere;
+    bad.at(20, 36, k) = k % 2 ? INFINITY : std::nanf("");
+    EXPECT_THROW(marching_cubes(bad, 0.0f, options), InputError) << "k = " << k;
+  }
+}
+
+INSTANTIATE_TEST_SUITE_P(Paths, MarchingCubesSimd,
+                         ::testing::Values(SimdLevel::kDefault, SimdLevel::kAvx2,
+                                           SimdLevel::kAvx512),
+                         [](const ::testing::TestParamInfo<SimdLevel>& info) {
+                           return std::string(simd_level_name(info.param));
+                         });
+
+TEST(MarchingCubes, RejectsAnIsaPathAboveTheCpus) {
+  if (hardware_simd_level() == SimdLevel::kAvx512) GTEST_SKIP() << "this CPU runs every path";
+  MarchingCubesOptions options;
+  options.simd = SimdLevel::kAvx512;
+  EXPECT_THROW(marching_cubes(ScalarGrid(3, 3, 3), 0.0f, options), InputError);
 }
 
 TEST(MarchingCubes, RejectsBadInput) {
