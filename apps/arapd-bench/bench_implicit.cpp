@@ -89,6 +89,7 @@ void bench_implicit(Bench& bench) {
       for (const bool use_fused : {true, false}) {
         learn::ImplicitMeshOptions mesh_options;  // 17 coarse, 3 halvings: 129^3
         mesh_options.fused = use_fused;
+        mesh_options.threads = threads;
         learn::ImplicitMesh mesh;
         const double t_mesh = bench.time(
             [&] { mesh = learn::mesh_implicit(decoder, z, bench.backend(), mesh_options); }, 1);

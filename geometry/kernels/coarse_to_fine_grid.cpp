@@ -84,63 +84,76 @@ CoarseToFineGrid coarse_to_fine_grid(const GridFunction& f, const Eigen::RowVect
       for (std::int64_t k = 0; k + stride0 < n; k += stride0) cells.push_back({i, j, k});
 
   const double cell_diagonal = view.box.spacing.norm();  // of a stride-1 cell
+  // Fills the samples of cell c (stride `stride`) that f has not given by trilinear
+  // interpolation of its corners: where the corners share a sign the filled samples keep it, so
+  // the cell adds no crossing. A later evaluation overwrites a filled sample.
+  auto fill = [&](const std::array<std::int64_t, 3>& c, std::int64_t stride) {
+    float corner[8];
+    for (int q = 0; q < 8; ++q)
+      corner[q] = values[index(c[0] + ((q >> 2) & 1) * stride, c[1] + ((q >> 1) & 1) * stride,
+                               c[2] + (q & 1) * stride)];
+    for (std::int64_t di = 0; di <= stride; ++di)
+      for (std::int64_t dj = 0; dj <= stride; ++dj)
+        for (std::int64_t dk = 0; dk <= stride; ++dk) {
+          const std::int64_t s = index(c[0] + di, c[1] + dj, c[2] + dk);
+          if (known[std::size_t(s)]) continue;
+          const double x = double(di) / stride, y = double(dj) / stride, z = double(dk) / stride;
+          double v = 0;
+          for (int q = 0; q < 8; ++q)
+            v += corner[q] * ((q >> 2) & 1 ? x : 1 - x) * ((q >> 1) & 1 ? y : 1 - y) *
+                 (q & 1 ? z : 1 - z);
+          values[s] = float(v);
+        }
+  };
   for (std::int64_t stride = stride0; stride >= 1; stride /= 2) {
-    // Which cells of this stride can hold the surface.
+    // Which parts of each cell of this stride can hold the surface. A cell whose corners differ
+    // in sign: all of it (its 8 children at half the stride are refined). A cell whose corners
+    // share a sign: only the children at a corner with |f - iso| below `margin` = lipschitz
+    // times the child's diagonal, since every point of a child lies within that diagonal of
+    // the child's corner at the parent's corner; the other children are filled. (The rule
+    // before 2026-12-25 refined all 8 children of a cell once any corner was below `margin`.)
     const double margin = options.lipschitz * 0.5 * cell_diagonal * double(stride);
-    std::vector<std::array<std::int64_t, 3>> active, inactive;
+    std::vector<std::array<std::int64_t, 3>> children;
+    std::vector<std::int64_t> corners_to_evaluate;
     for (const auto& c : cells) {
       bool inside = false, outside = false;
-      double closest = std::numeric_limits<double>::infinity();
+      std::array<bool, 8> near{};
+      bool any_near = false;
       for (int corner = 0; corner < 8; ++corner) {
         const float v =
             values[index(c[0] + ((corner >> 2) & 1) * stride, c[1] + ((corner >> 1) & 1) * stride,
                          c[2] + (corner & 1) * stride)];
         (v < iso ? inside : outside) = true;
-        closest = std::min(closest, std::abs(double(v) - iso));
+        near[corner] = std::abs(double(v) - iso) < margin;
+        any_near = any_near || near[corner];
       }
-      ((inside && outside) || closest < margin ? active : inactive).push_back(c);
-    }
-    // Cells left behind: fill their unknown samples by trilinear interpolation of the corners.
-    for (const auto& c : inactive) {
-      float corner[8];
-      for (int q = 0; q < 8; ++q)
-        corner[q] = values[index(c[0] + ((q >> 2) & 1) * stride, c[1] + ((q >> 1) & 1) * stride,
-                                 c[2] + (q & 1) * stride)];
-      for (std::int64_t di = 0; di <= stride; ++di)
-        for (std::int64_t dj = 0; dj <= stride; ++dj)
-          for (std::int64_t dk = 0; dk <= stride; ++dk) {
-            const std::int64_t s = index(c[0] + di, c[1] + dj, c[2] + dk);
-            if (known[std::size_t(s)]) continue;
-            const double x = double(di) / stride, y = double(dj) / stride, z = double(dk) / stride;
-            double v = 0;
-            for (int q = 0; q < 8; ++q)
-              v += corner[q] * ((q >> 2) & 1 ? x : 1 - x) * ((q >> 1) & 1 ? y : 1 - y) *
-                   (q & 1 ? z : 1 - z);
-            values[s] = float(v);
+      const bool crossed = inside && outside;
+      if ((!crossed && !any_near) || stride == 1) {
+        fill(c, stride);
+        continue;
+      }
+      if (!crossed) fill(c, stride);  // the children left out keep these values
+      const std::int64_t half = stride / 2;
+      for (int q = 0; q < 8; ++q) {
+        if (!crossed && !near[q]) continue;
+        const std::array<std::int64_t, 3> child = {
+            c[0] + ((q >> 2) & 1) * half, c[1] + ((q >> 1) & 1) * half, c[2] + (q & 1) * half};
+        children.push_back(child);
+        for (int r = 0; r < 8; ++r) {
+          const std::int64_t s = index(child[0] + ((r >> 2) & 1) * half,
+                                       child[1] + ((r >> 1) & 1) * half, child[2] + (r & 1) * half);
+          if (!known[std::size_t(s)]) {
+            known[std::size_t(s)] = 1;  // claimed here, so a shared sample is listed once
+            corners_to_evaluate.push_back(s);
           }
+        }
+      }
     }
     if (stride == 1) break;
-    // Active cells: evaluate their samples at half the stride; their 8 children are the next
-    // level's cells.
-    const std::int64_t half = stride / 2;
-    to_evaluate.clear();
-    cells.clear();
-    for (const auto& c : active) {
-      for (std::int64_t di = 0; di <= stride; di += half)
-        for (std::int64_t dj = 0; dj <= stride; dj += half)
-          for (std::int64_t dk = 0; dk <= stride; dk += half) {
-            const std::int64_t s = index(c[0] + di, c[1] + dj, c[2] + dk);
-            if (!known[std::size_t(s)]) {
-              known[std::size_t(s)] = 1;  // claimed here, so a shared sample is listed once
-              to_evaluate.push_back(s);
-            }
-          }
-      for (int q = 0; q < 8; ++q)
-        cells.push_back(
-            {c[0] + ((q >> 2) & 1) * half, c[1] + ((q >> 1) & 1) * half, c[2] + (q & 1) * half});
-    }
-    evaluate(f, view, values, to_evaluate, options.batch);
-    out.evaluations += std::int64_t(to_evaluate.size());
+    // The children's corners: the next level's cells have all 8 evaluated.
+    evaluate(f, view, values, corners_to_evaluate, options.batch);
+    out.evaluations += std::int64_t(corners_to_evaluate.size());
+    cells = std::move(children);
   }
   return out;
 }

@@ -2,13 +2,13 @@
 // Coarse-to-fine sampling of an implicit function on a dense grid, for meshing a decoder's
 // surface g(x, z) = 0 (issue 18: a 128^3 grid is 2M decoder evaluations, most far from the
 // surface). The grid of n = (c - 1) 2^L + 1 samples per axis is sampled at stride 2^L first
-// (c^3 samples); a cell of the current stride is refined (its samples at half the stride are
-// evaluated) when the signs of its 8 corners differ or the smallest |f| at a corner is below
-// `lipschitz` times the cell's half diagonal, the bound under which a function whose gradient
-// norm is at most `lipschitz` (1 for a signed distance; the eikonal term makes a trained
-// decoder close to one) can have a zero inside the cell. Samples of cells never refined are
-// filled by trilinear interpolation of their cell's corners, which keeps the corners' common
-// sign, so such cells add no crossing.
+// (c^3 samples); a cell of the current stride is refined (all 8 children at half the stride:
+// their corners are evaluated) when the signs of its 8 corners differ; when they agree, only
+// the children at a corner whose |f| is below `lipschitz` times the child's diagonal are
+// refined, the bound under which a function whose gradient norm is at most `lipschitz` (1 for
+// a signed distance; the eikonal term makes a trained decoder close to one) can have a zero in
+// that child. Samples never evaluated are filled by trilinear interpolation of the corners of
+// their cell, which keeps the corners' common sign, so such cells add no crossing.
 //
 // Exactness: every cell of the finest stride inside a refined coarse cell has all 8 corners
 // evaluated, so marching cubes of the result equals marching cubes of the dense grid (same

@@ -213,7 +213,7 @@ void forward_default(const Work& w, i64 b0, i64 b1) {
 }  // namespace
 
 void implicit_decoder_forward(const PackedDecoder& decoder, const double* points, std::int64_t n,
-                              std::int64_t stride, float* values, SimdLevel simd) {
+                              std::int64_t stride, float* values, SimdLevel simd, int threads) {
   if (n <= 0) return;
   const Work w{decoder, points, n, stride, values};
   const i64 blocks = (n + block_points(simd) - 1) / block_points(simd);
@@ -221,8 +221,9 @@ void implicit_decoder_forward(const PackedDecoder& decoder, const double* points
                                       : simd == SimdLevel::kAvx2 ? forward_avx2
                                                                  : forward_default;
   // A block is ~layers * width^2 * 2 * B flops: a few hundred blocks keep two threads busy.
-  const bool parallel = blocks >= 64 && omp_get_max_threads() > 1;
-#pragma omp parallel if (parallel)
+  const int team = threads > 0 ? threads : omp_get_max_threads();
+  const bool parallel = blocks >= 64 && team > 1;
+#pragma omp parallel if (parallel) num_threads(team)
   {
     const i64 threads = omp_get_num_threads(), id = omp_get_thread_num();
     const i64 b0 = blocks * id / threads, b1 = blocks * (id + 1) / threads;

@@ -31,9 +31,11 @@ struct PackedDecoder {
 };
 
 // g at n points (row-major n x 3 doubles, row stride `stride` >= 3) into values (n). Parallel
-// over point blocks (OpenMP) when n is large; results do not depend on the thread count.
+// over point blocks (OpenMP, `threads` of them; 0 = omp_get_max_threads()) when n is large;
+// results do not depend on the thread count.
 void implicit_decoder_forward(const PackedDecoder& decoder, const double* points, std::int64_t n,
                               std::int64_t stride, float* values,
-                              geometry::SimdLevel simd = geometry::best_simd_level());
+                              geometry::SimdLevel simd = geometry::best_simd_level(),
+                              int threads = 0);
 
 }  // namespace arapd::learn

@@ -1,6 +1,8 @@
 #include "learn/implicit/implicit_mesh.h"
 
+#include <algorithm>
 #include <chrono>
+#include <thread>
 
 #include "geometry/mesh/surface_topology.h"
 
@@ -23,10 +25,14 @@ ImplicitMesh mesh_implicit(ImplicitDecoder& decoder, const torch::Tensor& z, gpu
   // implicit_decoder_kernels.h); elsewhere LibTorch's.
   const bool fused = device.is_cpu() && options.fused;
   const PackedDecoder packed = fused ? decoder->pack(z) : PackedDecoder{};
+  const int threads = options.threads > 0
+                          ? options.threads
+                          : std::max(1, static_cast<int>(std::thread::hardware_concurrency()));
   const geometry::GridFunction f = [&](const Eigen::Ref<const geometry::MatrixX3d>& p,
                                        Eigen::Ref<Eigen::VectorXf> values) {
     if (fused) {
-      implicit_decoder_forward(packed, p.data(), p.rows(), p.outerStride(), values.data());
+      implicit_decoder_forward(packed, p.data(), p.rows(), p.outerStride(), values.data(),
+                               geometry::best_simd_level(), threads);
       return;
     }
     torch::NoGradGuard no_grad;

@@ -30,6 +30,9 @@ struct ImplicitMeshOptions {
   // CPU decoders: evaluate with the fused forward (implicit_decoder_kernels.h; agrees with
   // LibTorch's to ~1e-6 relative) rather than LibTorch's layers.
   bool fused = true;
+  // Threads of the fused forward; 0 = every hardware thread. Meshing is inference: the run's
+  // training thread count (run.threads, often 1) does not apply.
+  int threads = 0;
 };
 
 struct ImplicitMesh {

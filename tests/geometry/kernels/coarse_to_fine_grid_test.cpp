@@ -47,6 +47,12 @@ TEST(CoarseToFineGrid, MeshEqualsTheDenseGridsAtAFractionOfTheEvaluations) {
              const Eigen::RowVector3d a(0.4, 0.1, 0.0), b(-0.45, -0.2, 0.1);
              return std::min((x - a).norm() - 0.3, (x - b).norm() - 0.25);
            }},
+          // Smaller than a coarse cell and off its corners: no coarse sign change, so only the
+          // children near a corner (|f| below the margin) find it.
+          {"small sphere",
+           [](const Eigen::RowVector3d& x) {
+             return (x - Eigen::RowVector3d(0.13, -0.27, 0.31)).norm() - 0.08;
+           }},
       };
   const Eigen::RowVector3d lo(-1, -1, -1), hi(1, 1.1, 0.9);
   for (const auto& [name, sdf] : shapes) {
@@ -60,10 +66,12 @@ TEST(CoarseToFineGrid, MeshEqualsTheDenseGridsAtAFractionOfTheEvaluations) {
     ASSERT_EQ(c.grid.nx, 129);
     EXPECT_EQ(c.dense_samples, 129 * 129 * 129);
     EXPECT_EQ(c.evaluations, calls);
-    EXPECT_LT(c.evaluations, c.dense_samples / 8) << c.evaluations;
+    // Under 1/16 of the dense grid (the sphere: 125,175 of 2,146,689; 175,085 before only the
+    // children near a corner were refined in cells without a sign change).
+    EXPECT_LT(c.evaluations, c.dense_samples / 16) << c.evaluations;
     const TriMesh adaptive = marching_cubes(c.grid);
     const TriMesh reference = marching_cubes(dense(sdf, c.grid.box, 129));
-    ASSERT_GT(reference.F.rows(), 1000);
+    ASSERT_GT(reference.F.rows(), 500);
     ASSERT_EQ(adaptive.V.rows(), reference.V.rows());
     ASSERT_EQ(adaptive.F.rows(), reference.F.rows());
     EXPECT_EQ(adaptive.F, reference.F);

@@ -61,6 +61,28 @@ TEST(ImplicitDecoderKernels, FusedForwardEqualsLibTorch) {
   }
 }
 
+TEST(ImplicitDecoderKernels, ValuesDoNotDependOnTheThreadCount) {
+  torch::manual_seed(6);
+  ImplicitDecoderOptions o;
+  o.latent_dim = 6;
+  o.width = 40;
+  o.layers = 5;
+  o.skip = 2;
+  ImplicitDecoder decoder(o);
+  const PackedDecoder packed = decoder->pack(torch::randn({6}));
+  // Enough points for the parallel path (>= 64 blocks on every ISA), not a multiple of a block.
+  const std::int64_t n = 64 * 16 * 4 + 13;
+  const torch::Tensor x = torch::rand({n, 3}, torch::kDouble) * 2.0 - 1.0;
+  for (const SimdLevel level : levels_here()) {
+    std::vector<float> one(n), many(n);
+    implicit_decoder_forward(packed, x.data_ptr<double>(), n, 3, one.data(), level, 1);
+    for (const int threads : {2, 3}) {
+      implicit_decoder_forward(packed, x.data_ptr<double>(), n, 3, many.data(), level, threads);
+      EXPECT_EQ(one, many) << geometry::simd_level_name(level) << ", " << threads << " threads";
+    }
+  }
+}
+
 TEST(ImplicitDecoderKernels, MeshingWithTheFusedForwardEqualsLibTorchs) {
   torch::manual_seed(2);
   ImplicitDecoderOptions o;
