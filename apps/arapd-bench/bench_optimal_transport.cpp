@@ -42,6 +42,7 @@ void bench_optimal_transport(Bench& bench) {
     geometry::OptimalTransportOptions ref_options;
     ref_options.candidates = 0;
     ref_options.want_plan = false;
+    ref_options.solver = geometry::OtSolver::kNetworkSimplex;
     geometry::OptimalTransport dense;
     const double t_dense =
         bench.time([&] { dense = geometry::optimal_transport(C, ref_options); }, 1);
@@ -49,11 +50,11 @@ void bench_optimal_transport(Bench& bench) {
     const std::string size = std::to_string(n) + "x" + std::to_string(n) + " cost=sqeuclid";
     const std::string peer = n == 2000 ? "; peer POT ot.emd 0.5-0.7 s" : "";
     bench.add("exact_ot", size, t, double(n) * double(n), "cost-entries/s", std::abs(ot.cost - ref),
-              "column generation, " + std::to_string(ot.rounds) + " solves, " +
-                  std::to_string(ot.arcs) + " arcs; cost=" + std::to_string(ot.cost) +
+              "column generation (shortest augmenting paths), " + std::to_string(ot.rounds) +
+                  " solves, " + std::to_string(ot.arcs) + " arcs; cost=" + std::to_string(ot.cost) +
                   "; err vs complete graph" + peer);
     bench.add("exact_ot", size + " complete", t_dense, double(n) * double(n), "cost-entries/s", 0.0,
-              "one solve on all n^2 arcs (candidates = 0), the reference" + peer);
+              "LEMON's network simplex on all n^2 arcs, the reference" + peer);
   }
 }
 

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <functional>
 #include <limits>
 #include <numeric>
 #include <stdexcept>
@@ -212,6 +213,273 @@ bool price(const Eigen::Ref<const RowMatrixXd>& C, const std::vector<double>& pi
   return any;
 }
 
+// Shortest augmenting paths for the square problem (an assignment) on a sparse arc set, with
+// duals u (rows) and v (columns): reduced cost r_ij = C_ij - u_i - v_j >= 0 on every arc of the
+// set, 0 on assigned arcs (complementary slackness). Each free row is joined to the assignment by
+// the shortest path in reduced costs (Dijkstra over the set's arcs: row -> column by an arc,
+// column -> its assigned row for free) that ends at a free column; the duals are then updated as
+// in Crouse (2016) / scipy's linear_sum_assignment, which keeps both invariants. The state
+// survives between pricing rounds (see reopen()).
+class SparseAssignment {
+ public:
+  SparseAssignment(const Eigen::Ref<const RowMatrixXd>& C,
+                   const std::vector<std::vector<int>>& rows)
+      : C_(C),
+        rows_(rows),
+        n_(int(C.rows())),
+        u_(std::size_t(n_), 0.0),
+        v_(std::size_t(n_), std::numeric_limits<double>::infinity()),
+        col4row_(std::size_t(n_), -1),
+        row4col_(std::size_t(n_), -1),
+        dist_(std::size_t(n_), std::numeric_limits<double>::infinity()),
+        pred_(std::size_t(n_), -1),
+        scanned_(std::size_t(n_), 0) {
+    rebuild();
+    // Column reduction, then row reduction (Jonker & Volgenant's start): v_j is the cheapest arc
+    // into j, u_i the cheapest reduced arc out of i; a row whose tight arc reaches a free column
+    // takes it.
+    for (int i = 0; i < n_; ++i)
+      for (int j : rows_[std::size_t(i)])
+        v_[std::size_t(j)] = std::min(v_[std::size_t(j)], c(i, j));
+    for (int j = 0; j < n_; ++j)
+      if (!std::isfinite(v_[std::size_t(j)])) v_[std::size_t(j)] = 0;  // no arc yet: any value
+    for (int i = 0; i < n_; ++i) {
+      double best = std::numeric_limits<double>::infinity();
+      int best_j = -1;
+      for (int j : rows_[std::size_t(i)]) {
+        const double r = c(i, j) - v_[std::size_t(j)];
+        if (r < best || (r == best && row4col_[std::size_t(j)] < 0)) {
+          best = r;
+          best_j = j;
+        }
+      }
+      if (best_j >= 0 && row4col_[std::size_t(best_j)] < 0) assign(i, best_j);
+    }
+    augmenting_row_reduction();
+    augmenting_row_reduction();
+    // Every row's dual is its smallest reduced cost, which its assigned arc attains.
+    for (int i = 0; i < n_; ++i) {
+      double best = std::numeric_limits<double>::infinity();
+      for (std::int64_t a = off_[std::size_t(i)]; a < off_[std::size_t(i) + 1]; ++a)
+        best = std::min(best, cost_[std::size_t(a)] - v_[std::size_t(col_[std::size_t(a)])]);
+      u_[std::size_t(i)] = best;
+    }
+  }
+
+  // One pass of Jonker & Volgenant's augmenting row reduction (an auction step): a free row takes
+  // its cheapest column (reduced by v), lowering that column's v by the gap to its second
+  // cheapest so it stays the row's cheapest; a row it displaces goes on at once when the column
+  // became strictly cheaper, else waits for the next pass. Rows that end assigned hold a
+  // cheapest arc (v only ever drops, which makes the other rows' arcs dearer), so setting every
+  // u_i to its row minimum afterwards gives reduced costs >= 0 and tight assigned arcs.
+  void augmenting_row_reduction() {
+    std::vector<int> free_rows;
+    for (int i = 0; i < n_; ++i)
+      if (col4row_[std::size_t(i)] < 0) free_rows.push_back(i);
+    // Each strict displacement lowers a v by a positive gap; the cap guards against long chains
+    // of tiny gaps. Rows still free afterwards are joined by shortest paths.
+    std::int64_t budget = 8 * std::int64_t(n_) + 64;
+    for (std::size_t k = 0; k < free_rows.size() && budget > 0; --budget) {
+      const int i = free_rows[k++];
+      double u1 = std::numeric_limits<double>::infinity(), u2 = u1;
+      int j1 = -1, j2 = -1;
+      for (std::int64_t a = off_[std::size_t(i)]; a < off_[std::size_t(i) + 1]; ++a) {
+        const int j = col_[std::size_t(a)];
+        const double r = cost_[std::size_t(a)] - v_[std::size_t(j)];
+        if (r < u1) {
+          u2 = u1;
+          j2 = j1;
+          u1 = r;
+          j1 = j;
+        } else if (r < u2) {
+          u2 = r;
+          j2 = j;
+        }
+      }
+      if (j1 < 0) continue;
+      int target = j1;
+      const bool strict = u1 < u2 && std::isfinite(u2);
+      if (strict) {
+        v_[std::size_t(j1)] -= u2 - u1;
+      } else if (row4col_[std::size_t(j1)] >= 0 && j2 >= 0) {
+        target = j2;  // a tie: take the other cheapest column
+      }
+      const int displaced = row4col_[std::size_t(target)];
+      if (displaced >= 0) col4row_[std::size_t(displaced)] = -1;
+      assign(i, target);
+      if (displaced >= 0) {
+        if (strict) free_rows[--k] = displaced;  // else: free until the next pass
+      }
+    }
+  }
+
+  // Joins every free row; false if some row has no augmenting path (the set has no perfect
+  // matching, which the north-west-corner arcs rule out).
+  bool augment_free_rows() {
+    for (int i = 0; i < n_; ++i)
+      if (col4row_[std::size_t(i)] < 0 && !augment(i)) return false;
+    return true;
+  }
+
+  // The arcs of the set with their costs, row by row, for Dijkstra (reading C at each arc's
+  // (i, j) missed the cache on most arcs of a 2000 x 2000 matrix). Called after arcs are added.
+  void rebuild() {
+    off_.assign(std::size_t(n_) + 1, 0);
+    for (int i = 0; i < n_; ++i)
+      off_[std::size_t(i) + 1] = off_[std::size_t(i)] + std::int64_t(rows_[std::size_t(i)].size());
+    col_.resize(std::size_t(off_.back()));
+    cost_.resize(std::size_t(off_.back()));
+    for (int i = 0; i < n_; ++i) {
+      std::int64_t a = off_[std::size_t(i)];
+      for (int j : rows_[std::size_t(i)]) {
+        col_[std::size_t(a)] = j;
+        cost_[std::size_t(a++)] = C_(i, j);
+      }
+    }
+  }
+
+  // Row i gained arcs: its dual drops to its smallest reduced cost over all its arcs (every arc
+  // stays >= 0), and if its assigned arc is then no longer tight the row is freed.
+  void reopen(int i) {
+    double best = std::numeric_limits<double>::infinity();
+    for (int j : rows_[std::size_t(i)]) best = std::min(best, c(i, j) - v_[std::size_t(j)]);
+    if (!(best < u_[std::size_t(i)])) return;
+    u_[std::size_t(i)] = best;
+    const int j = col4row_[std::size_t(i)];
+    if (j >= 0 && c(i, j) - v_[std::size_t(j)] > best) {
+      row4col_[std::size_t(j)] = -1;
+      col4row_[std::size_t(i)] = -1;
+    }
+  }
+
+  // LEMON's potentials for price(): pi_i = -u_i, pi_(n+j) = v_j (C_ij + pi_i - pi_(n+j) = r_ij).
+  std::vector<double> potentials() const {
+    std::vector<double> pi(std::size_t(2 * n_));
+    for (int i = 0; i < n_; ++i) pi[std::size_t(i)] = -u_[std::size_t(i)];
+    for (int j = 0; j < n_; ++j) pi[std::size_t(n_ + j)] = v_[std::size_t(j)];
+    return pi;
+  }
+
+  const std::vector<int>& assignment() const { return col4row_; }
+
+ private:
+  double c(int i, int j) const { return C_(i, j); }
+
+  void assign(int i, int j) {
+    col4row_[std::size_t(i)] = j;
+    row4col_[std::size_t(j)] = i;
+  }
+
+  bool augment(int start) {
+    using Entry = std::pair<double, int>;  // (distance, column), a min-heap with stale entries
+    std::vector<Entry>& heap = heap_;
+    heap.clear();
+    touched_.clear();
+    rows_seen_.clear();
+    double min_val = 0;
+    int i = start, sink = -1;
+    while (sink < 0) {
+      rows_seen_.push_back(i);
+      const double base = min_val - u_[std::size_t(i)];
+      for (std::int64_t a = off_[std::size_t(i)]; a < off_[std::size_t(i) + 1]; ++a) {
+        const int j = col_[std::size_t(a)];
+        if (scanned_[std::size_t(j)]) continue;
+        const double r = base + cost_[std::size_t(a)] - v_[std::size_t(j)];
+        if (r < dist_[std::size_t(j)]) {
+          if (!std::isfinite(dist_[std::size_t(j)])) touched_.push_back(j);
+          dist_[std::size_t(j)] = r;
+          pred_[std::size_t(j)] = i;
+          heap.emplace_back(r, j);
+          std::push_heap(heap.begin(), heap.end(), std::greater<Entry>());
+        }
+      }
+      int j = -1;
+      while (!heap.empty()) {
+        std::pop_heap(heap.begin(), heap.end(), std::greater<Entry>());
+        const Entry e = heap.back();
+        heap.pop_back();
+        if (!scanned_[std::size_t(e.second)] && e.first == dist_[std::size_t(e.second)]) {
+          j = e.second;
+          break;
+        }
+      }
+      if (j < 0) {
+        reset();
+        return false;
+      }
+      min_val = dist_[std::size_t(j)];
+      scanned_[std::size_t(j)] = 1;
+      if (row4col_[std::size_t(j)] < 0)
+        sink = j;
+      else
+        i = row4col_[std::size_t(j)];
+    }
+    // Duals: the start row gains the path length; every other row and column reached before
+    // the sink moves by how much sooner it was reached.
+    u_[std::size_t(start)] += min_val;
+    for (int r : rows_seen_) {
+      if (r != start) u_[std::size_t(r)] += min_val - dist_[std::size_t(col4row_[std::size_t(r)])];
+    }
+    for (int j : touched_) {
+      if (scanned_[std::size_t(j)]) v_[std::size_t(j)] -= min_val - dist_[std::size_t(j)];
+    }
+    // Flip the path: each column on it takes the row that reached it.
+    for (int j = sink;;) {
+      const int r = pred_[std::size_t(j)];
+      row4col_[std::size_t(j)] = r;
+      std::swap(col4row_[std::size_t(r)], j);
+      if (r == start) break;
+    }
+    reset();
+    return true;
+  }
+
+  void reset() {
+    for (int j : touched_) {
+      dist_[std::size_t(j)] = std::numeric_limits<double>::infinity();
+      scanned_[std::size_t(j)] = 0;
+    }
+  }
+
+  const Eigen::Ref<const RowMatrixXd>& C_;
+  const std::vector<std::vector<int>>& rows_;  // the arc set, grown by the caller between rounds
+  int n_;
+  std::vector<std::int64_t> off_;  // the arc set as CSR: row i's arcs are [off_[i], off_[i + 1])
+  std::vector<int> col_;
+  std::vector<double> cost_;
+  std::vector<double> u_, v_;
+  std::vector<int> col4row_, row4col_;
+  std::vector<double> dist_;  // per column, this augmentation; +inf when untouched
+  std::vector<int> pred_;     // per column: the row it was reached from
+  std::vector<char> scanned_;
+  std::vector<int> touched_, rows_seen_;
+  std::vector<std::pair<double, int>> heap_;
+};
+
+// The square problem by column generation over SparseAssignment; `rows` is the initial arc set.
+// Returns the assignment (col4row) and counts the rounds.
+std::vector<int> solve_assignment(const Eigen::Ref<const RowMatrixXd>& C,
+                                  std::vector<std::vector<int>>& rows, double tolerance,
+                                  int per_row, int& rounds) {
+  const int n = int(C.rows());
+  SparseAssignment solver(C, rows);
+  while (true) {
+    if (!solver.augment_free_rows()) {
+      throw std::runtime_error("optimal_transport: the arc set of a " + std::to_string(n) + " by " +
+                               std::to_string(n) + " assignment has no perfect matching");
+    }
+    ++rounds;
+    std::vector<std::size_t> before(rows.size());
+    for (std::size_t i = 0; i < rows.size(); ++i) before[i] = rows[i].size();
+    if (!price(C, solver.potentials(), tolerance, per_row, rows)) break;
+    solver.rebuild();
+    for (int i = 0; i < n; ++i) {
+      if (rows[std::size_t(i)].size() != before[std::size_t(i)]) solver.reopen(i);
+    }
+  }
+  return solver.assignment();
+}
+
 }  // namespace
 
 OptimalTransport optimal_transport(const Eigen::Ref<const RowMatrixXd>& C,
@@ -232,10 +500,11 @@ OptimalTransport optimal_transport(const Eigen::Ref<const RowMatrixXd>& C,
     }
   }
   const double max_abs = C.cwiseAbs().maxCoeff();
-  if (options.candidates < 0 || options.added_per_source < 1 || !(options.pricing_tolerance >= 0)) {
+  if (options.candidates < 0 || options.assignment_candidates < 0 || options.added_per_source < 1 ||
+      !(options.pricing_tolerance >= 0)) {
     throw InputError(
-        "OptimalTransportOptions: candidates must be >= 0, added_per_source >= 1 and "
-        "pricing_tolerance >= 0");
+        "OptimalTransportOptions: candidates and assignment_candidates must be >= 0, "
+        "added_per_source >= 1 and pricing_tolerance >= 0");
   }
   // Integer masses: each source sends m/g units, each sink receives n/g; total n m / g.
   const std::int64_t g = std::gcd(n, m);
@@ -251,13 +520,27 @@ OptimalTransport optimal_transport(const Eigen::Ref<const RowMatrixXd>& C,
   out.sink_demand = demand;
   FlowSolution flow;
   const int k = options.candidates;
-  if (k == 0 || std::min(n, m) <= 2 * std::int64_t(k)) {
+  const double tolerance = options.pricing_tolerance * max_abs;
+  if (n == m && options.solver == OtSolver::kAuto) {
+    // An assignment: start from the candidate arcs (every arc for small problems).
+    const int ka = options.assignment_candidates;
+    std::vector<std::vector<int>> rows;
+    if (ka == 0 || n <= 2 * std::int64_t(ka)) {
+      rows.assign(std::size_t(n), std::vector<int>(std::size_t(n)));
+      for (auto& r : rows) std::iota(r.begin(), r.end(), 0);
+    } else {
+      rows = initial_arcs(C, ka, 1, 1);
+    }
+    const std::vector<int> col4row =
+        solve_assignment(C, rows, tolerance, options.added_per_source, out.rounds);
+    for (const auto& r : rows) out.arcs += std::int64_t(r.size());
+    for (int i = 0; i < int(n); ++i) flow.flows.push_back({{i, col4row[std::size_t(i)]}, 1});
+  } else if (k == 0 || std::min(n, m) <= 2 * std::int64_t(k)) {
     flow = solve_flow(C, nullptr, int(supply), int(demand), options);
     out.rounds = 1;
     out.arcs = n * m;
   } else {
     std::vector<std::vector<int>> rows = initial_arcs(C, k, int(supply), int(demand));
-    const double tolerance = options.pricing_tolerance * max_abs;
     while (true) {
       const ArcSet arcs = pack(rows);
       flow = solve_flow(C, &arcs, int(supply), int(demand), options);

@@ -21,6 +21,18 @@
 // potentials pi, add the arcs whose reduced cost C_ij + pi_i - pi_j is negative, and repeat.
 // When no arc prices out, the duals are feasible for the complete problem, so the sparse optimum
 // is the exact optimum of the full LP (weak duality), to within `pricing_tolerance`.
+//
+// Square problems (n = m, the d_W protocol's 2000 x 2000) are assignment problems, and by default
+// their subproblems are solved by shortest augmenting paths instead (Jonker & Volgenant 1987:
+// column reduction, augmenting row reduction, then Dijkstra over the sparse arcs with a binary
+// heap and the dual updates of Crouse 2016, "On implementing 2D rectangular assignment
+// algorithms", as in scipy's linear_sum_assignment). That solver keeps its duals and assignment
+// across pricing rounds: a row that gains an arc pricing out lowers its dual to its new minimum
+// reduced cost (every arc's reduced cost stays >= 0) and, if its assigned arc is then no longer
+// tight, is freed and re-augmented; LEMON re-solves every round from scratch. Same stopping rule,
+// same exactness: no arc of the complete problem prices out, and every assigned arc is tight.
+// It starts from more candidates (`assignment_candidates`, 48: two rounds at 2000 x 2000 against
+// seven with 12) because its cost is the rounds' re-augmentations (docs/benchmarks.md).
 
 #include <cstdint>
 #include <vector>
@@ -40,7 +52,14 @@ enum class OtPivotRule {
   kAlteringList,   // altering candidate list
 };
 
+// Which exact solver the subproblems use.
+enum class OtSolver {
+  kAuto,            // shortest augmenting paths for n = m (an assignment), else network simplex
+  kNetworkSimplex,  // LEMON's network simplex always
+};
+
 struct OptimalTransportOptions {
+  OtSolver solver = OtSolver::kAuto;
   // Pivot rule of the network simplex.
   OtPivotRule pivot = OtPivotRule::kBlockSearch;
   // Let LEMON store the arcs in a mixed order (its default; more robust block search).
@@ -50,6 +69,9 @@ struct OptimalTransportOptions {
   // Column generation: initial arcs per source and per sink (the cheapest ones). 0, or
   // min(n, m) <= 2 * candidates, solves on the complete graph in one go.
   int candidates = 12;
+  // The same for the square (assignment) solver; 0, or n <= 2 * assignment_candidates, starts
+  // from every arc.
+  int assignment_candidates = 48;
   // Column generation: an arc prices out when C_ij + pi_i - pi_j < -pricing_tolerance * max|C|.
   double pricing_tolerance = 1e-12;
   // Column generation: most arcs added per source in one pricing round (the most negative).
@@ -69,7 +91,7 @@ struct OptimalTransport {
   std::vector<Index> assignment;     // n = m only: P_{i, assignment[i]} = 1/n; else empty
   std::int64_t source_supply = 0;    // integer supply of each source in the flow (m / g)
   std::int64_t sink_demand = 0;      // integer demand of each sink in the flow (n / g)
-  int rounds = 0;                    // network simplex solves (1 on the complete graph)
+  int rounds = 0;                    // subproblem solves (1 on the complete graph)
   std::int64_t arcs = 0;             // arcs of the last (largest) solve
 };
 

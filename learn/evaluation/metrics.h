@@ -38,7 +38,7 @@ struct WassersteinResult {
   double distance = 0;                   // d_W = sum_ij P_ij C_ij, data units
   geometry::RowMatrixXd cost;            // S_g by S_t Chamfer costs C_ij, data units
   std::vector<geometry::Index> closest;  // per generated shape, argmin_j C_ij
-  int ot_rounds = 0;                     // network simplex solves (optimal_transport.h)
+  int ot_rounds = 0;                     // subproblem solves (optimal_transport.h)
   double cost_seconds = 0;               // wall time of the all-pairs Chamfer matrix
   double ot_seconds = 0;                 // wall time of the exact OT
 };

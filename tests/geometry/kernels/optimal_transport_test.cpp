@@ -174,15 +174,66 @@ TEST(OptimalTransport, ColumnGenerationMatchesCompleteGraph) {
     for (const RowMatrixXd& C : {geo, random_costs(n, m, rng)}) {
       OptimalTransportOptions dense;
       dense.candidates = 0;
+      dense.solver = OtSolver::kNetworkSimplex;
       const OptimalTransport full = optimal_transport(C, dense);
       OptimalTransportOptions sparse;
       sparse.candidates = 5;
+      sparse.solver = OtSolver::kNetworkSimplex;
       const OptimalTransport cg = optimal_transport(C, sparse);
       EXPECT_EQ(full.rounds, 1);
       EXPECT_GE(cg.rounds, 1);
       EXPECT_LT(cg.arcs, std::int64_t(n) * m);
       EXPECT_NEAR(cg.cost, full.cost, 1e-12 * std::max(1.0, full.cost)) << n << " x " << m;
       expect_valid_plan(cg, C);
+    }
+  }
+}
+
+// The square case's shortest-augmenting-path solver (the default for n = m) against LEMON's
+// network simplex on the complete graph: geometric, random, tied integer and constant costs,
+// sizes from 1 up; from every arc, from the default candidates, and from 2 candidates per row
+// and column (many pricing rounds, rows re-opened and re-augmented).
+TEST(OptimalTransport, AssignmentSolverMatchesNetworkSimplex) {
+  std::mt19937_64 rng(11);
+  std::normal_distribution<double> g;
+  std::uniform_int_distribution<int> small(0, 2);
+  for (const int n : {1, 2, 3, 17, 97, 301}) {
+    MatrixX3d x(n, 3), y(n, 3);
+    for (int i = 0; i < n; ++i) x.row(i) << g(rng), g(rng), g(rng);
+    for (int i = 0; i < n; ++i) y.row(i) << g(rng) + 0.3, g(rng), g(rng);
+    RowMatrixXd geo(n, n), ties(n, n);
+    for (int i = 0; i < n; ++i) {
+      for (int j = 0; j < n; ++j) {
+        geo(i, j) = (x.row(i) - y.row(j)).squaredNorm();
+        ties(i, j) = small(rng);
+      }
+    }
+    const RowMatrixXd constant = RowMatrixXd::Constant(n, n, 0.7);
+    const std::vector<RowMatrixXd> costs = {geo, random_costs(n, n, rng), ties, constant};
+    for (std::size_t c = 0; c < costs.size(); ++c) {
+      const RowMatrixXd& C = costs[c];
+      OptimalTransportOptions lemon;
+      lemon.candidates = 0;
+      lemon.solver = OtSolver::kNetworkSimplex;
+      const double reference = optimal_transport(C, lemon).cost;
+      for (const int candidates : {0, 48, 2}) {
+        SCOPED_TRACE("n " + std::to_string(n) + ", candidates " + std::to_string(candidates));
+        OptimalTransportOptions o;
+        o.assignment_candidates = candidates;
+        const OptimalTransport ot = optimal_transport(C, o);
+        EXPECT_NEAR(ot.cost, reference, 1e-12 * std::max(1.0, reference));
+        expect_valid_plan(ot, C);
+        ASSERT_EQ(ot.assignment.size(), std::size_t(n));
+        std::vector<bool> used(n, false);
+        for (const Index j : ot.assignment) {
+          ASSERT_GE(j, 0);
+          ASSERT_LT(j, n);
+          EXPECT_FALSE(used[j]);
+          used[j] = true;
+        }
+        // Geometric costs from 2 candidates: the first sparse optimum is not the full one.
+        if (candidates == 2 && n >= 97 && c == 0) EXPECT_GT(ot.rounds, 1);
+      }
     }
   }
 }
@@ -220,6 +271,9 @@ TEST(OptimalTransport, BadInputThrows) {
   EXPECT_THROW(optimal_transport(C), InputError);
   OptimalTransportOptions o;
   o.candidates = -1;
+  EXPECT_THROW(optimal_transport(RowMatrixXd::Ones(2, 2), o), InputError);
+  o.candidates = 12;
+  o.assignment_candidates = -1;
   EXPECT_THROW(optimal_transport(RowMatrixXd::Ones(2, 2), o), InputError);
 }
 
