@@ -5,9 +5,11 @@
 
 #include <gtest/gtest.h>
 
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <string>
+#include <system_error>
 #include <vector>
 
 #include <nlohmann/json.hpp>
@@ -21,11 +23,29 @@
 
 namespace arapd::learn::testing {
 
+// Removes `path` (a folder this test process made under the temp dir) when the process exits.
+// ctest runs every test case in a process of its own, so folders named by pid piled up in /tmp
+// (hundreds per CI run) before they were removed. Returns path.
+inline std::filesystem::path remove_at_exit(const std::filesystem::path& path) {
+  static std::vector<std::filesystem::path> paths;  // constructed before the handler registers
+  static const bool registered = [] {
+    std::atexit([] {
+      std::error_code ignored;
+      for (const auto& p : paths) std::filesystem::remove_all(p, ignored);
+    });
+    return true;
+  }();
+  (void)registered;
+  paths.push_back(path);
+  return path;
+}
+
 // A dataset folder with `count` human shapes of about 300 vertices (seed 3), made on first use.
 inline const std::string& small_human_dir() {
   static const std::string dir = [] {
-    const std::filesystem::path path = std::filesystem::path(::testing::TempDir()) /
-                                       ("arapd_learn_small_human_" + std::to_string(::getpid()));
+    const std::filesystem::path path =
+        remove_at_exit(std::filesystem::path(::testing::TempDir()) /
+                       ("arapd_learn_small_human_" + std::to_string(::getpid())));
     std::filesystem::remove_all(path);
     geometry::BodyFamilyOptions options;
     options.count = 12;
@@ -77,12 +97,13 @@ inline std::vector<nlohmann::json> read_log(const std::filesystem::path& run) {
   return rows;
 }
 
-// A fresh folder under the test temp dir named after the running test.
+// A fresh folder under the test temp dir named after the running test (removed at exit).
 inline std::filesystem::path fresh_folder(const std::string& suffix = "") {
   const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
-  const std::filesystem::path path = std::filesystem::path(::testing::TempDir()) /
-                                     ("arapd_learn_" + std::string(info->test_suite_name()) + "_" +
-                                      info->name() + suffix + "_" + std::to_string(::getpid()));
+  const std::filesystem::path path =
+      remove_at_exit(std::filesystem::path(::testing::TempDir()) /
+                     ("arapd_learn_" + std::string(info->test_suite_name()) + "_" + info->name() +
+                      suffix + "_" + std::to_string(::getpid())));
   std::filesystem::remove_all(path);
   return path;
 }

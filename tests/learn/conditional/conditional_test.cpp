@@ -125,8 +125,8 @@ TEST(ConditionalNet, AViewOfATrainingShapeRecoversItsCode) {
 // A tiny Stage I run, made once per test program.
 const std::string& tiny_run() {
   static const std::string dir = [] {
-    const fs::path run =
-        fs::path(::testing::TempDir()) / ("arapd_conditional_base_" + std::to_string(::getpid()));
+    const fs::path run = testing::remove_at_exit(
+        fs::path(::testing::TempDir()) / ("arapd_conditional_base_" + std::to_string(::getpid())));
     fs::remove_all(run);
     TrainOptions o;
     o.config_path = testing::source_path("configs/tiny.toml");

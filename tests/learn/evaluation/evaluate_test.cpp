@@ -33,8 +33,8 @@ using geometry::MatrixX3d;
 // One tiny Stage I run per test process (configs/tiny.toml on the small human collection).
 const std::string& tiny_run() {
   static const std::string dir = [] {
-    const fs::path run =
-        fs::path(::testing::TempDir()) / ("arapd_learn_eval_run_" + std::to_string(::getpid()));
+    const fs::path run = testing::remove_at_exit(
+        fs::path(::testing::TempDir()) / ("arapd_learn_eval_run_" + std::to_string(::getpid())));
     fs::remove_all(run);
     std::ostringstream out;
     TrainOptions options;

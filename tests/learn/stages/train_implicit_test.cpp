@@ -27,8 +27,9 @@ namespace fs = std::filesystem;
 // small_human() sampled as point clouds of 256 points with normals, written once.
 const std::string& small_human_points_dir() {
   static const std::string dir = [] {
-    const fs::path path = fs::path(::testing::TempDir()) /
-                          ("arapd_learn_small_human_points_" + std::to_string(::getpid()));
+    const fs::path path =
+        testing::remove_at_exit(fs::path(::testing::TempDir()) /
+                                ("arapd_learn_small_human_points_" + std::to_string(::getpid())));
     fs::remove_all(path);
     geometry::PointCollectionOptions options;
     options.points = 256;
