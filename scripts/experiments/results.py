@@ -135,6 +135,40 @@ def claims(results, families):
     return "\n".join(["| data | claim | verdict | means (2 std) |", "|---|---|---|---|"] + lines)
 
 
+def efficiency_claims(results):
+    """The paper's data-efficiency claim (ARAPDiffusion on 50% of the shapes is about NoReg on
+    100%) and ARAPDiffusion against NoReg at each size, beyond two seed standard deviations."""
+    def side(a, b, key):
+        ma, mb = mean_metric(a, key), mean_metric(b, key)
+        sa, sb = std_metric(a, key), std_metric(b, key)
+        if ma is None or mb is None:
+            return "not measured", ""
+        if sa is None or sb is None:
+            return "undecided", f"{fmt(ma)} vs {fmt(mb)}, fewer than 2 seeds"
+        margin = 2 * max(sa, sb)
+        text = f"{fmt(ma)} vs {fmt(mb)} (2 std = {fmt(margin)})"
+        if ma - mb > margin:
+            return "worse", text
+        if mb - ma > margin:
+            return "better", text
+        return "within", text
+
+    lines = ["| claim | metric | verdict | means (2 std) |", "|---|---|---|---|"]
+    for key, label in (("e_t", "e_t (mm)"), ("d_W", "d_W (cm)")):
+        state, text = side(results.get(("human-50", "ARAPDiffusion"), []),
+                           results.get(("human", "NoReg"), []), key)
+        verdict = {"within": "not rejected (equal within the seed spread)",
+                   "better": "holds (better)", "worse": "fails"}.get(state, state)
+        lines.append(f"| ARAPDiff at 50% ~ NoReg at 100% | {label} | {verdict} | {text} |")
+        for d in ("human-50", "human", "human-200"):
+            state, text = side(results.get((d, "ARAPDiffusion"), []),
+                               results.get((d, "NoReg"), []), key)
+            verdict = {"within": "within the seed spread", "better": "holds",
+                       "worse": "reversed"}.get(state, state)
+            lines.append(f"| ARAPDiff < NoReg on {d} | {label} | {verdict} | {text} |")
+    return lines + [""]
+
+
 def fmt(x, digits=2):
     return "n/a" if x is None else f"{x:.{digits}f}"
 
@@ -264,15 +298,18 @@ def main():
     efficiency = [d for d in ("human-50", "human", "human-200") if any(k[0] == d for k in results)]
     if len(efficiency) > 1:
         out += ["## Data efficiency (human; 50% / 100% / 200% of the training shapes)", "",
+                "Mean ± sample standard deviation over the seeds (their count in brackets); "
+                "e_t in mm, d_W in cm (against fresh family shapes).", "",
                 "| variant | " + " | ".join(f"{d} e_t | {d} d_W" for d in efficiency) + " |",
                 "|" + "---|" * (1 + 2 * len(efficiency))]
         for variant in ("ARAPDiffusion", "NoReg"):
             cells = []
             for d in efficiency:
                 runs = results.get((d, variant), [])
-                cells += [fmt(mean_metric(runs, "e_t")), fmt(mean_metric(runs, "d_W"))]
+                cells += [f"{cell(runs, 'e_t', 2)} ({len(runs)})", cell(runs, "d_W", 2)]
             out.append(f"| {variant} | " + " | ".join(cells) + " |")
         out.append("")
+        out += efficiency_claims(results)
     out += ["## Runs", "", "e_t (test) is the same body-model fit on the dataset's real test "
             "shapes: the floor of e_t.", "",
             "| run | train shapes | samples | e_t samples | e_t (test) mm | train (s) | eval (s) |",
