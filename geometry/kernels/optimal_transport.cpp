@@ -238,16 +238,17 @@ class SparseAssignment {
     // Column reduction, then row reduction (Jonker & Volgenant's start): v_j is the cheapest arc
     // into j, u_i the cheapest reduced arc out of i; a row whose tight arc reaches a free column
     // takes it.
-    for (int i = 0; i < n_; ++i)
-      for (int j : rows_[std::size_t(i)])
-        v_[std::size_t(j)] = std::min(v_[std::size_t(j)], c(i, j));
+    for (std::int64_t a = 0; a < off_.back(); ++a)
+      v_[std::size_t(col_[std::size_t(a)])] =
+          std::min(v_[std::size_t(col_[std::size_t(a)])], cost_[std::size_t(a)]);
     for (int j = 0; j < n_; ++j)
       if (!std::isfinite(v_[std::size_t(j)])) v_[std::size_t(j)] = 0;  // no arc yet: any value
     for (int i = 0; i < n_; ++i) {
       double best = std::numeric_limits<double>::infinity();
       int best_j = -1;
-      for (int j : rows_[std::size_t(i)]) {
-        const double r = c(i, j) - v_[std::size_t(j)];
+      for (std::int64_t a = off_[std::size_t(i)]; a < off_[std::size_t(i) + 1]; ++a) {
+        const int j = col_[std::size_t(a)];
+        const double r = cost_[std::size_t(a)] - v_[std::size_t(j)];
         if (r < best || (r == best && row4col_[std::size_t(j)] < 0)) {
           best = r;
           best_j = j;
@@ -258,12 +259,7 @@ class SparseAssignment {
     augmenting_row_reduction();
     augmenting_row_reduction();
     // Every row's dual is its smallest reduced cost, which its assigned arc attains.
-    for (int i = 0; i < n_; ++i) {
-      double best = std::numeric_limits<double>::infinity();
-      for (std::int64_t a = off_[std::size_t(i)]; a < off_[std::size_t(i) + 1]; ++a)
-        best = std::min(best, cost_[std::size_t(a)] - v_[std::size_t(col_[std::size_t(a)])]);
-      u_[std::size_t(i)] = best;
-    }
+    for (int i = 0; i < n_; ++i) u_[std::size_t(i)] = row_minimum(i);
   }
 
   // One pass of Jonker & Volgenant's augmenting row reduction (an auction step): a free row takes
@@ -307,9 +303,7 @@ class SparseAssignment {
       const int displaced = row4col_[std::size_t(target)];
       if (displaced >= 0) col4row_[std::size_t(displaced)] = -1;
       assign(i, target);
-      if (displaced >= 0) {
-        if (strict) free_rows[--k] = displaced;  // else: free until the next pass
-      }
+      if (displaced >= 0 && strict) free_rows[--k] = displaced;  // else: free until next pass
     }
   }
 
@@ -338,15 +332,15 @@ class SparseAssignment {
     }
   }
 
-  // Row i gained arcs: its dual drops to its smallest reduced cost over all its arcs (every arc
-  // stays >= 0), and if its assigned arc is then no longer tight the row is freed.
+  // Row i gained arcs (after rebuild()): its dual drops to its smallest reduced cost over all
+  // its arcs (every arc stays >= 0), and if its assigned arc is then no longer tight the row is
+  // freed.
   void reopen(int i) {
-    double best = std::numeric_limits<double>::infinity();
-    for (int j : rows_[std::size_t(i)]) best = std::min(best, c(i, j) - v_[std::size_t(j)]);
+    const double best = row_minimum(i);
     if (!(best < u_[std::size_t(i)])) return;
     u_[std::size_t(i)] = best;
     const int j = col4row_[std::size_t(i)];
-    if (j >= 0 && c(i, j) - v_[std::size_t(j)] > best) {
+    if (j >= 0 && C_(i, j) - v_[std::size_t(j)] > best) {
       row4col_[std::size_t(j)] = -1;
       col4row_[std::size_t(i)] = -1;
     }
@@ -363,7 +357,13 @@ class SparseAssignment {
   const std::vector<int>& assignment() const { return col4row_; }
 
  private:
-  double c(int i, int j) const { return C_(i, j); }
+  // min over row i's arcs of C_ij - v_j.
+  double row_minimum(int i) const {
+    double best = std::numeric_limits<double>::infinity();
+    for (std::int64_t a = off_[std::size_t(i)]; a < off_[std::size_t(i) + 1]; ++a)
+      best = std::min(best, cost_[std::size_t(a)] - v_[std::size_t(col_[std::size_t(a)])]);
+    return best;
+  }
 
   void assign(int i, int j) {
     col4row_[std::size_t(i)] = j;
