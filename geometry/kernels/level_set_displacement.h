@@ -44,6 +44,8 @@ class LevelSetDisplacement {
   bool ok() const { return problem_.empty(); }
   const std::string& problem() const { return problem_; }
   Index num_vertices() const { return static_cast<Index>(a_.rows()); }
+  // Hbar(p), 3n x 3n (the objective's matrix).
+  const Eigen::SparseMatrix<double>& hessian() const { return H_; }
 
   struct Solution {
     Eigen::MatrixXd d;       // 3n x k, vertex-major rows (row 3 i + c: coordinate c of vertex i)
