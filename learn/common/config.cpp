@@ -426,6 +426,8 @@ void read_implicit(SectionReader& r, ImplicitConfig& c) {
   r.real("box_padding", c.box_padding, non_negative());
   r.integer("grid_coarse", c.grid_coarse, 2);
   r.integer("grid_levels", c.grid_levels, 0, 8);
+  r.integer("stage_grid_levels", c.stage_grid_levels, 0, 8);
+  r.integer("deform_steps", c.deform_steps, 1);
 }
 
 // The implicit path's constraints (checked for every config: the defaults satisfy them).
@@ -596,7 +598,7 @@ auto fields(const ImplicitConfig& c) {
   return std::tie(c.centroids, c.radii, c.neighbours, c.level_widths, c.global_width,
                   c.encoder_points, c.decoder_width, c.decoder_layers, c.decoder_skip,
                   c.surface_points, c.far_samples, c.near_sigma, c.eikonal_weight, c.normal_weight,
-                  c.box_padding, c.grid_coarse, c.grid_levels);
+                  c.box_padding, c.grid_coarse, c.grid_levels, c.stage_grid_levels, c.deform_steps);
 }
 
 auto fields(const ConditionalConfig& c) {
@@ -824,7 +826,9 @@ std::string to_toml(const Config& config) {
       << "normal_weight = " << format_double(im.normal_weight) << "\n"
       << "box_padding = " << format_double(im.box_padding) << "\n"
       << "grid_coarse = " << im.grid_coarse << "\n"
-      << "grid_levels = " << im.grid_levels << "\n";
+      << "grid_levels = " << im.grid_levels << "\n"
+      << "stage_grid_levels = " << im.stage_grid_levels << "\n"
+      << "deform_steps = " << im.deform_steps << "\n";
   const ConditionalConfig& cg = config.conditional;
   out << "\n[conditional]\n"
       << "views = " << cg.views << "\n"

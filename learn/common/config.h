@@ -22,8 +22,8 @@
 //   [implicit]     centroids, radii, neighbours, level_widths, global_width, encoder_points,
 //                  decoder_width, decoder_layers, decoder_skip, surface_points, far_samples,
 //                  near_sigma, eikonal_weight, normal_weight, box_padding, grid_coarse,
-//                  grid_levels  (read by autoencoder.architecture = "implicit" only; mesh
-//                  configs leave the section out)
+//                  grid_levels, stage_grid_levels, deform_steps  (read by autoencoder.architecture
+//                  = "implicit" only; mesh configs leave the section out)
 //
 // The paper's ablations and baseline are settings of these fields (docs/training.md):
 //   NoReg      stages.rounds = 0 (Stage I only: plain AE + latent diffusion)
@@ -247,6 +247,13 @@ struct ImplicitConfig {
   // halvings: an effective (grid_coarse - 1) * 2^grid_levels + 1 grid (>= 2, >= 0).
   int grid_coarse = 17;
   int grid_levels = 3;
+  // Stages II and III mesh every p_sync and training code (issue 19) on the grid of
+  // stage_grid_levels halvings (0..8; with grid_coarse 17: 3 = 129^3 as the evaluation's, 2 =
+  // 65^3, ~2-4k vertices on a body, implicit-demo's).
+  int stage_grid_levels = 3;
+  // Stage III: intermediate shapes of GenCorres' path from the closest training shape to a
+  // synthetic one (paper section "Stage III", "Implicit generative model": 10), >= 1.
+  int deform_steps = 10;
 };
 
 // Conditional generation (paper section "Conditional Generation", eq. Eq:DM:Loss3): with the

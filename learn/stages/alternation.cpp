@@ -1,5 +1,6 @@
 #include "learn/stages/alternation.h"
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <limits>
@@ -7,6 +8,8 @@
 #include "learn/common/optimizer_utils.h"
 #include "learn/diffusion/denoising_loss.h"
 #include "learn/diffusion/draw_codes.h"
+#include "learn/implicit/implicit_regularizer.h"
+#include "learn/implicit/implicit_scoring.h"
 #include "learn/mesh/arap_regularizer.h"
 #include "learn/stages/scoring.h"
 #include "learn/stages/stage_one.h"
@@ -42,15 +45,170 @@ torch::Tensor decode_codes(RunState& state, const torch::Tensor& codes) {
 }
 
 AlternationData make_alternation_data(const RunState& state, const torch::Tensor& training_shapes,
-                                      gpu::Backend& backend) {
+                                      gpu::Backend& backend,
+                                      const torch::Tensor& training_normals) {
   AlternationData data;
   data.training_shapes = training_shapes;
+  data.backend = &backend;
+  if (state.is_implicit()) {
+    data.training_normals = training_normals;
+    return data;
+  }
   const geometry::TriMesh& mesh = state.hierarchy.meshes.front();
   data.adjacency = geometry::adjacency(mesh.F, static_cast<geometry::Index>(mesh.V.rows()));
   data.edges = directed_edges(data.adjacency, state.device);
   data.backend = &backend;
   return data;
 }
+
+ImplicitMeshOptions stage_mesh_options(const RunState& state) {
+  ImplicitMeshOptions options;
+  const torch::Tensor lo = state.implicit->box_lo.to(torch::kCPU, torch::kDouble);
+  const torch::Tensor hi = state.implicit->box_hi.to(torch::kCPU, torch::kDouble);
+  for (int a = 0; a < 3; ++a) {
+    options.lo[a] = lo[a].item<double>();
+    options.hi[a] = hi[a].item<double>();
+  }
+  options.grid.coarse = state.config.implicit.grid_coarse;
+  options.grid.levels = state.config.implicit.stage_grid_levels;
+  return options;
+}
+
+namespace {
+
+// Stage II of an implicit run (see train_decoder_stage).
+void train_implicit_decoder_stage(RunState& state, const AlternationData& data,
+                                  const AlternationCallback& on_epoch) {
+  const AutoencoderConfig& ae = state.config.autoencoder;
+  const RegularizerConfig& c = state.config.regularizer;
+  const bool regularized = state.config.stages.decoder_regularizer;
+  const std::int64_t count = data.training_shapes.size(0);
+  const std::int64_t d = ae.latent_dim, k = c.directions == 0 ? d : c.directions;
+  const ImplicitMeshOptions mesh_options = stage_mesh_options(state);
+  ImplicitDecoder& decoder = state.implicit->decoder;
+  set_learning_rate(*state.autoencoder_optimizer, c.lr);
+  while (state.epoch < state.config.stages.autoencoder_epochs) {
+    const auto start = std::chrono::steady_clock::now();
+    const torch::Tensor pool =
+        regularized ? draw_codes(state, c.samples_per_epoch, c.sampler_steps, state.generator)
+                    : torch::Tensor();
+    state.implicit->train();
+    const torch::Tensor order = torch::randperm(count, state.generator, torch::kLong);
+    RoundMeasures m;
+    std::int64_t weighted = 0;  // shapes of the steps with at least one solved code
+    for (std::int64_t begin = 0; begin < count; begin += ae.batch_size) {
+      const std::int64_t size = std::min<std::int64_t>(ae.batch_size, count - begin);
+      const torch::Tensor index = order.narrow(0, begin, size).to(state.device);
+      state.autoencoder_optimizer->zero_grad();
+      const ImplicitLossTerms terms =
+          implicit_batch_loss(state, data.training_shapes, data.training_normals, index);
+      const double recon = terms.total.item<double>();
+      check_finite(recon, "stage II implicit decoder", "squared algebraic distance + IGR terms",
+                   state.step, state.epoch);
+      terms.total.backward();
+      if (regularized) {
+        // l_reg's gradient is accumulated code by code (one KKT system each): weight times the
+        // mean over the step's samples_per_step codes, a skipped code contributing nothing.
+        const torch::Tensor picks =
+            torch::randint(pool.size(0), {c.samples_per_step}, state.generator, torch::kLong);
+        double reg = 0.0;
+        int solved = 0;
+        for (std::int64_t j = 0; j < c.samples_per_step; ++j) {
+          const torch::Tensor z = pool[picks[j].item<std::int64_t>()];
+          torch::Tensor directions;
+          if (c.directions == 0) {
+            directions = torch::eye(d);
+          } else {
+            directions = torch::randn({d, k}, state.generator, torch::kFloat);
+            directions = directions / directions.norm(2, /*dim=*/0, /*keepdim=*/true);
+          }
+          auto t0 = std::chrono::steady_clock::now();
+          const ImplicitMesh mesh = mesh_implicit(decoder, z, *data.backend, mesh_options);
+          m.mesh_seconds += seconds_since(t0);
+          t0 = std::chrono::steady_clock::now();
+          const ImplicitRegularizer r =
+              implicit_regularizer(decoder, mesh.mesh, z.to(state.device), directions, c.delta,
+                                   c.weight / double(c.samples_per_step));
+          m.regularizer_seconds += seconds_since(t0);
+          if (!r.ok) {
+            ++m.skipped;
+            continue;
+          }
+          check_finite(r.value, "stage II implicit decoder", "l_reg (GenCorres)", state.step,
+                       state.epoch);
+          reg += r.value;
+          ++solved;
+        }
+        if (solved > 0) {
+          m.l_reg += reg / solved * size;
+          weighted += size;
+        }
+      }
+      state.autoencoder_optimizer->step();
+      ++state.step;
+      m.reconstruction += recon * size;
+    }
+    m.reconstruction /= count;
+    if (weighted > 0) m.l_reg /= weighted;
+    ++state.epoch;
+    if (on_epoch) on_epoch(Phase::kDecoder, state.epoch, m, double(count), seconds_since(start));
+  }
+}
+
+// Meshes of every training code under the current decoder, once per Stage III.
+void ensure_training_meshes(RunState& state, const AlternationData& data, double* mesh_seconds) {
+  if (static_cast<std::int64_t>(data.training_meshes.size()) == state.codes.size(0)) return;
+  const auto t0 = std::chrono::steady_clock::now();
+  const ImplicitMeshOptions options = stage_mesh_options(state);
+  data.training_meshes.clear();
+  for (std::int64_t i = 0; i < state.codes.size(0); ++i)
+    data.training_meshes.push_back(
+        mesh_implicit(state.implicit->decoder, state.codes[i], *data.backend, options));
+  if (mesh_seconds) *mesh_seconds += seconds_since(t0);
+}
+
+std::vector<float> score_implicit_codes(RunState& state, const AlternationData& data,
+                                        const torch::Tensor& codes, bool exclude_self,
+                                        std::int64_t* gated, double* mesh_seconds) {
+  ensure_training_meshes(state, data, mesh_seconds);
+  const ScoringConfig& sc = state.config.scoring;
+  const auto closest = latent_neighbours(codes, state.codes, sc.r_deform.top_k, exclude_self);
+  const ImplicitMeshOptions options = stage_mesh_options(state);
+  const torch::Tensor cpu_codes = codes.to(torch::kCPU, torch::kFloat);
+  std::vector<float> scores(static_cast<std::size_t>(codes.size(0)));
+  for (std::int64_t b = 0; b < codes.size(0); ++b) {
+    const auto t0 = std::chrono::steady_clock::now();
+    ImplicitMesh own;
+    if (!exclude_self)
+      own = mesh_implicit(state.implicit->decoder, cpu_codes[b], *data.backend, options);
+    if (mesh_seconds) *mesh_seconds += seconds_since(t0);
+    const ImplicitMesh& target = exclude_self ? data.training_meshes[std::size_t(b)] : own;
+    // The mean over the top_k closest training shapes (1: the paper's closest shape).
+    double sum = 0.0;
+    for (const geometry::Index i : closest[std::size_t(b)])
+      sum += gated_implicit_score(*data.backend, state.implicit->decoder,
+                                  data.training_meshes[std::size_t(i)], state.codes[i], target,
+                                  cpu_codes[b], sc.r_deform, state.config.implicit.deform_steps);
+    const double score = sum / double(closest[std::size_t(b)].size());
+    if (!std::isfinite(score) && gated) ++*gated;
+    scores[std::size_t(b)] = static_cast<float>(score);
+  }
+  return scores;
+}
+
+// The mean of the finite scores (a gated code's is +infinity); 0 when none is.
+double mean_finite(const std::vector<float>& scores) {
+  double sum = 0.0;
+  std::int64_t count = 0;
+  for (const float s : scores)
+    if (std::isfinite(s)) {
+      sum += s;
+      ++count;
+    }
+  return count > 0 ? sum / double(count) : 0.0;
+}
+
+}  // namespace
 
 torch::Tensor mean_regularizer(RunState& state, const AlternationData& data,
                                const torch::Tensor& codes, at::Generator& generator) {
@@ -61,6 +219,10 @@ torch::Tensor mean_regularizer(RunState& state, const AlternationData& data,
 
 void train_decoder_stage(RunState& state, const AlternationData& data,
                          const AlternationCallback& on_epoch) {
+  if (state.is_implicit()) {
+    train_implicit_decoder_stage(state, data, on_epoch);
+    return;
+  }
   const AutoencoderConfig& ae = state.config.autoencoder;
   const RegularizerConfig& c = state.config.regularizer;
   const bool regularized = state.config.stages.decoder_regularizer;
@@ -109,7 +271,10 @@ void train_decoder_stage(RunState& state, const AlternationData& data,
 }
 
 std::vector<float> score_codes(RunState& state, const AlternationData& data,
-                               const torch::Tensor& codes, bool exclude_self) {
+                               const torch::Tensor& codes, bool exclude_self, std::int64_t* gated,
+                               double* mesh_seconds) {
+  if (state.is_implicit())
+    return score_implicit_codes(state, data, codes, exclude_self, gated, mesh_seconds);
   const torch::Tensor shapes = decode_codes(state, codes);
   const auto closest =
       latent_neighbours(codes, state.codes, state.config.scoring.r_deform.top_k, exclude_self);
@@ -118,10 +283,23 @@ std::vector<float> score_codes(RunState& state, const AlternationData& data,
 }
 
 void begin_latent_stage(RunState& state, const AlternationData& data) {
-  state.autoencoder->eval();
+  if (state.is_implicit()) {
+    state.implicit->eval();
+    data.training_meshes.clear();  // Stage II moved the decoder
+  } else {
+    state.autoencoder->eval();
+  }
   state.codes = encode_shapes(state, data.training_shapes);
   state.sigma_0 = sigma_zero(state.codes, state.config.scoring.sigma0_factor);
-  const std::vector<float> scores = score_codes(state, data, state.codes, /*exclude_self=*/true);
+  std::vector<float> scores = score_codes(state, data, state.codes, /*exclude_self=*/true);
+  // eta over the scored training codes: an implicit run's gated ones (+infinity) left out.
+  scores.erase(
+      std::remove_if(scores.begin(), scores.end(), [](float s) { return !std::isfinite(s); }),
+      scores.end());
+  if (scores.empty())
+    throw std::runtime_error(
+        "stage III: no training code could be scored (every training shape's mesh fails the "
+        "genus gate or the deformation path); eta is undefined");
   state.eta = state.config.scoring.eta_factor * median(scores);
   if (!(state.eta > 0))
     throw std::runtime_error("stage III: the median r_deform of the training codes is " +
@@ -165,7 +343,8 @@ void train_latent_stage(RunState& state, const AlternationData& data,
       state.synthetic_codes = draw_codes(state, M, sc.sampler_steps, state.generator);
       m.sample_seconds = seconds_since(t0);
       t0 = std::chrono::steady_clock::now();
-      const std::vector<float> scores = score_codes(state, data, state.synthetic_codes, false);
+      const std::vector<float> scores =
+          score_codes(state, data, state.synthetic_codes, false, &m.gated, &m.mesh_seconds);
       m.score_seconds = seconds_since(t0);
       m.scored = M;
       state.synthetic_scores = torch::tensor(scores, torch::kFloat);
@@ -173,7 +352,7 @@ void train_latent_stage(RunState& state, const AlternationData& data,
       synthetic = (state.synthetic_codes - state.latent_mean).to(state.device);
       weights = state.synthetic_weights.to(state.device);
       m.mean_weight = state.synthetic_weights.mean().item<double>();
-      m.mean_score = state.synthetic_scores.mean().item<double>();
+      m.mean_score = mean_finite(scores);
     }
     const torch::Tensor synthetic_order =
         M > 0 ? torch::randperm(M, state.generator, torch::kLong) : torch::Tensor();

@@ -24,6 +24,7 @@
 
 #include "geometry/mesh/adjacency.h"
 #include "gpu/backend.h"
+#include "learn/implicit/implicit_mesh.h"
 #include "learn/stages/run_state.h"
 
 namespace arapd::learn {
@@ -31,10 +32,15 @@ namespace arapd::learn {
 // What both stages need beside the state: the training shapes, their connectivity, the kernel
 // backend that scores.
 struct AlternationData {
-  torch::Tensor training_shapes;  // (S_train, n, 3) on the state's device
-  geometry::Adjacency adjacency;  // 1-ring of the template
-  torch::Tensor edges;            // directed_edges(adjacency) on the state's device
+  torch::Tensor training_shapes;  // (S_train, n, 3) on the state's device; implicit: the clouds
+  geometry::Adjacency adjacency;  // 1-ring of the template (mesh runs)
+  torch::Tensor edges;            // directed_edges(adjacency) on the state's device (mesh runs)
   gpu::Backend* backend = nullptr;
+  // Implicit runs: the clouds' normals (undefined: none), and the meshes of the training codes
+  // under the current decoder, Stage III's deformation sources (made when a Stage III begins,
+  // or on its first scoring after a resume; the decoder is fixed during Stage III).
+  torch::Tensor training_normals;
+  mutable std::vector<ImplicitMesh> training_meshes;
 };
 
 // Per-epoch measurements of Stage II / III for the log (paper Fig. "convergence").
@@ -48,13 +54,20 @@ struct RoundMeasures {
   double sample_seconds = 0.0;  // Stage III: drawing the synthetic codes from p_sync
   double score_seconds = 0.0;   // Stage III: decoding and scoring them (r_deform)
   std::int64_t scored = 0;      // Stage III: codes scored this epoch
+  // Implicit runs (issue 19): the cost split and the codes left out.
+  double mesh_seconds = 0.0;         // II and III: meshing codes (III: inside score_seconds)
+  double regularizer_seconds = 0.0;  // II: derivatives, KKT solves and l_reg's backward
+  std::int64_t skipped = 0;          // II: p_sync codes whose KKT system was singular
+  std::int64_t gated = 0;            // III: synthetic codes with w = 0 (not genus 0, or no path)
 };
 
 using AlternationCallback =
     std::function<void(Phase phase, int epoch, const RoundMeasures&, double items, double seconds)>;
 
+// normals: an implicit run's training normals (or undefined).
 AlternationData make_alternation_data(const RunState& state, const torch::Tensor& training_shapes,
-                                      gpu::Backend& backend);
+                                      gpu::Backend& backend,
+                                      const torch::Tensor& training_normals = {});
 
 // Mean l_reg of m(z) over the rows of `codes` (B, d raw codes), differentiable with respect to
 // the decoder's weights. Directions: all d (config.directions == 0) or that many random unit
@@ -62,7 +75,10 @@ AlternationData make_alternation_data(const RunState& state, const torch::Tensor
 torch::Tensor mean_regularizer(RunState& state, const AlternationData& data,
                                const torch::Tensor& codes, at::Generator& generator);
 
-// Stage II epochs from state.epoch to stages.autoencoder_epochs (phase kDecoder).
+// Stage II epochs from state.epoch to stages.autoencoder_epochs (phase kDecoder). Implicit runs
+// (issue 19): the reconstruction term is Stage I's implicit loss, and l_reg of each p_sync code
+// is GenCorres' (learn/implicit/implicit_regularizer.h) at its mesh on the stage grid
+// (implicit.stage_grid_levels); a code whose KKT system is singular is skipped and counted.
 void train_decoder_stage(RunState& state, const AlternationData& data,
                          const AlternationCallback& on_epoch);
 
@@ -76,9 +92,16 @@ void begin_latent_stage(RunState& state, const AlternationData& data);
 double latent_stage_ema_decay(const Config& config, std::int64_t training_codes);
 
 // r_deform of raw codes (M, d): decode, closest training codes in latent space, scores.
-// exclude_self when `codes` are the training codes themselves.
+// exclude_self when `codes` are the training codes themselves. Implicit runs: the scores of
+// learn/implicit/implicit_scoring.h (GenCorres' path from the closest training code's mesh),
+// +infinity for a code the genus gate or a failed path leaves out (w = 0), counted in *gated.
 std::vector<float> score_codes(RunState& state, const AlternationData& data,
-                               const torch::Tensor& codes, bool exclude_self);
+                               const torch::Tensor& codes, bool exclude_self,
+                               std::int64_t* gated = nullptr, double* mesh_seconds = nullptr);
+
+// The meshing options of Stages II and III for an implicit run: its box, the coarse grid of
+// implicit.grid_coarse and implicit.stage_grid_levels halvings.
+ImplicitMeshOptions stage_mesh_options(const RunState& state);
 
 // Decodes raw codes (M, d) under NoGrad in eval mode: (M, n, 3) float on the CPU.
 torch::Tensor decode_codes(RunState& state, const torch::Tensor& codes);

@@ -115,15 +115,42 @@ RunState make_stage_one_implicit(const Config& config, const torch::Tensor& trai
   return state;
 }
 
-void train_implicit_autoencoder(RunState& state, const torch::Tensor& points,
-                                const torch::Tensor& normals, const EpochCallback& on_epoch) {
-  const AutoencoderConfig& c = state.config.autoencoder;
+ImplicitLossTerms implicit_batch_loss(RunState& state, const torch::Tensor& points,
+                                      const torch::Tensor& normals, const torch::Tensor& index) {
   const ImplicitConfig& im = state.config.implicit;
-  const std::int64_t count = points.size(0), m = points.size(1);
-  const ImplicitLossWeights weights{im.eikonal_weight, im.normal_weight};
+  const std::int64_t B = index.size(0), m = points.size(1);
   const auto cpu_float = torch::TensorOptions().dtype(torch::kFloat);
   const torch::Tensor lo = state.implicit->box_lo.to(state.device);
   const torch::Tensor extent = (state.implicit->box_hi - state.implicit->box_lo).to(state.device);
+  const torch::Tensor clouds = points.index_select(0, index);
+  // Every random draw from the run's generator (on the CPU), so a resumed run draws the same.
+  const torch::Tensor picked =
+      torch::randint(m, {B, im.surface_points}, state.generator, torch::kLong).to(state.device);
+  const torch::Tensor surface = gather_points(clouds, picked);
+  const torch::Tensor near =
+      surface +
+      im.near_sigma * torch::randn(surface.sizes(), state.generator, cpu_float).to(state.device);
+  const torch::Tensor far =
+      lo +
+      extent * torch::rand({B, im.far_samples, 3}, state.generator, cpu_float).to(state.device);
+  // One decoder pass over surface points and samples; the gradient in x feeds the eikonal and
+  // normal terms (double backward).
+  const torch::Tensor x = torch::cat({surface, near, far}, 1).detach().requires_grad_(true);
+  const torch::Tensor z = state.implicit->encode(clouds);
+  const torch::Tensor g = state.implicit->forward(x, z);
+  const torch::Tensor grad = spatial_gradient(g, x);
+  const int P = im.surface_points;
+  return implicit_loss(
+      g.narrow(1, 0, P), grad.narrow(1, 0, P),
+      normals.defined() ? gather_points(normals.index_select(0, index), picked) : torch::Tensor(),
+      grad.narrow(1, P, grad.size(1) - P),
+      ImplicitLossWeights{im.eikonal_weight, im.normal_weight});
+}
+
+void train_implicit_autoencoder(RunState& state, const torch::Tensor& points,
+                                const torch::Tensor& normals, const EpochCallback& on_epoch) {
+  const AutoencoderConfig& c = state.config.autoencoder;
+  const std::int64_t count = points.size(0);
   state.implicit->train();
   while (state.epoch < c.epochs) {
     const auto start = std::chrono::steady_clock::now();
@@ -133,30 +160,8 @@ void train_implicit_autoencoder(RunState& state, const torch::Tensor& points,
     for (std::int64_t begin = 0; begin < count; begin += c.batch_size) {
       const std::int64_t B = std::min<std::int64_t>(c.batch_size, count - begin);
       const torch::Tensor index = order.narrow(0, begin, B).to(state.device);
-      const torch::Tensor clouds = points.index_select(0, index);
-      // Every random draw from the run's generator (on the CPU), so a resumed run draws the same.
-      const torch::Tensor picked =
-          torch::randint(m, {B, im.surface_points}, state.generator, torch::kLong).to(state.device);
-      const torch::Tensor surface = gather_points(clouds, picked);
-      const torch::Tensor near =
-          surface + im.near_sigma *
-                        torch::randn(surface.sizes(), state.generator, cpu_float).to(state.device);
-      const torch::Tensor far =
-          lo +
-          extent * torch::rand({B, im.far_samples, 3}, state.generator, cpu_float).to(state.device);
-      // One decoder pass over surface points and samples; the gradient in x feeds the eikonal
-      // and normal terms (double backward).
-      const torch::Tensor x = torch::cat({surface, near, far}, 1).detach().requires_grad_(true);
       state.autoencoder_optimizer->zero_grad();
-      const torch::Tensor z = state.implicit->encode(clouds);
-      const torch::Tensor g = state.implicit->forward(x, z);
-      const torch::Tensor grad = spatial_gradient(g, x);
-      const int P = im.surface_points;
-      const ImplicitLossTerms terms =
-          implicit_loss(g.narrow(1, 0, P), grad.narrow(1, 0, P),
-                        normals.defined() ? gather_points(normals.index_select(0, index), picked)
-                                          : torch::Tensor(),
-                        grad.narrow(1, P, grad.size(1) - P), weights);
+      const ImplicitLossTerms terms = implicit_batch_loss(state, points, normals, index);
       const double value = terms.total.item<double>();
       check_finite(value, "stage I implicit autoencoder", "squared algebraic distance + IGR terms",
                    state.step, state.epoch);

@@ -53,6 +53,12 @@ void train_autoencoder(RunState& state, const torch::Tensor& training_shapes,
 void train_implicit_autoencoder(RunState& state, const torch::Tensor& points,
                                 const torch::Tensor& normals, const EpochCallback& on_epoch);
 
+// One step's loss terms of that training on the clouds `index` (B, int64, on state.device) of
+// points / normals, every random draw from state.generator; Stage II's reconstruction term of
+// implicit runs too. Differentiable with respect to the encoder and decoder.
+ImplicitLossTerms implicit_batch_loss(RunState& state, const torch::Tensor& points,
+                                      const torch::Tensor& normals, const torch::Tensor& index);
+
 // The codes (S, d, CPU float) of shapes (S, n, 3) (point clouds (S, m, 3) for an implicit run)
 // under the current encoder, in batches of autoencoder.batch_size, under NoGrad; the encoder's
 // train/eval mode is left as it was.

@@ -139,7 +139,9 @@ RoundEstimates estimate_round(RunState& state, const torch::Tensor& training,
                               gpu::Backend& backend) {
   RoundEstimates r;
   const StagesConfig& st = state.config.stages;
-  if (st.eval_samples <= 0) return r;
+  // An implicit run's rounds are measured by arapd-eval on RUN/checkpoints/round_NN.pt (its
+  // samples must be meshed and area-sampled first, learn/evaluation/evaluate.h).
+  if (st.eval_samples <= 0 || state.is_implicit()) return r;
   const auto start = std::chrono::steady_clock::now();
   at::Generator generator =
       at::make_generator<at::CPUGeneratorImpl>(state.config.run.seed * 1000003 + state.round);
@@ -232,13 +234,13 @@ OpenedRun open_run(const TrainOptions& options) {
       r.stage = Stage::kAll;
   } else {
     if (options.config_path.empty()) throw InputError("--config: a config file is required");
-    if (!options.variant.empty() && options.variant != "ARAPDiffusion" &&
+    if (options.variant == "ARAPReg" &&
         read_config(options.config_path, options.overrides).autoencoder.architecture ==
             AutoencoderArchitecture::kImplicit)
-      throw InputError("--variant " + options.variant +
-                       ": the ablations and baselines of implicit runs come with their Stages II "
-                       "and III (issue 19, not implemented yet); train the implicit path without "
-                       "--variant");
+      throw InputError(
+          "--variant ARAPReg: a baseline of the mesh path (a VAE with ARAPReg's regularizer); "
+          "the implicit path's baselines are SALD and GenCorres (issue 19, not implemented "
+          "yet). Implicit runs take --variant NoReg, NoDeReg, NoLaReg or AlterDiff");
     if (r.data_dir.empty()) throw InputError("--data: a dataset folder is required");
     r.config = read_config(options.config_path, options.overrides);
     const Variant variant =
@@ -251,12 +253,6 @@ OpenedRun open_run(const TrainOptions& options) {
     if (fs::exists(run.root) && !(fs::is_directory(run.root) && fs::is_empty(run.root)))
       throw occupied(run);
   }
-  if (r.stage == Stage::kAll &&
-      r.config.autoencoder.architecture == AutoencoderArchitecture::kImplicit)
-    throw InputError(
-        "--stage all: Stages II and III of the implicit path (the GenCorres "
-        "deformation regularizer and the genus-gated scores, issue 19) are not "
-        "implemented yet; train an implicit run with --stage I");
   return r;
 }
 
@@ -342,8 +338,9 @@ class Session {
   // normals: the training clouds' normals of an implicit run (undefined: none, or a mesh run).
   void stage_one(const torch::Tensor& shapes, const torch::Tensor& normals = {});
   // The rounds of Stages II and III from wherever the state stands, then final.pt.
-  void rounds(const torch::Tensor& shapes, const geometry::ShapeCollection& data,
-              const std::string& data_dir, gpu::Backend& backend);
+  void rounds(const torch::Tensor& shapes, const torch::Tensor& normals,
+              const geometry::ShapeCollection& data, const std::string& data_dir,
+              gpu::Backend& backend);
   // The call's closing log line and summary fields.
   void finish(Stage stage, std::chrono::steady_clock::time_point call_start);
 
@@ -432,6 +429,11 @@ void Session::on_round_epoch(Phase phase, int epoch, const RoundMeasures& m, dou
     line["reconstruction"] = m.reconstruction;
     if (config_.stages.decoder_regularizer) line["l_reg"] = m.l_reg;
     line["shapes_per_s"] = items / seconds;
+    if (state_.is_implicit() && config_.stages.decoder_regularizer) {
+      line["mesh_seconds"] = m.mesh_seconds;
+      line["regularizer_seconds"] = m.regularizer_seconds;  // derivatives, KKT solves, backward
+      line["skipped"] = m.skipped;                          // codes with a singular KKT system
+    }
     round_measures_.reconstruction = m.reconstruction;
     round_measures_.l_reg = m.l_reg;
     loss = m.reconstruction;
@@ -445,6 +447,10 @@ void Session::on_round_epoch(Phase phase, int epoch, const RoundMeasures& m, dou
     line["sample_seconds"] = m.sample_seconds;
     line["score_seconds"] = m.score_seconds;
     if (m.scored > 0) line["scored_per_s"] = double(m.scored) / m.score_seconds;
+    if (state_.is_implicit()) {
+      line["mesh_seconds"] = m.mesh_seconds;  // part of score_seconds
+      line["gated"] = m.gated;                // w = 0: not genus 0, or no deformation path
+    }
     round_measures_.data_loss = m.data_loss;
     round_measures_.synthetic_loss = m.synthetic_loss;
     round_measures_.mean_weight = m.mean_weight;
@@ -498,10 +504,11 @@ void Session::stage_one(const torch::Tensor& shapes, const torch::Tensor& normal
   }
 }
 
-void Session::rounds(const torch::Tensor& shapes, const geometry::ShapeCollection& data,
-                     const std::string& data_dir, gpu::Backend& backend) {
+void Session::rounds(const torch::Tensor& shapes, const torch::Tensor& normals,
+                     const geometry::ShapeCollection& data, const std::string& data_dir,
+                     gpu::Backend& backend) {
   const StagesConfig& st = config_.stages;
-  const AlternationData alternation = make_alternation_data(state_, shapes, backend);
+  const AlternationData alternation = make_alternation_data(state_, shapes, backend, normals);
   if (state_.phase == Phase::kDone) {
     state_.phase = st.rounds > 0 ? Phase::kDecoder : Phase::kFinished;
     state_.epoch = 0;
@@ -564,12 +571,16 @@ void Session::round(const AlternationData& alternation, const torch::Tensor& sha
         st.autoencoder_epochs, "shapes");
     train_decoder_stage(state_, alternation, callback);
     progress_->finish();
+    const auto scoring = std::chrono::steady_clock::now();
     begin_latent_stage(state_, alternation);
-    log_.write({{"stage", "III"},
-                {"event", "scored"},
-                {"round", state_.round + 1},
-                {"eta", state_.eta},
-                {"sigma_0", state_.sigma_0}});
+    log_.write(
+        {{"stage", "III"},
+         {"event", "scored"},
+         {"round", state_.round + 1},
+         {"eta", state_.eta},
+         {"sigma_0", state_.sigma_0},
+         {"seconds",
+          std::chrono::duration<double>(std::chrono::steady_clock::now() - scoring).count()}});
     checkpoint("stage II done");
   }
   if (config_.diffusion.generator != Generator::kPrior) {
@@ -692,7 +703,7 @@ TrainSummary train(const TrainOptions& options) {
   if (options.stop_after_epochs == 0)
     throw TrainingStopped("stopped before the first epoch as asked");
   session.stage_one(shapes, normals);
-  if (opened.stage == Stage::kAll) session.rounds(shapes, data, opened.data_dir, *backend);
+  if (opened.stage == Stage::kAll) session.rounds(shapes, normals, data, opened.data_dir, *backend);
   session.finish(opened.stage, call_start);
   return summary;
 }

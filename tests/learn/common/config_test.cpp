@@ -206,6 +206,8 @@ TEST(Config, EqualityComparesEveryField) {
       [](Config& c) { c.implicit.box_padding = 0.2; },
       [](Config& c) { c.implicit.grid_coarse = 9; },
       [](Config& c) { c.implicit.grid_levels = 4; },
+      [](Config& c) { c.implicit.stage_grid_levels = 1; },
+      [](Config& c) { c.implicit.deform_steps = 5; },
       [](Config& c) { c.conditional.views = 3; },
       [](Config& c) { c.conditional.view_points = 256; },
       [](Config& c) { c.conditional.view_noise = 0.0; },

@@ -166,8 +166,69 @@ TEST(TrainImplicit, StageOneTrainsResumesAndMeshesSamples) {
   fs::remove_all(reference);
 }
 
+// Stages II and III of the implicit path (issue 19): --stage all runs a round of GenCorres' l_reg
+// on p_sync codes and the genus-gated, path-deformed scores, logs their cost split, and a run
+// killed between Stage II and Stage III resumes to the uninterrupted run's final state.
+TEST(TrainImplicit, StageAllRunsTheRoundsAndResumes) {
+  std::ostringstream out;
+  const fs::path reference = testing::fresh_folder("_all");
+  TrainOptions options = implicit_options(reference, out);
+  options.stage = Stage::kAll;
+  options.overrides = {"stages.rounds=1"};
+  const TrainSummary summary = train(options);
+  EXPECT_EQ(summary.completed_rounds, 1);
+  ASSERT_TRUE(fs::is_regular_file(reference / "checkpoints" / "final.pt")) << out.str();
+  int decoder_rows = 0, latent_rows = 0;
+  for (const auto& row : read_log(reference)) {
+    if (row.value("stage", "") == "II" && row.contains("epoch")) {
+      ++decoder_rows;
+      ASSERT_TRUE(row.contains("l_reg")) << row.dump();
+      EXPECT_GT(row["l_reg"].get<double>(), 0.0);
+      EXPECT_TRUE(std::isfinite(row["l_reg"].get<double>()));
+      EXPECT_GT(row["regularizer_seconds"].get<double>(), 0.0);
+      EXPECT_GE(row["skipped"].get<int>(), 0);
+    }
+    if (row.value("stage", "") == "III" && row.contains("epoch")) {
+      ++latent_rows;
+      const double w = row["mean_w"];
+      EXPECT_GE(w, 0.0);
+      EXPECT_LE(w, 1.0);
+      EXPECT_GE(row["gated"].get<int>(), 0);
+      EXPECT_GT(row["score_seconds"].get<double>(), 0.0);
+      EXPECT_TRUE(std::isfinite(row["mean_r_deform"].get<double>()));
+    }
+    if (row.value("event", "") == "scored") EXPECT_GT(row["eta"].get<double>(), 0.0);
+  }
+  EXPECT_EQ(decoder_rows, 1);
+  EXPECT_EQ(latent_rows, 1);
+
+  // Killed after Stage II's epoch (3 + 3 Stage I epochs, then 1): resumed, the same final state.
+  const fs::path run = testing::fresh_folder("_all_killed");
+  TrainOptions killed = implicit_options(run, out);
+  killed.stage = Stage::kAll;
+  killed.overrides = options.overrides;
+  killed.stop_after_epochs = 7;
+  EXPECT_THROW(train(killed), TrainingStopped);
+  TrainOptions resumed = implicit_options(run, out);
+  resumed.resume = true;
+  resumed.config_path.clear();
+  resumed.data_dir.clear();
+  train(resumed);
+  const Config config = read_config((reference / "config.toml").string());
+  RunState x =
+      load_checkpoint((reference / "checkpoints" / "final.pt").string(), config, torch::kCPU);
+  RunState y = load_checkpoint((run / "checkpoints" / "final.pt").string(), config, torch::kCPU);
+  EXPECT_TRUE(testing::same_tensors(x.implicit->parameters(), y.implicit->parameters()));
+  EXPECT_TRUE(testing::same_tensors(x.denoiser_ema->parameters(), y.denoiser_ema->parameters()));
+  EXPECT_EQ(x.step, y.step);
+  EXPECT_EQ(x.eta, y.eta);
+  EXPECT_TRUE(torch::equal(x.generator.get_state(), y.generator.get_state()));
+  fs::remove_all(run);
+  fs::remove_all(reference);
+}
+
 // A points dataset with a mesh config and a mesh dataset with an implicit config are refused
-// naming both, as are --stage all and a --variant of an implicit run; nothing is created.
+// naming both, as is the mesh path's ARAPReg baseline on an implicit run; nothing is created.
 TEST(TrainImplicit, RefusesTheOtherKindBeforeCreatingAnything) {
   std::ostringstream out;
   const fs::path run = testing::fresh_folder();
@@ -187,12 +248,9 @@ TEST(TrainImplicit, RefusesTheOtherKindBeforeCreatingAnything) {
   TrainOptions mesh_data = implicit_options(run, out);
   mesh_data.data_dir = testing::small_human_dir();
   expect_refused(mesh_data, {testing::small_human_dir(), "implicit-tiny.toml", "\"implicit\""});
-  TrainOptions all = implicit_options(run, out);
-  all.stage = Stage::kAll;
-  expect_refused(all, {"--stage all", "issue 19"});
   TrainOptions variant = implicit_options(run, out);
-  variant.variant = "NoReg";
-  expect_refused(variant, {"--variant NoReg"});
+  variant.variant = "ARAPReg";
+  expect_refused(variant, {"--variant ARAPReg", "SALD and GenCorres"});
 }
 
 }  // namespace
