@@ -474,7 +474,8 @@ void measure_correlation(Evaluation& ev) {
 //   e_t   the body model fitted to g(., z) = 0 itself (paper appendix "Implicit Surface
 //         Fitting"; measure_implicit_fits), then the symmetric Hausdorff distance between the
 //         fit and the meshed surface, exact from each one's vertices to the other's surface;
-//   corr  not yet: the implicit r_deform comes with issue 19.
+//   corr  Stage III's implicit r_deform (issue 19) against e_t over the surfaces the genus gate
+//         passes (measure_implicit_correlation).
 
 // Area-uniform samples (count points each, seed + s for shape s) of meshes; the indices of the
 // meshes that have faces go to `kept`.
@@ -646,6 +647,63 @@ void measure_implicit_fits(const EvaluateOptions& options, EvaluatedRun& run,
                    fixed(ev.seconds_per_fit, 3) + " s per surface)");
 }
 
+// corr of an implicit run (paper Fig. 4(c), and 4(d) with --pc-sweep): Stage III's r_deform
+// (TrainedModel::implicit_deformation_scores: the closest training shape carried onto each
+// surface) against e_t, over the fitted surfaces that pass the genus gate (a gated surface has
+// no score: w = 0 in training; counted in r_deform_gated, its r_deform entry NaN).
+void measure_implicit_correlation(const EvaluateOptions& options, EvaluatedRun& run,
+                                  const Eigen::MatrixXd& codes, const MeshedSamples& meshed,
+                                  Evaluation& ev) {
+  if (!ev.e_t.available) {
+    ev.pearson = ev.spearman = unavailable("needs e_t (" + ev.e_t.reason + ")");
+    return;
+  }
+  const std::size_t K = ev.e_t_per_shape.size();
+  Eigen::MatrixXd fitted(static_cast<Eigen::Index>(K), codes.cols());
+  for (std::size_t k = 0; k < K; ++k)
+    fitted.row(static_cast<Eigen::Index>(k)) = codes.row(static_cast<Eigen::Index>(meshed.kept[k]));
+  std::vector<double> p_cs{run.model.config().scoring.r_deform.p_c};
+  p_cs.insert(p_cs.end(), options.pc_sweep.begin(), options.pc_sweep.end());
+  say(options,
+      "r_deform: carrying the closest training shape onto " + std::to_string(K) + " surfaces ...");
+  const auto phase = Clock::now();
+  const std::vector<std::vector<double>> scores =
+      run.model.implicit_deformation_scores(fitted, *run.backend, p_cs);
+  ev.r_deform_seconds = seconds_since(phase);
+  ev.r_deform = scores[0];
+  const auto correlate = [&](const std::vector<double>& r, double* p, double* s) {
+    std::vector<double> x, y;
+    for (std::size_t k = 0; k < K; ++k)
+      if (std::isfinite(r[k])) {
+        x.push_back(r[k]);
+        y.push_back(ev.e_t_per_shape[k]);
+      }
+    *p = x.size() >= 3 ? pearson(x, y) : std::numeric_limits<double>::quiet_NaN();
+    *s = x.size() >= 3 ? spearman(x, y) : std::numeric_limits<double>::quiet_NaN();
+    return static_cast<std::int64_t>(x.size());
+  };
+  double p = 0, s = 0;
+  const std::int64_t scored = correlate(scores[0], &p, &s);
+  ev.r_deform_gated = static_cast<std::int64_t>(K) - scored;
+  if (std::isfinite(p) && std::isfinite(s)) {
+    ev.pearson = available(p, scored, ev.r_deform_seconds);
+    ev.spearman = available(s, scored, ev.r_deform_seconds);
+  } else {
+    ev.pearson = ev.spearman =
+        unavailable("fewer than 3 fitted surfaces pass the genus gate (" + std::to_string(scored) +
+                    "), or r_deform / e_t is constant over them");
+  }
+  say(options, "r_deform of " + std::to_string(scored) + " surfaces (" +
+                   std::to_string(ev.r_deform_gated) + " gated) in " +
+                   fixed(ev.r_deform_seconds, 2) + " s");
+  if (!ev.pearson.available) return;
+  for (std::size_t k = 1; k < p_cs.size(); ++k) {
+    double pk = 0, sk = 0;
+    correlate(scores[k], &pk, &sk);
+    ev.pc_sweep.push_back({p_cs[k], pk, sk});
+  }
+}
+
 void evaluate_implicit(const EvaluateOptions& options, EvaluatedRun& run, Evaluation& ev) {
   measure_implicit_reconstruction(options, run, ev);
   const auto phase = Clock::now();
@@ -671,9 +729,7 @@ void evaluate_implicit(const EvaluateOptions& options, EvaluatedRun& run, Evalua
   measure_implicit_fits(options, run, codes, meshes, meshed, ev);
   ev.e_t_test =
       unavailable("the test shapes are point clouds, which the body model is not fitted to");
-  ev.pearson = ev.spearman = unavailable(
-      "r_deform of implicit surfaces (the GenCorres deformation of the closest training shape) "
-      "comes with issue 19");
+  measure_implicit_correlation(options, run, codes, meshed, ev);
 }
 
 }  // namespace

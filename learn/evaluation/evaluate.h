@@ -133,7 +133,8 @@ struct Evaluation {
   double seconds = 0;                 // the whole evaluation
   std::vector<double> d_n_per_shape;  // N values, data units
   std::vector<double> e_t_per_shape;  // K values, data units
-  std::vector<double> r_deform;       // K values, data units
+  std::vector<double> r_deform;       // K values, data units (implicit: NaN where gated)
+  std::int64_t r_deform_gated = 0;    // implicit: fitted surfaces the genus gate left unscored
   struct PcCorrelation {
     double p_c = 0, pearson = 0, spearman = 0;  // NaN where r_deform or e_t is constant
   };

@@ -3,6 +3,7 @@
 #include <ATen/CPUGeneratorImpl.h>
 
 #include <filesystem>
+#include <limits>
 
 #include <nlohmann/json.hpp>
 
@@ -13,7 +14,10 @@
 #include "learn/common/torch_threads.h"
 #include "learn/diffusion/draw_codes.h"
 #include "learn/implicit/implicit_mesh.h"
+#include "learn/implicit/implicit_scoring.h"
+#include "learn/stages/alternation.h"
 #include "learn/stages/checkpoint.h"
+#include "learn/stages/scoring.h"
 
 namespace arapd::learn {
 namespace fs = std::filesystem;
@@ -222,6 +226,53 @@ geometry::ImplicitFunction TrainedModel::implicit_function(const Eigen::VectorXd
     values = to_eigen(g.detach().to(torch::kCPU).t()).col(0);
     gradients = to_matrix(grad.detach().to(torch::kCPU), 0);
   };
+}
+
+std::vector<std::vector<double>> TrainedModel::implicit_deformation_scores(
+    const Eigen::MatrixXd& codes, gpu::Backend& backend, const std::vector<double>& p_cs) {
+  RunState& s = state_->stage;
+  if (!s.is_implicit())
+    throw geometry::InputError("implicit_deformation_scores: the run is a mesh run");
+  if (codes.cols() != latent_dim())
+    throw geometry::InputError("implicit_deformation_scores: codes have " +
+                               std::to_string(codes.cols()) + " columns, latent_dim is " +
+                               std::to_string(latent_dim()));
+  const ImplicitMeshOptions options = stage_mesh_options(s);
+  ImplicitDecoder& decoder = s.implicit->decoder;
+  std::vector<ImplicitMesh> training;
+  for (std::int64_t i = 0; i < s.codes.size(0); ++i)
+    training.push_back(mesh_implicit(decoder, s.codes[i], backend, options));
+  const torch::Tensor z = matrix_to_tensor(codes, torch::kCPU);
+  const ScoringConfig& sc = s.config.scoring;
+  const auto closest = latent_neighbours(z, s.codes, sc.r_deform.top_k, false);
+  const double gated = std::numeric_limits<double>::quiet_NaN();
+  std::vector<std::vector<double>> scores(p_cs.size(),
+                                          std::vector<double>(std::size_t(codes.rows()), gated));
+  for (Eigen::Index b = 0; b < codes.rows(); ++b) {
+    const ImplicitMesh target = mesh_implicit(decoder, z[b], backend, options);
+    if (!target.is_sphere_like()) continue;
+    std::vector<double> sums(p_cs.size(), 0.0);
+    bool ok = true;
+    for (const geometry::Index i : closest[std::size_t(b)]) {
+      const ImplicitMesh& source = training[std::size_t(i)];
+      const CarriedMesh carried = source.empty ? CarriedMesh{{}, "empty"}
+                                               : carry_mesh(decoder, source.mesh, s.codes[i], z[b],
+                                                            s.config.implicit.deform_steps);
+      if (!carried.ok()) {
+        ok = false;
+        break;
+      }
+      for (std::size_t k = 0; k < p_cs.size(); ++k) {
+        geometry::RDeformOptions r = sc.r_deform;
+        r.p_c = p_cs[k];
+        sums[k] += implicit_deformation_score(backend, source.mesh, carried.mesh, target.mesh, r);
+      }
+    }
+    if (!ok) continue;
+    for (std::size_t k = 0; k < p_cs.size(); ++k)
+      scores[k][std::size_t(b)] = sums[k] / double(closest[std::size_t(b)].size());
+  }
+  return scores;
 }
 
 Eigen::MatrixXd TrainedModel::encode_points(const std::vector<geometry::MatrixX3d>& clouds) {

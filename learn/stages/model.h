@@ -104,6 +104,13 @@ class TrainedModel {
   // (for fitting the body model to the surface, geometry/body/fit_body_model.h). The function
   // refers to this model: it must not outlive it.
   geometry::ImplicitFunction implicit_function(const Eigen::VectorXd& code);
+  // Implicit runs: Stage III's r_deform of codes (count by d; learn/implicit/implicit_scoring.h,
+  // the run's scoring and stage-grid options): each code meshed, the closest training code's
+  // mesh carried onto it, scored once per percentile in p_cs (result[k][i]: p_cs[k], code i).
+  // NaN where the genus gate or the path leaves a code out (Stage III's w = 0).
+  std::vector<std::vector<double>> implicit_deformation_scores(const Eigen::MatrixXd& codes,
+                                                               gpu::Backend& backend,
+                                                               const std::vector<double>& p_cs);
   // Implicit runs: point clouds (each at least the encoder's points, the data's units and
   // frame) -> codes (count by d). Throws InputError naming the cloud that is too small.
   Eigen::MatrixXd encode_points(const std::vector<geometry::MatrixX3d>& clouds);

@@ -136,8 +136,8 @@ TEST(TrainImplicit, StageOneTrainsResumesAndMeshesSamples) {
   EXPECT_THROW(model.template_mesh(), geometry::InputError);
 
   // arapd-eval's metrics on the implicit run: e_r on the 3 test clouds (exact point-to-surface
-  // distances), d_W against fresh shapes of the family sampled as clouds, d_W train, d_n and
-  // e_t; corr not yet (issue 19), saying so.
+  // distances), d_W against fresh shapes of the family sampled as clouds, d_W train, d_n, e_t
+  // and corr.
   EvaluateOptions eval;
   eval.run_dir = reference.string();
   eval.samples = 3;
@@ -161,8 +161,22 @@ TEST(TrainImplicit, StageOneTrainsResumesAndMeshesSamples) {
   EXPECT_EQ(ev.e_t_per_shape.size(), 3u);
   EXPECT_GT(ev.e_t.value, 0.0);
   EXPECT_TRUE(std::isfinite(ev.e_t.value));
-  EXPECT_FALSE(ev.pearson.available);
-  EXPECT_NE(ev.pearson.reason.find("issue 19"), std::string::npos) << ev.pearson.reason;
+  // corr (Fig. 4(c)): Stage III's implicit r_deform of each fitted surface against its e_t, over
+  // the surfaces the genus gate passes (a tiny run's may not: then unavailable, saying so).
+  ASSERT_EQ(ev.r_deform.size(), ev.e_t_per_shape.size());
+  std::int64_t scored = 0;
+  for (const double r : ev.r_deform) {
+    if (!std::isfinite(r)) continue;
+    EXPECT_GT(r, 0.0);
+    ++scored;
+  }
+  EXPECT_EQ(scored + ev.r_deform_gated, static_cast<std::int64_t>(ev.r_deform.size()));
+  if (ev.pearson.available) {
+    EXPECT_EQ(ev.pearson.count, scored);
+    EXPECT_LE(std::abs(ev.pearson.value), 1.0 + 1e-12);
+  } else {
+    EXPECT_NE(ev.pearson.reason.find("genus gate"), std::string::npos) << ev.pearson.reason;
+  }
   fs::remove_all(reference);
 }
 
