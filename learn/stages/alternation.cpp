@@ -291,26 +291,31 @@ void begin_latent_stage(RunState& state, const AlternationData& data) {
   }
   state.codes = encode_shapes(state, data.training_shapes);
   state.sigma_0 = sigma_zero(state.codes, state.config.scoring.sigma0_factor);
-  std::vector<float> scores = score_codes(state, data, state.codes, /*exclude_self=*/true);
-  // eta over the scored training codes: an implicit run's gated ones (+infinity) left out.
-  scores.erase(
-      std::remove_if(scores.begin(), scores.end(), [](float s) { return !std::isfinite(s); }),
-      scores.end());
-  if (scores.empty())
-    throw std::runtime_error(
-        "stage III: no training code could be scored (every training shape's mesh fails the "
-        "genus gate or the deformation path); eta is undefined");
-  state.eta = state.config.scoring.eta_factor * median(scores);
-  if (!(state.eta > 0))
-    throw std::runtime_error("stage III: the median r_deform of the training codes is " +
-                             std::to_string(state.eta) +
-                             "; the weights w(z) need eta > 0 (identical training shapes?)");
   state.phase = Phase::kLatent;
   state.epoch = 0;
   // stages.ema = "restart" (issue 16 item 4): the sampled EMA starts the stage as the live
   // denoiser, so p_sync and the stage's result are this stage's model, not mostly Stage I's.
   if (state.config.stages.ema == EmaPolicy::kRestart)
     copy_weights(state.denoiser_ema, state.denoiser);
+  if (state.is_implicit()) {
+    // NoLaReg needs no eta (an implicit score costs a deformation path). eta is the median over
+    // the training codes the genus gate passes; when none does (an undertrained decoder),
+    // eta = 0 and the round's Stage III trains on p_data alone (train_latent_stage).
+    state.eta = 0.0;
+    if (!state.config.stages.latent_weighting) return;
+    std::vector<float> scores = score_codes(state, data, state.codes, /*exclude_self=*/true);
+    scores.erase(
+        std::remove_if(scores.begin(), scores.end(), [](float s) { return !std::isfinite(s); }),
+        scores.end());
+    if (!scores.empty()) state.eta = state.config.scoring.eta_factor * median(scores);
+    return;
+  }
+  const std::vector<float> scores = score_codes(state, data, state.codes, /*exclude_self=*/true);
+  state.eta = state.config.scoring.eta_factor * median(scores);
+  if (!(state.eta > 0))
+    throw std::runtime_error("stage III: the median r_deform of the training codes is " +
+                             std::to_string(state.eta) +
+                             "; the weights w(z) need eta > 0 (identical training shapes?)");
 }
 
 double latent_stage_ema_decay(const Config& config, std::int64_t training_codes) {
@@ -325,7 +330,8 @@ void train_latent_stage(RunState& state, const AlternationData& data,
                         const AlternationCallback& on_epoch) {
   const DiffusionConfig& dm = state.config.diffusion;
   const ScoringConfig& sc = state.config.scoring;
-  const bool weighting = state.config.stages.latent_weighting;
+  // An implicit round whose training codes all failed the genus gate has eta = 0: no weights.
+  const bool weighting = state.config.stages.latent_weighting && state.eta > 0;
   const torch::Tensor centred = (state.codes - state.latent_mean).to(state.device);
   const std::int64_t N = centred.size(0);
   const std::int64_t M = weighting ? sc.synthetic_factor * N : 0;

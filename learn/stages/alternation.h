@@ -82,7 +82,9 @@ torch::Tensor mean_regularizer(RunState& state, const AlternationData& data,
 void train_decoder_stage(RunState& state, const AlternationData& data,
                          const AlternationCallback& on_epoch);
 
-// Starts Stage III of a round: re-encodes p_data, measures eta and sigma_0 (phase kLatent,
+// Starts Stage III of a round: re-encodes p_data, measures eta and sigma_0 (implicit runs: eta
+// over the training codes the genus gate passes, 0 for NoLaReg or when none passes, which leaves
+// the round's Stage III without its synthetic term) (phase kLatent,
 // epoch 0); with stages.ema = "restart" the EMA is re-seeded with the live denoiser.
 void begin_latent_stage(RunState& state, const AlternationData& data);
 

@@ -215,8 +215,9 @@ arapd_data_test(points_data PREFIX train_ PROGRAM arapd-train REQUIRES data_huma
                 ARGS --config "${tiny}" --data "${work}/human-points" --out "${work}/train-bad"
                 EXPECT 2 REGEX "kind is \"points\"" ABSENT "${work}/train-bad")
 # The implicit path (issue 18): Stage I on the point clouds with configs/implicit-tiny.toml,
-# random surfaces meshed from it; an implicit config on a mesh dataset and --stage all (issue 19)
-# are refused before anything is written.
+# random surfaces meshed from it; --stage all (issue 19: on 4 clouds whose 17^3 meshes all fail
+# the genus gate, so eta = 0 and Stage III has no synthetic term); an implicit config on
+# a mesh dataset and the mesh path's ARAPReg baseline are refused before anything is written.
 set(implicit_tiny "${PROJECT_SOURCE_DIR}/configs/implicit-tiny.toml")
 arapd_data_test(implicit PREFIX train_ PROGRAM arapd-train SETUP train_implicit
                 REQUIRES data_human_points CLEAN "${work}/train-implicit"
@@ -228,9 +229,14 @@ arapd_data_test(implicit_mesh_data PREFIX train_ PROGRAM arapd-train REQUIRES tr
                 EXPECT 2 REGEX "kind is \"mesh\", but config .*implicit-tiny.toml.*\"implicit\""
                 ABSENT "${work}/train-bad")
 arapd_data_test(implicit_stage_all PREFIX train_ PROGRAM arapd-train REQUIRES data_human_points
+                CLEAN "${work}/train-implicit-all"
                 ARGS --config "${implicit_tiny}" --data "${work}/human-points"
-                     --out "${work}/train-bad" --stage all
-                EXPECT 2 REGEX "Stages II and III of the implicit path .* not implemented yet"
+                     --out "${work}/train-implicit-all" --stage all
+                REGEX "stage II round 1/2.*stage III round 2/2.*alternation done \\(2 rounds\\)")
+arapd_data_test(implicit_arapreg PREFIX train_ PROGRAM arapd-train REQUIRES data_human_points
+                ARGS --config "${implicit_tiny}" --data "${work}/human-points"
+                     --out "${work}/train-bad" --stage all --variant ARAPReg
+                EXPECT 2 REGEX "--variant ARAPReg: a baseline of the mesh path"
                 ABSENT "${work}/train-bad")
 arapd_data_test(sample_implicit PREFIX train_ PROGRAM arapd-sample REQUIRES train_implicit
                 CLEAN "${work}/samples-implicit"
@@ -267,7 +273,7 @@ arapd_data_test(implicit_too_few_points PREFIX train_ PROGRAM arapd-train
 arapd_data_test(eval_implicit PREFIX train_ PROGRAM arapd-eval REQUIRES train_implicit
                 ARGS --run "${work}/train-implicit" --samples 3 --reference 4
                      --json "${work}/eval-implicit.json"
-                REGEX "sampled and meshed 3 surfaces.*d_W: 3 surfaces x 4 fresh human shapes, 256 samples each.*e_t: 3 fits in")
+                REGEX "sampled and meshed 3 surfaces.*d_W: 3 surfaces x 4 fresh human shapes, 256 samples each.*e_t: 3 fits in.*r_deform of [0-9]+ surfaces \\([0-9]+ gated\\)")
 # Conditional generation (issue 20): a conditional model on a copy of the tiny run, completions
 # of the held-out test views and of a scan file, the completion metrics; a run without a
 # conditional model and bad scans are refused, writing nothing.
