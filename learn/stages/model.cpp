@@ -181,14 +181,8 @@ std::vector<TrainedModel::Surface> TrainedModel::decode_surfaces(const Eigen::Ma
     throw geometry::InputError("decode_surfaces: codes have " + std::to_string(codes.cols()) +
                                " columns, the model's latent_dim is " +
                                std::to_string(latent_dim()));
-  ImplicitMeshOptions options;
-  const torch::Tensor lo = s.implicit->box_lo.to(torch::kCPU, torch::kDouble);
-  const torch::Tensor hi = s.implicit->box_hi.to(torch::kCPU, torch::kDouble);
-  for (int a = 0; a < 3; ++a) {
-    options.lo[a] = lo[a].item<double>();
-    options.hi[a] = hi[a].item<double>();
-  }
-  options.grid.coarse = s.config.implicit.grid_coarse;
+  // The run's box and coarse grid, refined to the evaluation's grid_levels.
+  ImplicitMeshOptions options = stage_mesh_options(s);
   options.grid.levels = s.config.implicit.grid_levels;
   std::vector<Surface> out;
   for (Eigen::Index i = 0; i < codes.rows(); ++i) {

@@ -139,8 +139,8 @@ RoundEstimates estimate_round(RunState& state, const torch::Tensor& training,
                               gpu::Backend& backend) {
   RoundEstimates r;
   const StagesConfig& st = state.config.stages;
-  // An implicit run's rounds are measured by arapd-eval on RUN/checkpoints/round_NN.pt (its
-  // samples must be meshed and area-sampled first, learn/evaluation/evaluate.h).
+  // An implicit run's rounds are measured by arapd-eval --checkpoint round_NN (its samples must
+  // be meshed and area-sampled first, learn/evaluation/evaluate.h).
   if (st.eval_samples <= 0 || state.is_implicit()) return r;
   const auto start = std::chrono::steady_clock::now();
   at::Generator generator =
