@@ -3,6 +3,7 @@
 #include <algorithm>
 
 #include <Eigen/Cholesky>
+#include <Eigen/Eigenvalues>
 
 #include "geometry/kernels/level_set_displacement.h"
 #include "geometry/mesh/adjacency.h"
@@ -49,7 +50,8 @@ SurfaceDerivatives surface_derivatives(ImplicitDecoder& decoder, const torch::Te
 
 ImplicitRegularizer implicit_regularizer(ImplicitDecoder& decoder, const geometry::TriMesh& mesh,
                                          const torch::Tensor& z, const torch::Tensor& directions,
-                                         double delta_relative, double backward_weight) {
+                                         double delta_relative, double backward_weight,
+                                         ImplicitRegularizerForm form) {
   TORCH_CHECK(directions.dim() == 2 && directions.size(0) == decoder->options().latent_dim,
               "implicit_regularizer: directions must be (d, k) = (", decoder->options().latent_dim,
               ", k), got ", directions.sizes());
@@ -75,15 +77,41 @@ ImplicitRegularizer implicit_regularizer(ImplicitDecoder& decoder, const geometr
   const geometry::LevelSetDisplacement::Solution primal = solver.displacements(-(b * V));
   const Eigen::MatrixXd& J = primal.d;
   const auto k = J.cols();
-  // l = trace(E^-1 M), M = J^T Hbar J, E = J^T J + delta I, in closed form with its gradient
-  // dl/dJ = 2 Hbar J E^-1 - 2 J E^-1 M E^-1 (M and E symmetric; delta held constant).
   const Eigen::MatrixXd HJ = solver.hessian() * J;
-  const Eigen::MatrixXd M = J.transpose() * HJ;
-  const double delta = delta_relative * std::max(J.squaredNorm() / double(k), 1e-30);
-  const Eigen::LDLT<Eigen::MatrixXd> E(J.transpose() * J + delta * Eigen::MatrixXd::Identity(k, k));
-  const Eigen::MatrixXd EinvM = E.solve(M);
-  result.value = EinvM.trace();
+  const Eigen::MatrixXd M = J.transpose() * HJ;  // the pull-back metric J^T Hbar J
   result.jacobian = J;
+  Eigen::MatrixXd dJ;  // dl/dJ
+  if (form == ImplicitRegularizerForm::kNormalized) {
+    // l = trace(E^-1 M), E = J^T J + delta I, in closed form with its gradient
+    // dl/dJ = 2 Hbar J E^-1 - 2 J E^-1 M E^-1 (M and E symmetric).
+    const double delta = delta_relative * std::max(J.squaredNorm() / double(k), 1e-30);
+    const Eigen::LDLT<Eigen::MatrixXd> E(J.transpose() * J +
+                                         delta * Eigen::MatrixXd::Identity(k, k));
+    const Eigen::MatrixXd EinvM = E.solve(M);
+    result.value = EinvM.trace();
+    if (backward) {
+      const Eigen::MatrixXd Einv = E.solve(Eigen::MatrixXd::Identity(k, k));
+      dJ = 2.0 * HJ * Einv - 2.0 * J * (EinvM * Einv);
+      // delta = delta_relative |J|^2 / k moves with J too: dl/ddelta = -trace(E^-1 E^-1 M).
+      if (J.squaredNorm() / double(k) > 1e-30)
+        dJ -= (Einv * EinvM).trace() * (2.0 * delta_relative / double(k)) * J;
+    }
+  } else {
+    // ARAPReg's form (as arapreg_regularizer): l = sum_i sqrt(max(lambda_i(M), floor)), floor
+    // 1e-12 of the largest; dl/dM = U diag(1 / (2 sqrt(lambda_i))) U^T over the unclamped
+    // eigenvalues, dl/dJ = 2 Hbar J dl/dM.
+    const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eig(0.5 * (M + M.transpose()));
+    const Eigen::VectorXd& lambda = eig.eigenvalues();
+    const double floor = std::max(lambda.maxCoeff(), 1e-300) * 1e-12;
+    Eigen::VectorXd slope(k);
+    result.value = 0.0;
+    for (Eigen::Index i = 0; i < k; ++i) {
+      result.value += std::sqrt(std::max(lambda(i), floor));
+      slope(i) = lambda(i) > floor ? 0.5 / std::sqrt(lambda(i)) : 0.0;
+    }
+    if (backward)
+      dJ = 2.0 * HJ * (eig.eigenvectors() * slope.asDiagonal() * eig.eigenvectors().transpose());
+  }
   result.ok = std::isfinite(result.value);
   if (!result.ok) {
     result.problem = "l_reg is not finite (a rank-deficient J?)";
@@ -91,11 +119,6 @@ ImplicitRegularizer implicit_regularizer(ImplicitDecoder& decoder, const geometr
   }
   if (!backward) return result;
 
-  const Eigen::MatrixXd Einv = E.solve(Eigen::MatrixXd::Identity(k, k));
-  Eigen::MatrixXd dJ = 2.0 * HJ * Einv - 2.0 * J * (EinvM * Einv);
-  // delta = delta_relative |J|^2 / k moves with J too: dl/ddelta = -trace(E^-1 E^-1 M).
-  if (J.squaredNorm() / double(k) > 1e-30)
-    dJ -= (Einv * EinvM).trace() * (2.0 * delta_relative / double(k)) * J;
   const geometry::LevelSetDisplacement::Solution adjoint = solver.solve(dJ, {});
   Eigen::MatrixXd da(n, 3);
   for (geometry::Index i = 0; i < n; ++i)

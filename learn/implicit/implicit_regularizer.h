@@ -41,6 +41,11 @@ struct SurfaceDerivatives {
 SurfaceDerivatives surface_derivatives(ImplicitDecoder& decoder, const torch::Tensor& x,
                                        const torch::Tensor& z, bool create_graph);
 
+// Which norm of the pull-back metric J^T Hbar J: the paper's normalized l_reg, or ARAPReg's
+// sum of square roots of its eigenvalues (the form GenCorres trains with, as the mesh path's
+// arapreg_regularizer; not invariant to a rescaling of the latent space).
+enum class ImplicitRegularizerForm { kNormalized, kArapReg };
+
 struct ImplicitRegularizer {
   bool ok = false;
   std::string problem;       // when !ok: why the code was skipped (a singular KKT system)
@@ -50,12 +55,13 @@ struct ImplicitRegularizer {
 
 // l_reg at the mesh `mesh` of code z (d) along the columns of `directions` (d x k), with
 // delta = delta_relative times the mean squared column norm of J (as the mesh path's
-// regularizer.delta; its dependence on J is differentiated too). With backward_weight != 0,
-// backward_weight * dl_reg / dweights is added to the decoder's gradients. A degenerate surface
-// (empty mesh, a vanishing gradient, a failed factorization) returns ok = false and touches no
-// gradient.
-ImplicitRegularizer implicit_regularizer(ImplicitDecoder& decoder, const geometry::TriMesh& mesh,
-                                         const torch::Tensor& z, const torch::Tensor& directions,
-                                         double delta_relative, double backward_weight = 0.0);
+// regularizer.delta; its dependence on J is differentiated too; unused by kArapReg). With
+// backward_weight != 0, backward_weight * dl_reg / dweights is added to the decoder's gradients. A
+// degenerate surface (empty mesh, a vanishing gradient, a failed factorization) returns ok = false
+// and touches no gradient.
+ImplicitRegularizer implicit_regularizer(
+    ImplicitDecoder& decoder, const geometry::TriMesh& mesh, const torch::Tensor& z,
+    const torch::Tensor& directions, double delta_relative, double backward_weight = 0.0,
+    ImplicitRegularizerForm form = ImplicitRegularizerForm::kNormalized);
 
 }  // namespace arapd::learn

@@ -1,7 +1,7 @@
 // Stage II's regularizer for implicit decoders (issue 19; appendix "Details of GenCorres"): the
 // constraint solve's displacement moves the surface onto the neighbouring level set to first
-// order (checked by evaluating g), l_reg is the mesh path's normalized regularizer of that
-// Jacobian, and its gradient through the KKT solve matches finite differences.
+// order (checked by evaluating g), l_reg is the mesh path's normalized (or ARAPReg) regularizer
+// of that Jacobian, and its gradient through the KKT solve matches finite differences.
 #include "learn/implicit/implicit_regularizer.h"
 
 #include <gtest/gtest.h>
@@ -105,7 +105,32 @@ TEST(ImplicitRegularizer, IsTheMeshPathsRegularizerOfItsJacobian) {
   EXPECT_NEAR(r.value, expected, 1e-8 * expected);
 }
 
-TEST(ImplicitRegularizer, GradientThroughTheKktSolveMatchesFiniteDifferences) {
+class ImplicitRegularizerForms : public ::testing::TestWithParam<ImplicitRegularizerForm> {};
+
+TEST(ImplicitRegularizer, ArapRegFormIsTheMeshPathsArapRegOfItsJacobian) {
+  ImplicitDecoder decoder = latent_decoder(5, 32, 2, 1, 9);
+  std::mt19937_64 rng(10);
+  geometry::TriMesh mesh = geometry::icosphere(2);
+  mesh.V = 0.5 * geometry::smooth_deform(mesh.V, rng, 0.2, 5, false);
+  const torch::Tensor z = torch::randn({5}, torch::kDouble);
+  const torch::Tensor directions = torch::randn({5, 3}, torch::kDouble);
+  const ImplicitRegularizer r = implicit_regularizer(decoder, mesh, z, directions, 0.0, 0.0,
+                                                     ImplicitRegularizerForm::kArapReg);
+  ASSERT_TRUE(r.ok) << r.problem;
+  const auto n = static_cast<geometry::Index>(mesh.V.rows());
+  const torch::Tensor p =
+      torch::from_blob(const_cast<double*>(mesh.V.data()), {n, 3}, torch::kDouble).clone();
+  Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> J = r.jacobian;
+  const torch::Tensor Jt = torch::from_blob(J.data(), {J.rows(), J.cols()}, torch::kDouble).clone();
+  const torch::Tensor edges =
+      directed_edges(geometry::adjacency(mesh.F, n), torch::Device(torch::kCPU));
+  const double expected = arapreg_regularizer(p, Jt, edges).item<double>();
+  EXPECT_GT(r.value, 0.0);
+  EXPECT_NEAR(r.value, expected, 1e-8 * expected);
+}
+
+TEST_P(ImplicitRegularizerForms, GradientThroughTheKktSolveMatchesFiniteDifferences) {
+  const ImplicitRegularizerForm form = GetParam();
   ImplicitDecoder decoder = latent_decoder(3, 16, 2, 1, 6);
   std::mt19937_64 rng(7);
   // Any fixed mesh will do (l_reg is a function of the weights at fixed m): a deformed sphere
@@ -116,7 +141,8 @@ TEST(ImplicitRegularizer, GradientThroughTheKktSolveMatchesFiniteDifferences) {
   const torch::Tensor directions = torch::randn({3, 2}, torch::kDouble);
   const double delta = 1e-3;
   decoder->zero_grad();
-  const ImplicitRegularizer r = implicit_regularizer(decoder, mesh, z, directions, delta, 1.0);
+  const ImplicitRegularizer r =
+      implicit_regularizer(decoder, mesh, z, directions, delta, 1.0, form);
   ASSERT_TRUE(r.ok) << r.problem;
   int checked = 0;
   for (auto& named : decoder->named_parameters()) {
@@ -129,9 +155,9 @@ TEST(ImplicitRegularizer, GradientThroughTheKktSolveMatchesFiniteDifferences) {
       const double h = 1e-6, original = flat[i].item<double>();
       torch::NoGradGuard no_grad;
       flat[i] = original + h;
-      const double up = implicit_regularizer(decoder, mesh, z, directions, delta).value;
+      const double up = implicit_regularizer(decoder, mesh, z, directions, delta, 0, form).value;
       flat[i] = original - h;
-      const double down = implicit_regularizer(decoder, mesh, z, directions, delta).value;
+      const double down = implicit_regularizer(decoder, mesh, z, directions, delta, 0, form).value;
       flat[i] = original;
       const double fd = (up - down) / (2 * h), analytic = grad[i].item<double>();
       EXPECT_NEAR(analytic, fd, 1e-5 * (1.0 + std::abs(fd))) << named.key() << "[" << i << "]";
@@ -140,6 +166,10 @@ TEST(ImplicitRegularizer, GradientThroughTheKktSolveMatchesFiniteDifferences) {
   }
   EXPECT_GE(checked, 12);
 }
+
+INSTANTIATE_TEST_SUITE_P(BothForms, ImplicitRegularizerForms,
+                         ::testing::Values(ImplicitRegularizerForm::kNormalized,
+                                           ImplicitRegularizerForm::kArapReg));
 
 TEST(ImplicitRegularizer, AnEmptyMeshIsSkippedNotSolved) {
   ImplicitDecoder decoder = latent_decoder(3, 16, 2, 1, 8);
