@@ -93,6 +93,13 @@ torch::Tensor matrix_to_tensor(const Eigen::MatrixXd& m, const torch::Device& de
   return torch::from_blob(f.data(), {f.rows(), f.cols()}, torch::kFloat).clone().to(device);
 }
 
+torch::Tensor matrix_to_tensor_like(const Eigen::MatrixXd& m, const torch::Tensor& like) {
+  Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> r = m;
+  return torch::from_blob(r.data(), {r.rows(), r.cols()}, torch::kDouble)
+      .clone()
+      .to(like.device(), like.scalar_type());
+}
+
 Eigen::MatrixXd to_eigen(const torch::Tensor& matrix) {
   TORCH_CHECK(matrix.dim() == 2, "to_eigen: expected a 2-D tensor, got ", matrix.sizes());
   const torch::Tensor c = matrix.detach().to(torch::kCPU, torch::kDouble).contiguous();

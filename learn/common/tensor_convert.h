@@ -48,6 +48,8 @@ torch::Tensor to_tensor(const geometry::MatrixX3d& V, const torch::Device& devic
 // A matrix (rows by cols, e.g. latent codes) as a (rows, cols) float32 tensor on `device`; the
 // inverse of to_eigen for float data.
 torch::Tensor matrix_to_tensor(const Eigen::MatrixXd& m, const torch::Device& device);
+// The same with the dtype and device of `like` (a double decoder gets double points).
+torch::Tensor matrix_to_tensor_like(const Eigen::MatrixXd& m, const torch::Tensor& like);
 // A 2-D tensor (any dtype and device) as a double matrix of the same shape.
 Eigen::MatrixXd to_eigen(const torch::Tensor& matrix);
 // Row b of a (B, n, 3) tensor as an n by 3 double matrix.

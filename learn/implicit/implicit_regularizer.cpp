@@ -7,25 +7,9 @@
 
 #include "geometry/kernels/level_set_displacement.h"
 #include "geometry/mesh/adjacency.h"
+#include "learn/common/tensor_convert.h"
 
 namespace arapd::learn {
-namespace {
-
-torch::Tensor to_tensor_like(const Eigen::MatrixXd& m, const torch::Tensor& like) {
-  const Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> r = m;
-  return torch::from_blob(const_cast<double*>(r.data()), {r.rows(), r.cols()}, torch::kDouble)
-      .clone()
-      .to(like.device(), like.scalar_type());
-}
-
-Eigen::MatrixXd to_eigen_double(const torch::Tensor& t) {
-  const torch::Tensor c = t.detach().to(torch::kCPU, torch::kDouble).contiguous();
-  Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> m(c.size(0), c.size(1));
-  std::copy_n(c.data_ptr<double>(), m.size(), m.data());
-  return m;
-}
-
-}  // namespace
 
 SurfaceDerivatives surface_derivatives(ImplicitDecoder& decoder, const torch::Tensor& x,
                                        const torch::Tensor& z, bool create_graph) {
@@ -63,11 +47,11 @@ ImplicitRegularizer implicit_regularizer(ImplicitDecoder& decoder, const geometr
   }
   const bool backward = backward_weight != 0.0;
   const torch::Tensor weight = decoder->parameters().front();
-  const torch::Tensor points = to_tensor_like(mesh.V, weight);
+  const torch::Tensor points = matrix_to_tensor_like(mesh.V, weight);
   const SurfaceDerivatives s = surface_derivatives(decoder, points, z, backward);
-  const geometry::MatrixX3d a = to_eigen_double(s.dx);
-  const Eigen::MatrixXd b = to_eigen_double(s.dz);        // n x d
-  const Eigen::MatrixXd V = to_eigen_double(directions);  // d x k
+  const geometry::MatrixX3d a = to_eigen(s.dx);
+  const Eigen::MatrixXd b = to_eigen(s.dz);        // n x d
+  const Eigen::MatrixXd V = to_eigen(directions);  // d x k
   const geometry::LevelSetDisplacement solver(mesh.V, geometry::adjacency(mesh.F, n), a);
   if (!solver.ok()) {
     result.problem = solver.problem();
@@ -126,8 +110,8 @@ ImplicitRegularizer implicit_regularizer(ImplicitDecoder& decoder, const geometr
                   J.middleRows(3 * i, 3) * adjoint.lambda.row(i).transpose())
                      .transpose();
   const Eigen::MatrixXd db = -(adjoint.lambda * V.transpose());  // n x d
-  const torch::Tensor surrogate =
-      (to_tensor_like(da, s.dx) * s.dx).sum() + (to_tensor_like(db, s.dz) * s.dz).sum();
+  const torch::Tensor surrogate = (matrix_to_tensor_like(da, s.dx) * s.dx).sum() +
+                                  (matrix_to_tensor_like(db, s.dz) * s.dz).sum();
   (backward_weight * surrogate).backward();
   return result;
 }

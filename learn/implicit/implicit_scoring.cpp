@@ -7,30 +7,11 @@
 #include "geometry/kernels/level_set_displacement.h"
 #include "geometry/mesh/adjacency.h"
 #include "gpu/r_deform.h"
+#include "learn/common/tensor_convert.h"
 #include "learn/implicit/implicit_regularizer.h"
 
 namespace arapd::learn {
 namespace {
-
-torch::Tensor points_tensor(const geometry::MatrixX3d& V, const torch::Tensor& like) {
-  return torch::from_blob(const_cast<double*>(V.data()), {V.rows(), 3}, torch::kDouble)
-      .clone()
-      .to(like.device(), like.scalar_type());
-}
-
-geometry::MatrixX3d to_points(const torch::Tensor& t) {
-  const torch::Tensor c = t.detach().to(torch::kCPU, torch::kDouble).contiguous();
-  geometry::MatrixX3d V(c.size(0), 3);
-  std::copy_n(c.data_ptr<double>(), V.size(), V.data());
-  return V;
-}
-
-Eigen::MatrixXd to_matrix(const torch::Tensor& t) {
-  const torch::Tensor c = t.detach().to(torch::kCPU, torch::kDouble).contiguous();
-  Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> m(c.size(0), c.size(1));
-  std::copy_n(c.data_ptr<double>(), m.size(), m.data());
-  return m;
-}
 
 std::vector<float> as_floats(const geometry::MatrixX3d& V) {
   std::vector<float> f(static_cast<std::size_t>(V.size()));
@@ -58,20 +39,21 @@ CarriedMesh carry_mesh(ImplicitDecoder& decoder, const geometry::TriMesh& source
   const torch::Tensor like = decoder->parameters().front();
   for (int t = 0; t < steps; ++t) {
     const torch::Tensor z = start + double(t) * step;
-    const SurfaceDerivatives s = surface_derivatives(decoder, points_tensor(V, like), z, false);
-    const geometry::LevelSetDisplacement solver(V, adj, to_points(s.dx));
+    const SurfaceDerivatives s =
+        surface_derivatives(decoder, matrix_to_tensor_like(V, like), z, false);
+    const geometry::LevelSetDisplacement solver(V, adj, to_eigen(s.dx));
     if (!solver.ok()) {
       result.problem = "step " + std::to_string(t + 1) + " of " + std::to_string(steps) + ": " +
                        solver.problem();
       return result;
     }
-    const Eigen::MatrixXd f = -(to_matrix(s.dz) * to_matrix(step.unsqueeze(1)));  // n x 1
+    const Eigen::MatrixXd f = -(to_eigen(s.dz) * to_eigen(step.unsqueeze(1)));  // n x 1
     const Eigen::MatrixXd d = solver.displacements(f).d;
     V += Eigen::Map<const geometry::MatrixX3d>(d.data(), n, 3);
     // One Newton step onto g(., z_{t+1}) = 0 along the gradient.
     const SurfaceDerivatives p =
-        surface_derivatives(decoder, points_tensor(V, like), z + step, false);
-    const geometry::MatrixX3d a = to_points(p.dx);
+        surface_derivatives(decoder, matrix_to_tensor_like(V, like), z + step, false);
+    const geometry::MatrixX3d a = to_eigen(p.dx);
     const torch::Tensor g = p.value.detach().to(torch::kCPU, torch::kDouble).contiguous();
     const double* gv = g.data_ptr<double>();
     for (geometry::Index i = 0; i < n; ++i) {
@@ -105,22 +87,38 @@ double implicit_deformation_score(gpu::Backend& backend, const geometry::TriMesh
   return double(residual[0]) + distance[0].hausdorff;
 }
 
+std::vector<double> gated_implicit_scores(
+    gpu::Backend& backend, ImplicitDecoder& decoder, const ImplicitMesh& source,
+    const torch::Tensor& source_code, const ImplicitMesh& target, const torch::Tensor& target_code,
+    const geometry::RDeformOptions& options, const std::vector<double>& p_cs, int steps,
+    std::string* problem) {
+  std::vector<double> scores(p_cs.size(), std::numeric_limits<double>::infinity());
+  if (problem) problem->clear();
+  if (!target.is_sphere_like()) return scores;  // the genus gate: not a problem, a verdict
+  if (source.empty) {
+    if (problem) *problem = "the closest training code's mesh is empty";
+    return scores;
+  }
+  const CarriedMesh carried = carry_mesh(decoder, source.mesh, source_code, target_code, steps);
+  if (!carried.ok()) {
+    if (problem) *problem = carried.problem;
+    return scores;
+  }
+  geometry::RDeformOptions r = options;
+  for (std::size_t k = 0; k < p_cs.size(); ++k) {
+    r.p_c = p_cs[k];
+    scores[k] = implicit_deformation_score(backend, source.mesh, carried.mesh, target.mesh, r);
+  }
+  return scores;
+}
+
 double gated_implicit_score(gpu::Backend& backend, ImplicitDecoder& decoder,
                             const ImplicitMesh& source, const torch::Tensor& source_code,
                             const ImplicitMesh& target, const torch::Tensor& target_code,
                             const geometry::RDeformOptions& options, int steps,
                             std::string* problem) {
-  const double gated = std::numeric_limits<double>::infinity();
-  const auto fail = [&](const std::string& why) {
-    if (problem) *problem = why;
-    return gated;
-  };
-  if (problem) problem->clear();
-  if (!target.is_sphere_like()) return gated;  // the genus gate: not a problem, a verdict
-  if (source.empty) return fail("the closest training code's mesh is empty");
-  const CarriedMesh carried = carry_mesh(decoder, source.mesh, source_code, target_code, steps);
-  if (!carried.ok()) return fail(carried.problem);
-  return implicit_deformation_score(backend, source.mesh, carried.mesh, target.mesh, options);
+  return gated_implicit_scores(backend, decoder, source, source_code, target, target_code, options,
+                               {options.p_c}, steps, problem)[0];
 }
 
 }  // namespace arapd::learn

@@ -20,6 +20,7 @@
 // projects it onto g(., z_{t+1}) = 0, so first-order errors do not accumulate over the steps.
 
 #include <string>
+#include <vector>
 
 #include <torch/torch.h>
 
@@ -58,5 +59,12 @@ double gated_implicit_score(gpu::Backend& backend, ImplicitDecoder& decoder,
                             const ImplicitMesh& target, const torch::Tensor& target_code,
                             const geometry::RDeformOptions& options, int steps,
                             std::string* problem = nullptr);
+// The same for several percentiles at once (one path, scored at each p_cs[k]; options.p_c
+// unused): what arapd-eval's p_c sweep needs.
+std::vector<double> gated_implicit_scores(
+    gpu::Backend& backend, ImplicitDecoder& decoder, const ImplicitMesh& source,
+    const torch::Tensor& source_code, const ImplicitMesh& target, const torch::Tensor& target_code,
+    const geometry::RDeformOptions& options, const std::vector<double>& p_cs, int steps,
+    std::string* problem = nullptr);
 
 }  // namespace arapd::learn

@@ -245,26 +245,17 @@ std::vector<std::vector<double>> TrainedModel::implicit_deformation_scores(
   for (Eigen::Index b = 0; b < codes.rows(); ++b) {
     const ImplicitMesh target = mesh_implicit(decoder, z[b], backend, options);
     if (!target.is_sphere_like()) continue;
+    // The mean over the top_k closest training shapes (1: the paper's closest shape).
     std::vector<double> sums(p_cs.size(), 0.0);
-    bool ok = true;
     for (const geometry::Index i : closest[std::size_t(b)]) {
-      const ImplicitMesh& source = training[std::size_t(i)];
-      const CarriedMesh carried = source.empty ? CarriedMesh{{}, "empty"}
-                                               : carry_mesh(decoder, source.mesh, s.codes[i], z[b],
-                                                            s.config.implicit.deform_steps);
-      if (!carried.ok()) {
-        ok = false;
-        break;
-      }
-      for (std::size_t k = 0; k < p_cs.size(); ++k) {
-        geometry::RDeformOptions r = sc.r_deform;
-        r.p_c = p_cs[k];
-        sums[k] += implicit_deformation_score(backend, source.mesh, carried.mesh, target.mesh, r);
-      }
+      const std::vector<double> one =
+          gated_implicit_scores(backend, decoder, training[std::size_t(i)], s.codes[i], target,
+                                z[b], sc.r_deform, p_cs, s.config.implicit.deform_steps);
+      for (std::size_t k = 0; k < p_cs.size(); ++k) sums[k] += one[k];
     }
-    if (!ok) continue;
     for (std::size_t k = 0; k < p_cs.size(); ++k)
-      scores[k][std::size_t(b)] = sums[k] / double(closest[std::size_t(b)].size());
+      if (std::isfinite(sums[k]))
+        scores[k][std::size_t(b)] = sums[k] / double(closest[std::size_t(b)].size());
   }
   return scores;
 }

@@ -41,6 +41,14 @@ ImplicitDecoder latent_decoder(int latent_dim, int width, int layers, int skip,
   return decoder;
 }
 
+// A smoothly deformed sphere of radius ~0.5 (near the decoders' surfaces), no rigid symmetry.
+geometry::TriMesh deformed_sphere(std::uint64_t seed) {
+  std::mt19937_64 rng(seed);
+  geometry::TriMesh mesh = geometry::icosphere(2);
+  mesh.V = 0.5 * geometry::smooth_deform(mesh.V, rng, 0.2, 5, false);
+  return mesh;
+}
+
 torch::Tensor values(ImplicitDecoder& decoder, const torch::Tensor& x, const torch::Tensor& z) {
   torch::NoGradGuard no_grad;
   return decoder->forward(x.unsqueeze(0), z.unsqueeze(0)).squeeze(0);
@@ -85,9 +93,7 @@ TEST(ImplicitRegularizer, DisplacementReachesTheNeighbouringLevelSetToFirstOrder
 
 TEST(ImplicitRegularizer, IsTheMeshPathsRegularizerOfItsJacobian) {
   ImplicitDecoder decoder = latent_decoder(5, 32, 2, 1, 4);
-  std::mt19937_64 rng(5);
-  geometry::TriMesh mesh = geometry::icosphere(2);
-  mesh.V = 0.5 * geometry::smooth_deform(mesh.V, rng, 0.2, 5, false);
+  const geometry::TriMesh mesh = deformed_sphere(5);
   const torch::Tensor z = torch::randn({5}, torch::kDouble);
   const torch::Tensor directions = torch::randn({5, 3}, torch::kDouble);
   const ImplicitRegularizer r = implicit_regularizer(decoder, mesh, z, directions, 1e-3);
@@ -109,9 +115,7 @@ class ImplicitRegularizerForms : public ::testing::TestWithParam<ImplicitRegular
 
 TEST(ImplicitRegularizer, ArapRegFormIsTheMeshPathsArapRegOfItsJacobian) {
   ImplicitDecoder decoder = latent_decoder(5, 32, 2, 1, 9);
-  std::mt19937_64 rng(10);
-  geometry::TriMesh mesh = geometry::icosphere(2);
-  mesh.V = 0.5 * geometry::smooth_deform(mesh.V, rng, 0.2, 5, false);
+  const geometry::TriMesh mesh = deformed_sphere(10);
   const torch::Tensor z = torch::randn({5}, torch::kDouble);
   const torch::Tensor directions = torch::randn({5, 3}, torch::kDouble);
   const ImplicitRegularizer r = implicit_regularizer(decoder, mesh, z, directions, 0.0, 0.0,
@@ -132,11 +136,8 @@ TEST(ImplicitRegularizer, ArapRegFormIsTheMeshPathsArapRegOfItsJacobian) {
 TEST_P(ImplicitRegularizerForms, GradientThroughTheKktSolveMatchesFiniteDifferences) {
   const ImplicitRegularizerForm form = GetParam();
   ImplicitDecoder decoder = latent_decoder(3, 16, 2, 1, 6);
-  std::mt19937_64 rng(7);
-  // Any fixed mesh will do (l_reg is a function of the weights at fixed m): a deformed sphere
-  // near the decoder's surface, with no rigid symmetry.
-  geometry::TriMesh mesh = geometry::icosphere(2);
-  mesh.V = 0.5 * geometry::smooth_deform(mesh.V, rng, 0.2, 5, false);
+  // Any fixed mesh will do (l_reg is a function of the weights at fixed m).
+  const geometry::TriMesh mesh = deformed_sphere(7);
   const torch::Tensor z = torch::randn({3}, torch::kDouble);
   const torch::Tensor directions = torch::randn({3, 2}, torch::kDouble);
   const double delta = 1e-3;
