@@ -344,6 +344,7 @@ void read_autoencoder(SectionReader& r, AutoencoderConfig& c) {
            {{"fused", AutoencoderKernel::kFused}, {"reference", AutoencoderKernel::kReference}});
   r.real("arap_weight", c.arap_weight, non_negative());
   r.integer("arap_samples", c.arap_samples, 1);
+  r.integer("arap_epochs", c.arap_epochs, 0);
 }
 
 void read_diffusion(SectionReader& r, DiffusionConfig& c) {
@@ -423,6 +424,8 @@ void read_implicit(SectionReader& r, ImplicitConfig& c) {
   r.real("near_sigma", c.near_sigma, positive());
   r.real("eikonal_weight", c.eikonal_weight, non_negative());
   r.real("normal_weight", c.normal_weight, non_negative());
+  r.choice("loss", c.loss, {{"igr", ImplicitLoss::kIgr}, {"sald", ImplicitLoss::kSald}});
+  r.real("sald_gradient_weight", c.sald_gradient_weight, non_negative());
   r.real("box_padding", c.box_padding, non_negative());
   r.integer("grid_coarse", c.grid_coarse, 2);
   r.integer("grid_levels", c.grid_levels, 0, 8);
@@ -458,13 +461,6 @@ void check_implicit(const Config& config, const std::string& source) {
     throw InputError(source + ": implicit.decoder_skip = " + std::to_string(c.decoder_skip) +
                      " must be below implicit.decoder_layers = " +
                      std::to_string(c.decoder_layers) + " (0 = no skip connection)");
-  }
-  if (config.autoencoder.architecture == AutoencoderArchitecture::kImplicit &&
-      config.autoencoder.variational) {
-    throw InputError(source +
-                     ": autoencoder.variational = true (the ARAPReg baseline) is a mesh "
-                     "autoencoder; the implicit path (architecture \"implicit\") has no "
-                     "variational encoder");
   }
 }
 
@@ -574,7 +570,7 @@ auto fields(const AutoencoderConfig& c) {
   return std::tie(c.architecture, c.latent_dim, c.channels, c.pooling, c.cheb_k, c.mlp_hidden,
                   c.loss, c.epochs, c.batch_size, c.lr, c.lr_decay, c.lr_decay_every,
                   c.weight_decay, c.variational, c.kl_weight, c.kernel, c.arap_weight,
-                  c.arap_samples);
+                  c.arap_samples, c.arap_epochs);
 }
 auto fields(const DiffusionConfig& c) {
   return std::tie(c.generator, c.architecture, c.tokens, c.width, c.depth, c.heads, c.ff_width,
@@ -598,7 +594,8 @@ auto fields(const ImplicitConfig& c) {
   return std::tie(c.centroids, c.radii, c.neighbours, c.level_widths, c.global_width,
                   c.encoder_points, c.decoder_width, c.decoder_layers, c.decoder_skip,
                   c.surface_points, c.far_samples, c.near_sigma, c.eikonal_weight, c.normal_weight,
-                  c.box_padding, c.grid_coarse, c.grid_levels, c.stage_grid_levels, c.deform_steps);
+                  c.loss, c.sald_gradient_weight, c.box_padding, c.grid_coarse, c.grid_levels,
+                  c.stage_grid_levels, c.deform_steps);
 }
 
 auto fields(const ConditionalConfig& c) {
@@ -753,6 +750,7 @@ std::string to_toml(const Config& config) {
       << "kernel = " << in_quotes(name(ae.kernel)) << "\n"
       << "arap_weight = " << format_double(ae.arap_weight) << "\n"
       << "arap_samples = " << ae.arap_samples << "\n"
+      << "arap_epochs = " << ae.arap_epochs << "\n"
       << "\n[diffusion]\n"
       << "generator = " << in_quotes(name(dm.generator)) << "\n"
       << "architecture = " << in_quotes(name(dm.architecture)) << "\n"
@@ -824,6 +822,8 @@ std::string to_toml(const Config& config) {
       << "near_sigma = " << format_double(im.near_sigma) << "\n"
       << "eikonal_weight = " << format_double(im.eikonal_weight) << "\n"
       << "normal_weight = " << format_double(im.normal_weight) << "\n"
+      << "loss = " << in_quotes(im.loss == ImplicitLoss::kSald ? "sald" : "igr") << "\n"
+      << "sald_gradient_weight = " << format_double(im.sald_gradient_weight) << "\n"
       << "box_padding = " << format_double(im.box_padding) << "\n"
       << "grid_coarse = " << im.grid_coarse << "\n"
       << "grid_levels = " << im.grid_levels << "\n"

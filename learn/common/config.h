@@ -9,7 +9,7 @@
 //   [run]          seed, checkpoint_every, threads
 //   [autoencoder]  architecture, latent_dim, channels, pooling, cheb_k, mlp_hidden, loss,
 //                  epochs, batch_size, lr, lr_decay, lr_decay_every, weight_decay
-//   [autoencoder]  ... variational, kl_weight, kernel
+//   [autoencoder]  ... variational, kl_weight, kernel, arap_weight, arap_samples, arap_epochs
 //   [diffusion]    generator, architecture, tokens, width, depth, heads, ff_width, mlp_hidden,
 //                  mlp_layers, epochs, repeats, batch_size, lr, ema_decay, p_mean, p_std,
 //                  sigma_min, sigma_max, rho, steps, s_churn, s_tmin, s_tmax, s_noise
@@ -21,7 +21,8 @@
 //                  eta_factor, sampler_steps
 //   [implicit]     centroids, radii, neighbours, level_widths, global_width, encoder_points,
 //                  decoder_width, decoder_layers, decoder_skip, surface_points, far_samples,
-//                  near_sigma, eikonal_weight, normal_weight, box_padding, grid_coarse,
+//                  near_sigma, eikonal_weight, normal_weight, loss, sald_gradient_weight,
+//                  box_padding, grid_coarse,
 //                  grid_levels, stage_grid_levels, deform_steps  (read by autoencoder.architecture
 //                  = "implicit" only; mesh configs leave the section out)
 //
@@ -32,6 +33,10 @@
 //   AlterDiff  diffusion.generator = "rectified_flow"
 //   ARAPReg    autoencoder.variational = true, diffusion.generator = "prior",
 //              stages.latent_weighting = false (VAE, l_reg on z ~ N(0, I), prior sampling)
+//   SALD       (implicit) autoencoder.variational = true, implicit.loss = "sald", prior
+//              sampling, no rounds
+//   GenCorres  (implicit) SALD plus arap_weight, arap_epochs: ARAPReg's l_reg through the
+//              implicit regularizer on prior codes in the last epochs (learn/common/variant.h)
 //
 // An unknown section or field, a value of the wrong type, or a value out of range is an error
 // (geometry::InputError naming the file, the field and what was expected); so is a latent_dim
@@ -93,8 +98,9 @@ struct AutoencoderConfig {
   double lr_decay = 0.99;                             // step decay factor, in (0, 1]
   int lr_decay_every = 1;                             // epochs between decays (>= 1)
   double weight_decay = 0.0;                          // Adam L2 weight decay (>= 0)
-  // ARAPReg baseline: a VAE encoder (mean and log-variance heads, reparameterized codes in
-  // training, the mean at inference) with kl_weight * KL(q(z|S) || N(0, I)) added to the loss.
+  // The VAE of the ARAPReg baseline (mesh) and of SALD and GenCorres (implicit): mean and
+  // log-variance heads, reparameterized codes in training, the mean at inference, with
+  // kl_weight * KL(q(z|S) || N(0, I)) added to the loss.
   bool variational = false;
   // Weight of the KL term per shape, summed over d (>= 0). Measured on the demo human: 1e-5
   // left the codes far from N(0, I), so prior samples decoded to garbage (e_t ~1 m); 1e-3 gives
@@ -108,6 +114,11 @@ struct AutoencoderConfig {
   // scale). 0 = no such term (every variant but ARAPReg) (>= 0).
   double arap_weight = 0.0;
   int arap_samples = 4;  // prior codes per step in that term (>= 1)
+  // The term is on in the last arap_epochs epochs of Stage I only; 0 = in every epoch (the
+  // mesh ARAPReg baseline). The GenCorres baseline of the implicit path (--variant GenCorres)
+  // trains its VAE first and then fine-tunes with the term, as GenCorres does, on the epochs
+  // the rounds would have used (each of its steps meshes arap_samples codes) (>= 0).
+  int arap_epochs = 0;
 };
 
 // What generates latent codes.
@@ -216,6 +227,18 @@ struct ScoringConfig {
 // GenCorres' 8 x 512 decoder); distances are in the data's units (metres for the built-in
 // families). Shared with the mesh path: autoencoder.latent_dim, epochs, batch_size, lr,
 // lr_decay, lr_decay_every, weight_decay, and all of [diffusion].
+// The data term of implicit decoders.
+enum class ImplicitLoss {
+  // "igr": the squared algebraic distance g(p, z)^2 of surface points with IGR's eikonal and
+  // normal terms (the method, paper section "Stage I: Pretraining").
+  kIgr,
+  // "sald": SALD's sign-agnostic loss (Atzmon and Lipman 2021, the SALD baseline of Table 2
+  // and GenCorres' data term): | |g(x, z)| - h(x) | + sald_gradient_weight * min(|grad g -
+  // grad h|_1, |grad g + grad h|_1) at the near and far samples, h the unsigned distance to
+  // the shape's cloud (learn/implicit/implicit_decoder.h sald_loss).
+  kSald,
+};
+
 struct ImplicitConfig {
   // Set-abstraction levels of the encoder (learn/implicit/pointnet2.h), one entry per level in
   // each list (equal lengths, >= 1 level): farthest-point centroids (>= 1, non-increasing),
@@ -240,6 +263,8 @@ struct ImplicitConfig {
   double near_sigma = 0.02;
   double eikonal_weight = 0.1;  // IGR's lambda on (|grad g| - 1)^2 (>= 0)
   double normal_weight = 1.0;   // IGR's tau on |grad g - n|^2, where the data has normals (>= 0)
+  ImplicitLoss loss = ImplicitLoss::kIgr;  // the data term (above)
+  double sald_gradient_weight = 1.0;       // SALD's lambda on the derivative term (SALD: 1) (>= 0)
   // The box of the far samples and of meshing: the training points' bounding box grown on
   // every side by box_padding times its largest side (>= 0).
   double box_padding = 0.1;

@@ -1,5 +1,8 @@
 #include "learn/common/variant.h"
 
+#include <algorithm>
+#include <string>
+
 #include "geometry/core/error.h"
 
 namespace arapd::learn {
@@ -10,7 +13,9 @@ constexpr std::pair<const char*, Variant> kVariants[] = {{"ARAPDiffusion", Varia
                                                          {"NoDeReg", Variant::kNoDeReg},
                                                          {"NoLaReg", Variant::kNoLaReg},
                                                          {"AlterDiff", Variant::kAlterDiff},
-                                                         {"ARAPReg", Variant::kArapReg}};
+                                                         {"ARAPReg", Variant::kArapReg},
+                                                         {"SALD", Variant::kSald},
+                                                         {"GenCorres", Variant::kGenCorres}};
 }  // namespace
 
 Variant parse_variant(std::string_view name) {
@@ -32,6 +37,17 @@ const char* variant_name(Variant variant) {
 Config apply_variant(Config config, Variant variant) {
   StagesConfig& st = config.stages;
   const int rounds = st.rounds;
+  const bool implicit = config.autoencoder.architecture == AutoencoderArchitecture::kImplicit;
+  if (variant == Variant::kArapReg && implicit)
+    throw geometry::InputError(
+        "--variant ARAPReg: a baseline of the mesh path (a VAE with ARAPReg's regularizer); the "
+        "implicit path's baselines are SALD and GenCorres. Implicit runs take --variant NoReg, "
+        "NoDeReg, NoLaReg, AlterDiff, SALD or GenCorres");
+  if ((variant == Variant::kSald || variant == Variant::kGenCorres) && !implicit)
+    throw geometry::InputError(std::string("--variant ") + variant_name(variant) +
+                               ": a baseline of the implicit path (autoencoder.architecture = "
+                               "\"implicit\", point collections); mesh runs take --variant NoReg, "
+                               "NoDeReg, NoLaReg, AlterDiff or ARAPReg");
   switch (variant) {
     case Variant::kArapDiffusion:
       break;
@@ -53,6 +69,18 @@ Config apply_variant(Config config, Variant variant) {
       config.autoencoder.variational = true;
       config.autoencoder.epochs += rounds * st.autoencoder_epochs;
       if (config.autoencoder.arap_weight == 0) config.autoencoder.arap_weight = kArapRegWeight;
+      config.diffusion.generator = Generator::kPrior;
+      st.rounds = 0;
+      break;
+    case Variant::kSald:
+    case Variant::kGenCorres:
+      config.autoencoder.variational = true;
+      config.implicit.loss = ImplicitLoss::kSald;
+      config.autoencoder.epochs += rounds * st.autoencoder_epochs;
+      if (variant == Variant::kGenCorres) {
+        if (config.autoencoder.arap_weight == 0) config.autoencoder.arap_weight = kGenCorresWeight;
+        config.autoencoder.arap_epochs = std::max(1, rounds * st.autoencoder_epochs);
+      }
       config.diffusion.generator = Generator::kPrior;
       st.rounds = 0;
       break;

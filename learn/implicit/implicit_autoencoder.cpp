@@ -31,19 +31,32 @@ ImplicitAutoencoderImpl::ImplicitAutoencoderImpl(const Config& config, const tor
   d.init_radius = std::max(0.25 * (high - low).mean().item<double>(), 1e-6);
   encoder = register_module("encoder", PointNet2Encoder(pointnet2_options(config)));
   decoder = register_module("decoder", ImplicitDecoder(d));
+  if (config.autoencoder.variational)
+    logvar_head = register_module("logvar_head", torch::nn::Linear(config.implicit.global_width,
+                                                                   config.autoencoder.latent_dim));
   box_lo = register_buffer("box_lo", lo.to(torch::kCPU, torch::kFloat).clone());
   box_hi = register_buffer("box_hi", hi.to(torch::kCPU, torch::kFloat).clone());
 }
 
-torch::Tensor ImplicitAutoencoderImpl::encode(const torch::Tensor& points) {
+torch::Tensor ImplicitAutoencoderImpl::encoder_input(const torch::Tensor& points) const {
   TORCH_CHECK(points.dim() == 3 && points.size(2) == 3,
               "ImplicitAutoencoder: points must be (B, N, 3), got ", points.sizes());
-  if (encoder_points_ > 0) {
-    TORCH_CHECK(points.size(1) >= encoder_points_, "ImplicitAutoencoder: clouds of ",
-                points.size(1), " points, the encoder takes ", encoder_points_);
-    return encoder->forward(points.narrow(1, 0, encoder_points_));
-  }
-  return encoder->forward(points);
+  if (encoder_points_ == 0) return points;
+  TORCH_CHECK(points.size(1) >= encoder_points_, "ImplicitAutoencoder: clouds of ", points.size(1),
+              " points, the encoder takes ", encoder_points_);
+  return points.narrow(1, 0, encoder_points_);
+}
+
+torch::Tensor ImplicitAutoencoderImpl::encode(const torch::Tensor& points) {
+  return encoder->forward(encoder_input(points));
+}
+
+std::pair<torch::Tensor, torch::Tensor> ImplicitAutoencoderImpl::encode_distribution(
+    const torch::Tensor& points) {
+  TORCH_CHECK(variational(),
+              "ImplicitAutoencoder: encode_distribution needs autoencoder.variational");
+  const torch::Tensor f = encoder->features(encoder_input(points));
+  return {encoder->head(f), logvar_head->forward(f)};
 }
 
 std::pair<torch::Tensor, torch::Tensor> padded_box(const torch::Tensor& points, double padding) {

@@ -26,8 +26,14 @@ class ImplicitAutoencoderImpl : public torch::nn::Module {
                           const torch::Tensor& box_hi);
 
   // points (B, N, 3), N >= the encoder's points -> z (B, d); the encoder sees the first
-  // implicit.encoder_points points of each cloud (all when 0).
+  // implicit.encoder_points points of each cloud (all when 0). A variational encoder returns
+  // the mean of q(z | P).
   torch::Tensor encode(const torch::Tensor& points);
+  // The VAE of the SALD and GenCorres baselines (autoencoder.variational): the mean and the
+  // log-variance (B, d) each of q(z | P), the log-variance from its own linear map of the
+  // encoder's pooled features (as SALD's and ARAPReg's VAE heads).
+  std::pair<torch::Tensor, torch::Tensor> encode_distribution(const torch::Tensor& points);
+  bool variational() const { return !logvar_head.is_empty(); }
   // g(x, z): x (B, Q, 3), z (B, d) -> (B, Q).
   torch::Tensor forward(const torch::Tensor& x, const torch::Tensor& z) {
     return decoder->forward(x, z);
@@ -35,9 +41,11 @@ class ImplicitAutoencoderImpl : public torch::nn::Module {
 
   PointNet2Encoder encoder{nullptr};
   ImplicitDecoder decoder{nullptr};
-  torch::Tensor box_lo, box_hi;  // buffers (3), float
+  torch::nn::Linear logvar_head{nullptr};  // variational only
+  torch::Tensor box_lo, box_hi;            // buffers (3), float
 
  private:
+  torch::Tensor encoder_input(const torch::Tensor& points) const;
   int encoder_points_ = 0;
 };
 TORCH_MODULE(ImplicitAutoencoder);

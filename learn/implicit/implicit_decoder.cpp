@@ -118,7 +118,41 @@ ImplicitLossTerms implicit_loss(const torch::Tensor& surface_values,
   t.normal = normals.defined() ? (surface_gradients - normals).square().sum(2).mean()
                                : torch::zeros({}, surface_values.options());
   t.total = t.surface + weights.eikonal * t.eikonal + weights.normal * t.normal;
+  t.kl = torch::zeros({}, surface_values.options());
   return t;
+}
+
+ImplicitLossTerms sald_loss(const torch::Tensor& values, const torch::Tensor& gradients,
+                            const torch::Tensor& distances, const torch::Tensor& distance_gradients,
+                            double gradient_weight) {
+  ImplicitLossTerms t;
+  t.surface = (values.abs() - distances).abs().mean();
+  t.eikonal = torch::min((gradients - distance_gradients).abs().sum(2),
+                         (gradients + distance_gradients).abs().sum(2))
+                  .mean();
+  t.normal = torch::zeros({}, values.options());
+  t.kl = torch::zeros({}, values.options());
+  t.total = t.surface + gradient_weight * t.eikonal;
+  return t;
+}
+
+std::pair<torch::Tensor, torch::Tensor> cloud_distance(const torch::Tensor& x,
+                                                       const torch::Tensor& clouds) {
+  TORCH_CHECK(x.dim() == 3 && clouds.dim() == 3 && x.size(0) == clouds.size(0) && x.size(2) == 3 &&
+                  clouds.size(2) == 3 && clouds.size(1) > 0,
+              "cloud_distance: x (B, Q, 3) and clouds (B, N >= 1, 3), got ", x.sizes(), " and ",
+              clouds.sizes());
+  torch::NoGradGuard no_grad;
+  const torch::Tensor queries = x.detach();
+  const torch::Tensor nearest_index = std::get<1>(torch::cdist(queries, clouds).min(2));  // (B, Q)
+  const torch::Tensor nearest =
+      clouds.gather(1, nearest_index.unsqueeze(2).expand({-1, -1, 3}));  // (B, Q, 3)
+  const torch::Tensor offset = queries - nearest;
+  // The distance from the offset itself (cdist's may round differently for near-equal points).
+  const torch::Tensor h = offset.norm(2, 2);
+  const torch::Tensor gradient = torch::where(
+      h.unsqueeze(2) > 0, offset / h.clamp_min(1e-30).unsqueeze(2), torch::zeros_like(offset));
+  return {h, gradient};
 }
 
 torch::Tensor off_surface_samples(const torch::Tensor& points, double near_sigma, int far_count,

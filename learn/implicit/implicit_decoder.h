@@ -58,8 +58,11 @@ struct ImplicitLossWeights {
   double normal = 1.0;   // tau of |grad g(p) - n_p|^2 (IGR: 1); used only with normals
 };
 
+// 0-d each. IGR: surface (mean g^2), eikonal, normal (0 without normals). SALD (sald_loss):
+// surface holds its distance term and eikonal its derivative term, normal is 0. kl: the VAE's
+// KL term (0 for a plain autoencoder), weighted into total by implicit_batch_loss.
 struct ImplicitLossTerms {
-  torch::Tensor total, surface, eikonal, normal;  // 0-d; normal is 0 without normals
+  torch::Tensor total, surface, eikonal, normal, kl;
 };
 
 // The terms from the decoder's values and gradients: surface_values (B, P) = g(p, z) and
@@ -70,6 +73,22 @@ ImplicitLossTerms implicit_loss(const torch::Tensor& surface_values,
                                 const torch::Tensor& surface_gradients,
                                 const torch::Tensor& normals, const torch::Tensor& sample_gradients,
                                 const ImplicitLossWeights& weights = {});
+
+// SALD's data term (Atzmon and Lipman 2021, eq. 3 and 7; their VAE's loss): at samples x with
+// the decoder's values (B, Q) and gradients (B, Q, 3), and the unsigned distance h (B, Q) to the
+// shape's cloud with its gradient (B, Q, 3) (cloud_distance),
+//   mean | |g(x)| - h(x) |  +  gradient_weight * mean min(|grad g - grad h|_1, |grad g + grad h|_1)
+// Sign agnostic: g and -g have the same loss, and g = +-h has none. Returns {total, surface =
+// the distance term, eikonal = the derivative term, normal = 0}.
+ImplicitLossTerms sald_loss(const torch::Tensor& values, const torch::Tensor& gradients,
+                            const torch::Tensor& distances, const torch::Tensor& distance_gradients,
+                            double gradient_weight);
+
+// The unsigned distance from query points x (B, Q, 3) to the clouds (B, N, 3), the nearest
+// point's, and its gradient (x - nearest) / h (0 where h = 0), as SALD's point-cloud h_X. No
+// gradient flows into either (they are data).
+std::pair<torch::Tensor, torch::Tensor> cloud_distance(const torch::Tensor& x,
+                                                       const torch::Tensor& clouds);
 
 // Off-surface samples for the eikonal term: per surface point one Gaussian perturbation of
 // standard deviation `near_sigma` (data units), plus `far_count` points uniform in the box

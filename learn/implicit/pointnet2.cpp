@@ -85,7 +85,7 @@ PointNet2EncoderImpl::PointNet2EncoderImpl(const PointNet2Options& options) : op
   head_ = register_module("head", torch::nn::Linear(options.global_mlp.back(), options.latent_dim));
 }
 
-torch::Tensor PointNet2EncoderImpl::forward(const torch::Tensor& points) {
+torch::Tensor PointNet2EncoderImpl::features(const torch::Tensor& points) {
   TORCH_CHECK(points.dim() == 3 && points.size(2) == 3,
               "PointNet2Encoder: points must be (B, N, 3), got ", points.sizes());
   torch::Tensor xyz = points, features;  // features (B, N, C) after the first level
@@ -102,9 +102,7 @@ torch::Tensor PointNet2EncoderImpl::forward(const torch::Tensor& points) {
     features = std::get<0>(level_mlps_[l]->forward(grouped).max(2));  // (B, S, C)
     xyz = centres;
   }
-  const torch::Tensor global =
-      std::get<0>(global_mlp_->forward(torch::cat({xyz, features}, 2)).max(1));  // (B, C)
-  return head_->forward(global);
+  return std::get<0>(global_mlp_->forward(torch::cat({xyz, features}, 2)).max(1));  // (B, C)
 }
 
 }  // namespace arapd::learn

@@ -37,7 +37,11 @@ class PointNet2EncoderImpl : public torch::nn::Module {
  public:
   explicit PointNet2EncoderImpl(const PointNet2Options& options);
   // points (B, N, 3), float, N >= the first level's centroids -> z (B, d).
-  torch::Tensor forward(const torch::Tensor& points);
+  torch::Tensor forward(const torch::Tensor& points) { return head(features(points)); }
+  // The group-all level's max-pooled features (B, global_mlp.back()), before the linear map.
+  torch::Tensor features(const torch::Tensor& points);
+  // The linear map from those features to z.
+  torch::Tensor head(const torch::Tensor& features) { return head_->forward(features); }
   const PointNet2Options& options() const { return options_; }
 
  private:

@@ -61,19 +61,6 @@ AlternationData make_alternation_data(const RunState& state, const torch::Tensor
   return data;
 }
 
-ImplicitMeshOptions stage_mesh_options(const RunState& state) {
-  ImplicitMeshOptions options;
-  const torch::Tensor lo = state.implicit->box_lo.to(torch::kCPU, torch::kDouble);
-  const torch::Tensor hi = state.implicit->box_hi.to(torch::kCPU, torch::kDouble);
-  for (int a = 0; a < 3; ++a) {
-    options.lo[a] = lo[a].item<double>();
-    options.hi[a] = hi[a].item<double>();
-  }
-  options.grid.coarse = state.config.implicit.grid_coarse;
-  options.grid.levels = state.config.implicit.stage_grid_levels;
-  return options;
-}
-
 namespace {
 
 // Stage II of an implicit run (see train_decoder_stage).
@@ -83,9 +70,6 @@ void train_implicit_decoder_stage(RunState& state, const AlternationData& data,
   const RegularizerConfig& c = state.config.regularizer;
   const bool regularized = state.config.stages.decoder_regularizer;
   const std::int64_t count = data.training_shapes.size(0);
-  const std::int64_t d = ae.latent_dim, k = c.directions == 0 ? d : c.directions;
-  const ImplicitMeshOptions mesh_options = stage_mesh_options(state);
-  ImplicitDecoder& decoder = state.implicit->decoder;
   set_learning_rate(*state.autoencoder_optimizer, c.lr);
   while (state.epoch < state.config.stages.autoencoder_epochs) {
     const auto start = std::chrono::steady_clock::now();
@@ -107,40 +91,16 @@ void train_implicit_decoder_stage(RunState& state, const AlternationData& data,
                    state.step, state.epoch);
       terms.total.backward();
       if (regularized) {
-        // l_reg's gradient is accumulated code by code (one KKT system each): weight times the
-        // mean over the step's samples_per_step codes, a skipped code contributing nothing.
         const torch::Tensor picks =
             torch::randint(pool.size(0), {c.samples_per_step}, state.generator, torch::kLong);
-        double reg = 0.0;
-        int solved = 0;
-        for (std::int64_t j = 0; j < c.samples_per_step; ++j) {
-          const torch::Tensor z = pool[picks[j].item<std::int64_t>()];
-          torch::Tensor directions;
-          if (c.directions == 0) {
-            directions = torch::eye(d);
-          } else {
-            directions = torch::randn({d, k}, state.generator, torch::kFloat);
-            directions = directions / directions.norm(2, /*dim=*/0, /*keepdim=*/true);
-          }
-          auto t0 = std::chrono::steady_clock::now();
-          const ImplicitMesh mesh = mesh_implicit(decoder, z, *data.backend, mesh_options);
-          m.mesh_seconds += seconds_since(t0);
-          t0 = std::chrono::steady_clock::now();
-          const ImplicitRegularizer r =
-              implicit_regularizer(decoder, mesh.mesh, z.to(state.device), directions, c.delta,
-                                   c.weight / double(c.samples_per_step));
-          m.regularizer_seconds += seconds_since(t0);
-          if (!r.ok) {
-            ++m.skipped;
-            continue;
-          }
-          check_finite(r.value, "stage II implicit decoder", "l_reg (GenCorres)", state.step,
-                       state.epoch);
-          reg += r.value;
-          ++solved;
-        }
-        if (solved > 0) {
-          m.l_reg += reg / solved * size;
+        const ImplicitRegularizerStep r = implicit_regularizer_step(
+            state, *data.backend, pool.index_select(0, picks), ImplicitRegularizerForm::kNormalized,
+            c.weight, "stage II implicit decoder");
+        m.mesh_seconds += r.mesh_seconds;
+        m.regularizer_seconds += r.regularizer_seconds;
+        m.skipped += r.skipped;
+        if (r.solved > 0) {
+          m.l_reg += r.mean * size;
           weighted += size;
         }
       }

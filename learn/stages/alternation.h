@@ -101,10 +101,6 @@ std::vector<float> score_codes(RunState& state, const AlternationData& data,
                                const torch::Tensor& codes, bool exclude_self,
                                std::int64_t* gated = nullptr, double* mesh_seconds = nullptr);
 
-// The meshing options of Stages II and III for an implicit run: its box, the coarse grid of
-// implicit.grid_coarse and implicit.stage_grid_levels halvings.
-ImplicitMeshOptions stage_mesh_options(const RunState& state);
-
 // Decodes raw codes (M, d) under NoGrad in eval mode: (M, n, 3) float on the CPU.
 torch::Tensor decode_codes(RunState& state, const torch::Tensor& codes);
 

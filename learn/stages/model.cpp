@@ -18,6 +18,7 @@
 #include "learn/stages/alternation.h"
 #include "learn/stages/checkpoint.h"
 #include "learn/stages/scoring.h"
+#include "learn/stages/stage_one.h"
 
 namespace arapd::learn {
 namespace fs = std::filesystem;

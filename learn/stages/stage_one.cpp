@@ -9,11 +9,16 @@
 
 #include "learn/common/optimizer_utils.h"
 #include "learn/diffusion/denoising_loss.h"
+#include "learn/implicit/implicit_decoder.h"
 #include "learn/mesh/arap_regularizer.h"
 
 namespace arapd::learn {
 
 namespace {
+
+double seconds_since(std::chrono::steady_clock::time_point start) {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+}
 
 // Step decay: lr_0 * decay^floor(epoch / every), a function of the epoch so a resumed run gets
 // the same rate.
@@ -133,30 +138,118 @@ ImplicitLossTerms implicit_batch_loss(RunState& state, const torch::Tensor& poin
   const torch::Tensor far =
       lo +
       extent * torch::rand({B, im.far_samples, 3}, state.generator, cpu_float).to(state.device);
-  // One decoder pass over surface points and samples; the gradient in x feeds the eikonal and
-  // normal terms (double backward).
-  const torch::Tensor x = torch::cat({surface, near, far}, 1).detach().requires_grad_(true);
-  const torch::Tensor z = state.implicit->encode(clouds);
-  const torch::Tensor g = state.implicit->forward(x, z);
-  const torch::Tensor grad = spatial_gradient(g, x);
-  const int P = im.surface_points;
-  return implicit_loss(
-      g.narrow(1, 0, P), grad.narrow(1, 0, P),
-      normals.defined() ? gather_points(normals.index_select(0, index), picked) : torch::Tensor(),
-      grad.narrow(1, P, grad.size(1) - P),
-      ImplicitLossWeights{im.eikonal_weight, im.normal_weight});
+  // The code: the encoder's, or for a VAE (SALD, GenCorres) a reparameterized draw from
+  // q(z | P) with the KL term beside the data term.
+  torch::Tensor z, kl;
+  if (state.implicit->variational()) {
+    auto [mean, logvar] = state.implicit->encode_distribution(clouds);
+    const torch::Tensor e =
+        torch::randn(mean.sizes(), state.generator, cpu_float).to(mean.device());
+    z = state.implicit->is_training() ? mean + (0.5 * logvar).exp() * e : mean;
+    kl = kl_divergence(mean, logvar).mean();
+  } else {
+    z = state.implicit->encode(clouds);
+  }
+  ImplicitLossTerms terms;
+  if (im.loss == ImplicitLoss::kSald) {
+    // SALD's term at the near and far samples, against the unsigned distance to the cloud.
+    const torch::Tensor x = torch::cat({near, far}, 1).detach().requires_grad_(true);
+    const torch::Tensor g = state.implicit->forward(x, z);
+    auto [h, grad_h] = cloud_distance(x, clouds);
+    terms = sald_loss(g, spatial_gradient(g, x), h, grad_h, im.sald_gradient_weight);
+  } else {
+    // One decoder pass over surface points and samples; the gradient in x feeds the eikonal and
+    // normal terms (double backward).
+    const torch::Tensor x = torch::cat({surface, near, far}, 1).detach().requires_grad_(true);
+    const torch::Tensor g = state.implicit->forward(x, z);
+    const torch::Tensor grad = spatial_gradient(g, x);
+    const int P = im.surface_points;
+    terms = implicit_loss(
+        g.narrow(1, 0, P), grad.narrow(1, 0, P),
+        normals.defined() ? gather_points(normals.index_select(0, index), picked) : torch::Tensor(),
+        grad.narrow(1, P, grad.size(1) - P),
+        ImplicitLossWeights{im.eikonal_weight, im.normal_weight});
+  }
+  if (kl.defined()) {
+    terms.kl = kl;
+    terms.total = terms.total + state.config.autoencoder.kl_weight * kl;
+  }
+  return terms;
+}
+
+ImplicitMeshOptions stage_mesh_options(const RunState& state) {
+  ImplicitMeshOptions options;
+  const torch::Tensor lo = state.implicit->box_lo.to(torch::kCPU, torch::kDouble);
+  const torch::Tensor hi = state.implicit->box_hi.to(torch::kCPU, torch::kDouble);
+  for (int a = 0; a < 3; ++a) {
+    options.lo[a] = lo[a].item<double>();
+    options.hi[a] = hi[a].item<double>();
+  }
+  options.grid.coarse = state.config.implicit.grid_coarse;
+  options.grid.levels = state.config.implicit.stage_grid_levels;
+  return options;
+}
+
+ImplicitRegularizerStep implicit_regularizer_step(RunState& state, gpu::Backend& backend,
+                                                  const torch::Tensor& codes,
+                                                  ImplicitRegularizerForm form, double weight,
+                                                  const char* stage) {
+  const RegularizerConfig& c = state.config.regularizer;
+  const std::int64_t S = codes.size(0), d = codes.size(1);
+  const std::int64_t k = c.directions == 0 ? d : c.directions;
+  const ImplicitMeshOptions mesh_options = stage_mesh_options(state);
+  ImplicitDecoder& decoder = state.implicit->decoder;
+  const torch::Tensor cpu_codes = codes.to(torch::kCPU, torch::kFloat);
+  ImplicitRegularizerStep step;
+  double sum = 0.0;
+  for (std::int64_t j = 0; j < S; ++j) {
+    const torch::Tensor z = cpu_codes[j];
+    torch::Tensor directions;
+    if (c.directions == 0) {
+      directions = torch::eye(d);
+    } else {
+      directions = torch::randn({d, k}, state.generator, torch::kFloat);
+      directions = directions / directions.norm(2, /*dim=*/0, /*keepdim=*/true);
+    }
+    auto t0 = std::chrono::steady_clock::now();
+    const ImplicitMesh mesh = mesh_implicit(decoder, z, backend, mesh_options);
+    step.mesh_seconds += seconds_since(t0);
+    t0 = std::chrono::steady_clock::now();
+    const ImplicitRegularizer r = implicit_regularizer(
+        decoder, mesh.mesh, z.to(state.device), directions, c.delta, weight / double(S), form);
+    step.regularizer_seconds += seconds_since(t0);
+    if (!r.ok) {
+      ++step.skipped;
+      continue;
+    }
+    check_finite(
+        r.value, stage,
+        form == ImplicitRegularizerForm::kArapReg ? "l_reg (GenCorres)" : "l_reg (normalized)",
+        state.step, state.epoch);
+    sum += r.value;
+    ++step.solved;
+  }
+  if (step.solved > 0) step.mean = sum / step.solved;
+  return step;
 }
 
 void train_implicit_autoencoder(RunState& state, const torch::Tensor& points,
-                                const torch::Tensor& normals, const EpochCallback& on_epoch) {
+                                const torch::Tensor& normals, const EpochCallback& on_epoch,
+                                gpu::Backend* backend) {
   const AutoencoderConfig& c = state.config.autoencoder;
   const std::int64_t count = points.size(0);
+  if (c.arap_weight > 0 && backend == nullptr)
+    throw std::invalid_argument(
+        "train_implicit_autoencoder: autoencoder.arap_weight > 0 meshes prior codes and needs a "
+        "kernel backend");
   state.implicit->train();
   while (state.epoch < c.epochs) {
     const auto start = std::chrono::steady_clock::now();
     set_learning_rate(*state.autoencoder_optimizer, autoencoder_learning_rate(c, state.epoch));
     const torch::Tensor order = torch::randperm(count, state.generator, torch::kLong);
-    double sums[4] = {0, 0, 0, 0};  // total, surface, eikonal, normal (per shape)
+    double sums[5] = {0, 0, 0, 0, 0};  // total, surface, eikonal, normal, kl (per shape)
+    double reg_sum = 0.0;
+    std::int64_t skipped = 0;
     for (std::int64_t begin = 0; begin < count; begin += c.batch_size) {
       const std::int64_t B = std::min<std::int64_t>(c.batch_size, count - begin);
       const torch::Tensor index = order.narrow(0, begin, B).to(state.device);
@@ -166,6 +259,17 @@ void train_implicit_autoencoder(RunState& state, const torch::Tensor& points,
       check_finite(value, "stage I implicit autoencoder", "squared algebraic distance + IGR terms",
                    state.step, state.epoch);
       terms.total.backward();
+      // GenCorres' term (autoencoder.arap_weight > 0) in the last arap_epochs epochs: its
+      // gradient accumulates code by code into the decoder's.
+      if (c.arap_weight > 0 && (c.arap_epochs == 0 || state.epoch >= c.epochs - c.arap_epochs)) {
+        const torch::Tensor prior = torch::randn({c.arap_samples, c.latent_dim}, state.generator,
+                                                 torch::TensorOptions().dtype(torch::kFloat));
+        const ImplicitRegularizerStep r =
+            implicit_regularizer_step(state, *backend, prior, ImplicitRegularizerForm::kArapReg,
+                                      c.arap_weight, "stage I implicit autoencoder");
+        reg_sum += r.mean * double(B);
+        skipped += r.skipped;
+      }
       state.autoencoder_optimizer->step();
       ++state.step;
       const double b = static_cast<double>(B);
@@ -173,8 +277,12 @@ void train_implicit_autoencoder(RunState& state, const torch::Tensor& points,
       sums[1] += terms.surface.item<double>() * b;
       sums[2] += terms.eikonal.item<double>() * b;
       sums[3] += terms.normal.item<double>() * b;
+      sums[4] += terms.kl.item<double>() * b;
     }
     ++state.epoch;
+    state.epoch_kl = sums[4] / count;
+    state.epoch_l_reg = reg_sum / count;
+    state.epoch_skipped = skipped;
     state.epoch_surface = sums[1] / count;
     state.epoch_eikonal = sums[2] / count;
     state.epoch_normal = sums[3] / count;
@@ -190,7 +298,8 @@ void train_autoencoder(RunState& state, const torch::Tensor& training_shapes,
   const AutoencoderConfig& c = state.config.autoencoder;
   const std::int64_t count = training_shapes.size(0);
   // ARAPReg's term (autoencoder.arap_weight > 0): l_reg on prior codes z ~ N(0, I) at every
-  // step, throughout training (paper eq. Eq:ARAPReg:Training:Loss).
+  // step, throughout training (paper eq. Eq:ARAPReg:Training:Loss), or in the last
+  // autoencoder.arap_epochs epochs.
   const bool arapreg = c.arap_weight > 0;
   torch::Tensor edges;
   if (arapreg) {
@@ -222,7 +331,7 @@ void train_autoencoder(RunState& state, const torch::Tensor& training_shapes,
         check_finite(terms.kl.item<double>(), "stage I autoencoder", "KL", state.step, state.epoch);
         loss = loss + c.kl_weight * terms.kl;
       }
-      if (arapreg) {
+      if (arapreg && (c.arap_epochs == 0 || state.epoch >= c.epochs - c.arap_epochs)) {
         const torch::Tensor prior = torch::randn({c.arap_samples, c.latent_dim}, state.generator,
                                                  torch::TensorOptions().dtype(torch::kFloat));
         const torch::Tensor l_reg =

@@ -10,8 +10,11 @@
 #include <torch/torch.h>
 
 #include "geometry/core/types.h"
+#include "gpu/backend.h"
 #include "learn/common/config.h"
 #include "learn/diffusion/edm.h"
+#include "learn/implicit/implicit_mesh.h"
+#include "learn/implicit/implicit_regularizer.h"
 #include "learn/stages/run_state.h"
 
 namespace arapd::learn {
@@ -50,8 +53,35 @@ void train_autoencoder(RunState& state, const torch::Tensor& training_shapes,
 // (learn/implicit/implicit_decoder.h implicit_loss; paper section "Stage I: Pretraining": the
 // squared algebraic distance). The epoch's mean terms go to state.epoch_surface / eikonal /
 // normal; the callback gets the total. Throws std::runtime_error on a non-finite loss.
+// A VAE (autoencoder.variational: SALD, GenCorres) trains on reparameterized codes with
+// kl_weight * KL beside the data term, and implicit.loss = "sald" takes SALD's term (sald_loss)
+// at the near and far samples instead. With autoencoder.arap_weight > 0 (GenCorres) the last
+// autoencoder.arap_epochs epochs (all when 0) add arap_weight times ARAPReg's l_reg on
+// arap_samples prior codes z ~ N(0, I) per step (implicit_regularizer_step, form kArapReg;
+// meshed on `backend`, required then); its epoch mean goes to state.epoch_l_reg.
 void train_implicit_autoencoder(RunState& state, const torch::Tensor& points,
-                                const torch::Tensor& normals, const EpochCallback& on_epoch);
+                                const torch::Tensor& normals, const EpochCallback& on_epoch,
+                                gpu::Backend* backend = nullptr);
+
+// The meshing options of Stages II and III (and GenCorres' Stage I term) for an implicit run:
+// its box, the coarse grid of implicit.grid_coarse and implicit.stage_grid_levels halvings.
+ImplicitMeshOptions stage_mesh_options(const RunState& state);
+
+// l_reg of an implicit decoder on each row of `codes` (S, d raw codes), one KKT system each
+// (learn/implicit/implicit_regularizer.h; a mesh of the code at stage_mesh_options, k =
+// regularizer.directions random unit directions from state.generator, all d when 0, delta =
+// regularizer.delta), its gradient times weight / S accumulated into the decoder's gradients. A
+// code whose system is singular is skipped (counted) and contributes nothing. Throws
+// std::runtime_error naming `stage` on a non-finite l_reg.
+struct ImplicitRegularizerStep {
+  double mean = 0.0;  // mean l_reg over the solved codes (0 when none)
+  int solved = 0, skipped = 0;
+  double mesh_seconds = 0.0, regularizer_seconds = 0.0;
+};
+ImplicitRegularizerStep implicit_regularizer_step(RunState& state, gpu::Backend& backend,
+                                                  const torch::Tensor& codes,
+                                                  ImplicitRegularizerForm form, double weight,
+                                                  const char* stage);
 
 // One step's loss terms of that training on the clouds `index` (B, int64, on state.device) of
 // points / normals, every random draw from state.generator; Stage II's reconstruction term of

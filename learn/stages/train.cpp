@@ -234,13 +234,6 @@ OpenedRun open_run(const TrainOptions& options) {
       r.stage = Stage::kAll;
   } else {
     if (options.config_path.empty()) throw InputError("--config: a config file is required");
-    if (options.variant == "ARAPReg" &&
-        read_config(options.config_path, options.overrides).autoencoder.architecture ==
-            AutoencoderArchitecture::kImplicit)
-      throw InputError(
-          "--variant ARAPReg: a baseline of the mesh path (a VAE with ARAPReg's regularizer); "
-          "the implicit path's baselines are SALD and GenCorres (issue 19, not implemented "
-          "yet). Implicit runs take --variant NoReg, NoDeReg, NoLaReg or AlterDiff");
     if (r.data_dir.empty()) throw InputError("--data: a dataset folder is required");
     r.config = read_config(options.config_path, options.overrides);
     const Variant variant =
@@ -336,7 +329,8 @@ class Session {
   // Stage I from wherever the state stands (the autoencoder epochs, encoding, the diffusion
   // epochs), then stage1.pt.
   // normals: the training clouds' normals of an implicit run (undefined: none, or a mesh run).
-  void stage_one(const torch::Tensor& shapes, const torch::Tensor& normals = {});
+  void stage_one(const torch::Tensor& shapes, const torch::Tensor& normals = {},
+                 gpu::Backend* backend = nullptr);
   // The rounds of Stages II and III from wherever the state stands, then final.pt.
   void rounds(const torch::Tensor& shapes, const torch::Tensor& normals,
               const geometry::ShapeCollection& data, const std::string& data_dir,
@@ -405,9 +399,16 @@ void Session::on_epoch(Phase phase, int epoch, double loss, double items, double
       {"seconds", seconds}};
   if (autoencoder && config_.autoencoder.arap_weight > 0) line["l_reg"] = state_.epoch_l_reg;
   if (autoencoder && state_.is_implicit()) {
-    line["surface"] = state_.epoch_surface;  // mean g(p, z)^2, data units squared
-    line["eikonal"] = state_.epoch_eikonal;
-    line["normal"] = state_.epoch_normal;
+    if (config_.implicit.loss == ImplicitLoss::kSald) {
+      line["sald_distance"] = state_.epoch_surface;  // mean | |g| - h |, data units
+      line["sald_derivative"] = state_.epoch_eikonal;
+    } else {
+      line["surface"] = state_.epoch_surface;  // mean g(p, z)^2, data units squared
+      line["eikonal"] = state_.epoch_eikonal;
+      line["normal"] = state_.epoch_normal;
+    }
+    if (config_.autoencoder.variational) line["kl"] = state_.epoch_kl;
+    if (config_.autoencoder.arap_weight > 0) line["skipped"] = state_.epoch_skipped;
   }
   log_.write(line);
   if (progress_) progress_->update(epoch, loss, items, seconds);
@@ -462,14 +463,15 @@ void Session::on_round_epoch(Phase phase, int epoch, const RoundMeasures& m, dou
   after_epoch(epoch, decoder ? config_.stages.autoencoder_epochs : config_.stages.diffusion_epochs);
 }
 
-void Session::stage_one(const torch::Tensor& shapes, const torch::Tensor& normals) {
+void Session::stage_one(const torch::Tensor& shapes, const torch::Tensor& normals,
+                        gpu::Backend* backend) {
   const auto callback = [this](Phase phase, int epoch, double loss, double items, double seconds) {
     on_epoch(phase, epoch, loss, items, seconds);
   };
   if (state_.phase == Phase::kAutoencoder) {
     start_progress("stage I autoencoder", config_.autoencoder.epochs, "shapes");
     if (state_.is_implicit())
-      train_implicit_autoencoder(state_, shapes, normals, callback);
+      train_implicit_autoencoder(state_, shapes, normals, callback, backend);
     else
       train_autoencoder(state_, shapes, callback);
     progress_->finish();
@@ -659,7 +661,9 @@ TrainSummary train(const TrainOptions& options) {
   const torch::Device& device = placement.network;
   // The kernel backend that scores in Stage III and estimates the rounds' d_W and e_t.
   std::unique_ptr<gpu::Backend> backend;
-  if (opened.stage == Stage::kAll) backend = make_kernel_backend(placement);
+  // GenCorres' Stage I meshes prior codes on it too.
+  if (opened.stage == Stage::kAll || (implicit && opened.config.autoencoder.arap_weight > 0))
+    backend = make_kernel_backend(placement);
 
   TrainSummary summary;
   // The training shapes (S_train, n, 3), or an implicit run's clouds (S_train, m, 3) and their
@@ -702,7 +706,7 @@ TrainSummary train(const TrainOptions& options) {
   Session session(options, opened, state, summary);
   if (options.stop_after_epochs == 0)
     throw TrainingStopped("stopped before the first epoch as asked");
-  session.stage_one(shapes, normals);
+  session.stage_one(shapes, normals, backend.get());
   if (opened.stage == Stage::kAll) session.rounds(shapes, normals, data, opened.data_dir, *backend);
   session.finish(opened.stage, call_start);
   return summary;

@@ -238,6 +238,23 @@ arapd_data_test(implicit_arapreg PREFIX train_ PROGRAM arapd-train REQUIRES data
                      --out "${work}/train-bad" --stage all --variant ARAPReg
                 EXPECT 2 REGEX "--variant ARAPReg: a baseline of the mesh path"
                 ABSENT "${work}/train-bad")
+# Table 2's baselines (issue 19): SALD (a VAE with SALD's sign-agnostic term, prior sampling)
+# and GenCorres (SALD plus ARAPReg's l_reg through the implicit regularizer in its last epochs)
+# from the CLI; arapd-eval measures the SALD run like any implicit run.
+arapd_data_test(implicit_sald PREFIX train_ PROGRAM arapd-train SETUP train_implicit_sald
+                REQUIRES data_human_points CLEAN "${work}/train-implicit-sald"
+                ARGS --config "${implicit_tiny}" --data "${work}/human-points"
+                     --out "${work}/train-implicit-sald" --stage all --variant SALD
+                REGEX "stage I autoencoder: done, 5 epochs.*stage I done.*no alternation")
+arapd_data_test(implicit_gencorres PREFIX train_ PROGRAM arapd-train REQUIRES data_human_points
+                CLEAN "${work}/train-implicit-gencorres"
+                ARGS --config "${implicit_tiny}" --data "${work}/human-points"
+                     --out "${work}/train-implicit-gencorres" --variant GenCorres
+                     --set autoencoder.arap_samples=1
+                REGEX "stage I autoencoder: done, 5 epochs.*stage I done")
+arapd_data_test(eval_implicit_sald PREFIX train_ PROGRAM arapd-eval REQUIRES train_implicit_sald
+                ARGS --run "${work}/train-implicit-sald" --samples 2 --reference 4
+                REGEX "sampled and meshed 2 surfaces.*d_W: 2 surfaces x 4 fresh human shapes")
 arapd_data_test(sample_implicit PREFIX train_ PROGRAM arapd-sample REQUIRES train_implicit
                 CLEAN "${work}/samples-implicit"
                 ARGS --run "${work}/train-implicit" --n 2 --out "${work}/samples-implicit"

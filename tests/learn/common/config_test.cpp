@@ -153,6 +153,7 @@ TEST(Config, EqualityComparesEveryField) {
         c.autoencoder.arap_weight = 0.5;
       },
       [](Config& c) { c.autoencoder.arap_samples = 3; },
+      [](Config& c) { c.autoencoder.arap_epochs = 2; },
       [](Config& c) { c.stages.ema = EmaPolicy::kRestart; },
       [](Config& c) { c.diffusion.generator = Generator::kRectifiedFlow; },
       [](Config& c) { c.stages.rounds = 3; },
@@ -203,6 +204,8 @@ TEST(Config, EqualityComparesEveryField) {
       [](Config& c) { c.implicit.near_sigma = 0.01; },
       [](Config& c) { c.implicit.eikonal_weight = 0.2; },
       [](Config& c) { c.implicit.normal_weight = 0.5; },
+      [](Config& c) { c.implicit.loss = ImplicitLoss::kSald; },
+      [](Config& c) { c.implicit.sald_gradient_weight = 0.5; },
       [](Config& c) { c.implicit.box_padding = 0.2; },
       [](Config& c) { c.implicit.grid_coarse = 9; },
       [](Config& c) { c.implicit.grid_levels = 4; },
@@ -401,7 +404,8 @@ TEST(Config, ImplicitSectionIsChecked) {
       {"[implicit]\ndecoder_skip = 8\n", "implicit.decoder_skip"},
       {"[implicit]\ngrid_coarse = 1\n", "implicit.grid_coarse"},
       {"[implicit]\nnosuch = 1\n", "unknown field implicit.nosuch"},
-      {"[autoencoder]\narchitecture = \"implicit\"\nvariational = true\n", "variational"},
+      {"[implicit]\nloss = \"sal\"\n", "implicit.loss"},
+      {"[implicit]\nsald_gradient_weight = -1\n", "implicit.sald_gradient_weight"},
   };
   for (const auto& [text, needle] : bad) {
     try {

@@ -78,8 +78,56 @@ TEST(Variant, EachChangesExactlyWhatTheAblationRemoves) {
   EXPECT_EQ(apply_variant(weighted, Variant::kArapReg).autoencoder.arap_weight, 0.25);
 }
 
+Config implicit_method() {
+  Config c = method();
+  c.autoencoder.architecture = AutoencoderArchitecture::kImplicit;
+  return c;
+}
+
+// The implicit path's baselines of Table 2 (issue 19): SALD's VAE with its sign-agnostic term,
+// GenCorres' with ARAPReg's l_reg in the epochs the rounds would have used; both with the
+// method's autoencoder epochs in all.
+TEST(Variant, ImplicitBaselinesAreSaldAndGenCorres) {
+  const Config base = implicit_method();
+  for (Variant v : {Variant::kArapDiffusion, Variant::kNoReg, Variant::kNoDeReg, Variant::kNoLaReg,
+                    Variant::kAlterDiff, Variant::kSald, Variant::kGenCorres}) {
+    SCOPED_TRACE(variant_name(v));
+    EXPECT_EQ(autoencoder_epochs(apply_variant(base, v)), 124);
+  }
+  Config expected = base;
+  expected.autoencoder.variational = true;
+  expected.autoencoder.epochs = 124;
+  expected.implicit.loss = ImplicitLoss::kSald;
+  expected.diffusion.generator = Generator::kPrior;
+  expected.stages.rounds = 0;
+  EXPECT_EQ(apply_variant(base, Variant::kSald), expected);
+
+  expected.autoencoder.arap_weight = kGenCorresWeight;
+  expected.autoencoder.arap_epochs = 24;  // the rounds' 4 x 6 Stage II epochs, at the end
+  EXPECT_EQ(apply_variant(base, Variant::kGenCorres), expected);
+  // Without rounds GenCorres still regularizes its last epoch.
+  Config no_rounds = base;
+  no_rounds.stages.rounds = 0;
+  EXPECT_EQ(apply_variant(no_rounds, Variant::kGenCorres).autoencoder.arap_epochs, 1);
+}
+
+TEST(Variant, BaselinesOfTheOtherPathAreRefused) {
+  const auto refused = [](const Config& c, Variant v, const char* needle) {
+    try {
+      apply_variant(c, v);
+      ADD_FAILURE() << "accepted " << variant_name(v);
+    } catch (const geometry::InputError& e) {
+      EXPECT_NE(std::string(e.what()).find(needle), std::string::npos) << e.what();
+    }
+  };
+  refused(implicit_method(), Variant::kArapReg, "SALD and GenCorres");
+  refused(method(), Variant::kSald, "baseline of the implicit path");
+  refused(method(), Variant::kGenCorres, "baseline of the implicit path");
+}
+
 TEST(Variant, NamesRoundTripAndUnknownNamesAreRefused) {
-  for (const char* name : {"ARAPDiffusion", "NoReg", "NoDeReg", "NoLaReg", "AlterDiff", "ARAPReg"})
+  for (const char* name : {"ARAPDiffusion", "NoReg", "NoDeReg", "NoLaReg", "AlterDiff", "ARAPReg",
+                           "SALD", "GenCorres"})
     EXPECT_STREQ(variant_name(parse_variant(name)), name);
   try {
     parse_variant("noreg");

@@ -51,6 +51,69 @@ TEST(ImplicitLoss, ExactSignedDistanceOfASphereHasZeroLoss) {
             0.0);
 }
 
+// SALD's h_X: the distance to the nearest cloud point and the unit vector from it, as a brute
+// force over the cloud finds them, on awkward sizes.
+TEST(SaldLoss, CloudDistanceIsTheNearestPointsAndItsDirection) {
+  torch::manual_seed(3);
+  const torch::Tensor clouds = torch::randn({2, 37, 3});
+  const torch::Tensor x = torch::randn({2, 11, 3});
+  auto [h, gradient] = cloud_distance(x, clouds);
+  ASSERT_EQ(h.sizes(), (std::vector<std::int64_t>{2, 11}));
+  ASSERT_EQ(gradient.sizes(), (std::vector<std::int64_t>{2, 11, 3}));
+  for (int b = 0; b < 2; ++b) {
+    for (int q = 0; q < 11; ++q) {
+      double best = 1e30;
+      torch::Tensor nearest;
+      for (int i = 0; i < 37; ++i) {
+        const double dist = (x[b][q] - clouds[b][i]).norm().item<double>();
+        if (dist < best) best = dist, nearest = clouds[b][i];
+      }
+      EXPECT_NEAR(h[b][q].item<double>(), best, 1e-6);
+      EXPECT_TRUE(torch::allclose(gradient[b][q], (x[b][q] - nearest) / best, 1e-5, 1e-6));
+    }
+  }
+  // A query on a cloud point: distance 0 and a zero gradient (no direction), not NaN.
+  auto [h0, g0] = cloud_distance(clouds.narrow(1, 0, 1), clouds);
+  EXPECT_EQ(h0.abs().max().item<double>(), 0.0);
+  EXPECT_EQ(g0.abs().max().item<double>(), 0.0);
+}
+
+// SALD's loss is sign agnostic: g = +-h (h the cloud's own distance) has zero loss, and a
+// sphere's signed distance, its negation and its absolute value score alike and near zero away
+// from the surface, where the cloud's distance is the sphere's; twice the distance does not.
+TEST(SaldLoss, PlusMinusTheDistanceHasZeroLossAndSignsScoreAlike) {
+  torch::manual_seed(4);
+  const double r = 0.6;
+  auto [p, n] = sphere_cloud(4000, r, 0.0);
+  // Samples 0.15-0.4 off the sphere (the cloud's points are ~0.03 apart), inside and outside.
+  const torch::Tensor u = torch::nn::functional::normalize(
+      torch::randn({1, 400, 3}), torch::nn::functional::NormalizeFuncOptions().dim(2));
+  const torch::Tensor radius = torch::cat(
+      {0.75 + 0.25 * torch::rand({1, 200, 1}), 0.2 + 0.25 * torch::rand({1, 200, 1})}, 1);
+  const torch::Tensor x = (radius * u).requires_grad_(true);
+  auto [h, grad_h] = cloud_distance(x, p);
+  const auto loss = [&](const torch::Tensor& g) {
+    return sald_loss(g, spatial_gradient(g, x), h, grad_h, 1.0);
+  };
+  const torch::Tensor own = (x.unsqueeze(2) - p.unsqueeze(1)).norm(2, 3).amin(2);  // h itself
+  EXPECT_LT(loss(own).total.item<double>(), 1e-6);
+  EXPECT_LT(loss(-own).total.item<double>(), 1e-6);
+  const torch::Tensor sdf = x.norm(2, 2) - r;
+  const ImplicitLossTerms terms = loss(sdf);
+  EXPECT_LT(terms.surface.item<double>(), 5e-3);
+  EXPECT_LT(terms.eikonal.item<double>(), 0.2);
+  EXPECT_NEAR(loss(-sdf).total.item<double>(), terms.total.item<double>(), 1e-9);
+  EXPECT_NEAR(loss(sdf.abs()).total.item<double>(), terms.total.item<double>(), 1e-9);
+  const ImplicitLossTerms wrong = loss(2 * sdf);
+  EXPECT_GT(wrong.surface.item<double>(), 0.1);
+  EXPECT_GT(wrong.eikonal.item<double>(), 1.0);
+  EXPECT_EQ(terms.normal.item<double>(), 0.0);
+  // The weight scales the derivative term only.
+  const ImplicitLossTerms half = sald_loss(sdf, spatial_gradient(sdf, x), h, grad_h, 0.5);
+  EXPECT_NEAR(half.total.item<double>(),
+              terms.surface.item<double>() + 0.5 * terms.eikonal.item<double>(), 1e-7);
+}
+
 TEST(ImplicitDecoder, GeometricInitializationIsASphereForEveryCode) {
   torch::manual_seed(3);
   ImplicitDecoderOptions o;

@@ -6,6 +6,9 @@
 
 #include <set>
 
+#include "learn/common/config.h"
+#include "learn/implicit/implicit_autoencoder.h"
+
 namespace arapd::learn {
 namespace {
 
@@ -83,6 +86,41 @@ TEST(PointNet2, GradientReachesEveryLayer) {
     ASSERT_TRUE(p.value().grad().defined()) << p.key();
     EXPECT_GT(p.value().grad().abs().sum().item<double>(), 0.0) << p.key();
   }
+}
+
+// The VAE encoder of the SALD and GenCorres baselines (issue 19): encode() is the mean of
+// q(z | P), the log-variance comes from its own head on the same pooled features, both
+// invariant to the order of the points; a plain encoder has no such head.
+TEST(ImplicitAutoencoder, VariationalEncoderGivesTheMeanAndALogVariance) {
+  torch::manual_seed(2);
+  Config config;
+  config.autoencoder.architecture = AutoencoderArchitecture::kImplicit;
+  config.autoencoder.latent_dim = 8;
+  config.implicit.centroids = {32, 8};
+  config.implicit.radii = {0.5, 1.0};
+  config.implicit.neighbours = {8, 8};
+  config.implicit.level_widths = {16, 32};
+  config.implicit.global_width = 32;
+  config.implicit.decoder_width = 16;
+  config.implicit.decoder_layers = 2;
+  config.implicit.decoder_skip = 1;
+  const torch::Tensor points = torch::rand({3, 70, 3});
+  ImplicitAutoencoder plain(config, torch::zeros({3}), torch::ones({3}));
+  EXPECT_FALSE(plain->variational());
+  EXPECT_THROW(plain->encode_distribution(points), c10::Error);
+  config.autoencoder.variational = true;
+  ImplicitAutoencoder vae(config, torch::zeros({3}), torch::ones({3}));
+  ASSERT_TRUE(vae->variational());
+  auto [mean, logvar] = vae->encode_distribution(points);
+  ASSERT_EQ(mean.sizes(), (std::vector<std::int64_t>{3, 8}));
+  ASSERT_EQ(logvar.sizes(), (std::vector<std::int64_t>{3, 8}));
+  EXPECT_TRUE(torch::equal(vae->encode(points), mean));
+  EXPECT_FALSE(torch::allclose(mean, logvar));
+  const torch::Tensor shuffled = points.index_select(1, torch::randperm(70));
+  EXPECT_TRUE(torch::allclose(vae->encode_distribution(shuffled).second, logvar, 1e-5, 1e-6));
+  // The log-variance head trains: a loss on it reaches its weights and the encoder's.
+  logvar.sum().backward();
+  EXPECT_GT(vae->logvar_head->weight.grad().abs().sum().item<double>(), 0.0);
 }
 
 }  // namespace

@@ -70,6 +70,20 @@ TEST(StageOneTraining, ArapRegTermLowersItsRegularizer) {
   // Prior codes are fresh draws every step: compare two-epoch means.
   const double first = (l_reg[0] + l_reg[1]) / 2, last = (l_reg[10] + l_reg[11]) / 2;
   EXPECT_LT(last, 0.7 * first) << "l_reg from " << first << " to " << last;
+
+  // autoencoder.arap_epochs = 2: the term is on in the last two epochs only.
+  config.autoencoder.epochs = 4;
+  config.autoencoder.arap_epochs = 2;
+  RunState late = make_stage_one(config, testing::small_human().template_mesh, shapes,
+                                 testing::small_human().split.train, torch::kCPU);
+  l_reg.clear();
+  train_autoencoder(late, shapes,
+                    [&](Phase, int, double, double, double) { l_reg.push_back(late.epoch_l_reg); });
+  ASSERT_EQ(l_reg.size(), 4u);
+  EXPECT_EQ(l_reg[0], 0.0);
+  EXPECT_EQ(l_reg[1], 0.0);
+  EXPECT_GT(l_reg[2], 0.0);
+  EXPECT_GT(l_reg[3], 0.0);
 }
 
 }  // namespace

@@ -241,6 +241,87 @@ TEST(TrainImplicit, StageAllRunsTheRoundsAndResumes) {
   fs::remove_all(reference);
 }
 
+// Table 2's baselines (issue 19): --variant SALD trains a VAE over the implicit decoder with
+// SALD's sign-agnostic term and samples its prior; --variant GenCorres adds ARAPReg's l_reg on
+// prior codes in its last epochs (the rounds' Stage II epochs), and a run killed inside those
+// epochs resumes to the uninterrupted one.
+TEST(TrainImplicit, SaldAndGenCorresTrainVaesAndSampleThePrior) {
+  std::ostringstream out;
+  const fs::path sald = testing::fresh_folder("_sald");
+  TrainOptions options = implicit_options(sald, out);
+  options.variant = "SALD";
+  const TrainSummary summary = train(options);
+  EXPECT_EQ(summary.autoencoder_epochs, 5);  // implicit-tiny's 3 + 2 rounds x 1 epoch
+  EXPECT_EQ(summary.diffusion_epochs, 0);
+  const Config config = read_config((sald / "config.toml").string());
+  EXPECT_TRUE(config.autoencoder.variational);
+  EXPECT_EQ(config.implicit.loss, ImplicitLoss::kSald);
+  EXPECT_EQ(config.diffusion.generator, Generator::kPrior);
+  int rows = 0;
+  for (const auto& row : read_log(sald)) {
+    EXPECT_NE(row.value("phase", ""), "diffusion") << "SALD has no latent model";
+    if (row.value("phase", "") != "autoencoder" || !row.contains("loss")) continue;
+    ++rows;
+    const double total = row["loss"], d = row["sald_distance"], g = row["sald_derivative"];
+    const double kl = row["kl"];
+    EXPECT_GT(d, 0.0);
+    EXPECT_GT(g, 0.0);
+    EXPECT_GT(kl, 0.0);
+    EXPECT_NEAR(total,
+                d + config.implicit.sald_gradient_weight * g + config.autoencoder.kl_weight * kl,
+                1e-4 * total);
+    EXPECT_FALSE(row.contains("surface"));
+  }
+  EXPECT_EQ(rows, 5);
+  // Prior samples mesh to surfaces; the codes are N(0, I) draws, not the training codes'.
+  TrainedModel model = TrainedModel::load(sald.string());
+  const Eigen::MatrixXd codes = model.sample_codes(2, 3);
+  EXPECT_EQ((codes - model.sample_codes(2, 3)).cwiseAbs().maxCoeff(), 0.0);
+  EXPECT_GT(codes.cwiseAbs().maxCoeff(), 0.0);
+  const std::unique_ptr<gpu::Backend> cpu = gpu::make_backend(gpu::BackendKind::kCpu);
+  ASSERT_EQ(model.decode_surfaces(codes, *cpu).size(), 2u);
+  fs::remove_all(sald);
+
+  const fs::path reference = testing::fresh_folder("_gencorres");
+  TrainOptions gencorres = implicit_options(reference, out);
+  gencorres.variant = "GenCorres";
+  gencorres.overrides = {"autoencoder.arap_samples=1"};
+  train(gencorres);
+  const Config gc = read_config((reference / "config.toml").string());
+  EXPECT_EQ(gc.autoencoder.arap_epochs, 2);
+  EXPECT_GT(gc.autoencoder.arap_weight, 0.0);
+  std::vector<double> l_reg;
+  for (const auto& row : read_log(reference))
+    if (row.value("phase", "") == "autoencoder" && row.contains("l_reg")) {
+      l_reg.push_back(row["l_reg"]);
+      EXPECT_GE(row["skipped"].get<int>(), 0);
+    }
+  ASSERT_EQ(l_reg.size(), 5u);
+  EXPECT_EQ(l_reg[0] + l_reg[1] + l_reg[2], 0.0) << "the VAE first fits the data alone";
+  EXPECT_GT(l_reg[3], 0.0);
+  EXPECT_GT(l_reg[4], 0.0);
+  EXPECT_TRUE(std::isfinite(l_reg[4]));
+
+  const fs::path run = testing::fresh_folder("_gencorres_killed");
+  TrainOptions killed = implicit_options(run, out);
+  killed.variant = "GenCorres";
+  killed.overrides = gencorres.overrides;
+  killed.stop_after_epochs = 4;
+  EXPECT_THROW(train(killed), TrainingStopped);
+  TrainOptions resumed = implicit_options(run, out);
+  resumed.resume = true;
+  resumed.config_path.clear();
+  resumed.data_dir.clear();
+  train(resumed);
+  RunState x = load_checkpoint((reference / "checkpoints" / "stage1.pt").string(), gc, torch::kCPU);
+  RunState y = load_checkpoint((run / "checkpoints" / "stage1.pt").string(), gc, torch::kCPU);
+  EXPECT_TRUE(testing::same_tensors(x.implicit->parameters(), y.implicit->parameters()));
+  EXPECT_TRUE(torch::equal(x.codes, y.codes));
+  EXPECT_TRUE(torch::equal(x.generator.get_state(), y.generator.get_state()));
+  fs::remove_all(run);
+  fs::remove_all(reference);
+}
+
 // A points dataset with a mesh config and a mesh dataset with an implicit config are refused
 // naming both, as is the mesh path's ARAPReg baseline on an implicit run; nothing is created.
 TEST(TrainImplicit, RefusesTheOtherKindBeforeCreatingAnything) {
