@@ -61,6 +61,18 @@ TrainOptions implicit_options(const fs::path& run, std::ostream& out) {
 
 using testing::read_log;
 
+// Trains `options` until `stop_after` epochs (TrainingStopped, as a kill), then resumes that run
+// to its end from its folder alone.
+void kill_and_resume(TrainOptions options, int stop_after, std::ostream& out) {
+  options.stop_after_epochs = stop_after;
+  EXPECT_THROW(train(options), TrainingStopped);
+  TrainOptions resumed = implicit_options(options.run_dir, out);
+  resumed.resume = true;
+  resumed.config_path.clear();
+  resumed.data_dir.clear();
+  train(resumed);
+}
+
 TEST(TrainImplicit, StageOneTrainsResumesAndMeshesSamples) {
   std::ostringstream out;
   const fs::path reference = testing::fresh_folder("_reference");
@@ -90,14 +102,7 @@ TEST(TrainImplicit, StageOneTrainsResumesAndMeshesSamples) {
   // same weights, codes, steps and random state as the uninterrupted run.
   for (int stop_after : {2, 4}) {
     const fs::path run = testing::fresh_folder("_" + std::to_string(stop_after));
-    TrainOptions killed = implicit_options(run, out);
-    killed.stop_after_epochs = stop_after;
-    EXPECT_THROW(train(killed), TrainingStopped);
-    TrainOptions resumed = implicit_options(run, out);
-    resumed.resume = true;
-    resumed.config_path.clear();
-    resumed.data_dir.clear();
-    train(resumed);
+    kill_and_resume(implicit_options(run, out), stop_after, out);
     RunState x =
         load_checkpoint((reference / "checkpoints" / "stage1.pt").string(), config, torch::kCPU);
     RunState y = load_checkpoint((run / "checkpoints" / "stage1.pt").string(), config, torch::kCPU);
@@ -221,13 +226,7 @@ TEST(TrainImplicit, StageAllRunsTheRoundsAndResumes) {
   TrainOptions killed = implicit_options(run, out);
   killed.stage = Stage::kAll;
   killed.overrides = options.overrides;
-  killed.stop_after_epochs = 7;
-  EXPECT_THROW(train(killed), TrainingStopped);
-  TrainOptions resumed = implicit_options(run, out);
-  resumed.resume = true;
-  resumed.config_path.clear();
-  resumed.data_dir.clear();
-  train(resumed);
+  kill_and_resume(killed, 7, out);
   const Config config = read_config((reference / "config.toml").string());
   RunState x =
       load_checkpoint((reference / "checkpoints" / "final.pt").string(), config, torch::kCPU);
@@ -306,13 +305,7 @@ TEST(TrainImplicit, SaldAndGenCorresTrainVaesAndSampleThePrior) {
   TrainOptions killed = implicit_options(run, out);
   killed.variant = "GenCorres";
   killed.overrides = gencorres.overrides;
-  killed.stop_after_epochs = 4;
-  EXPECT_THROW(train(killed), TrainingStopped);
-  TrainOptions resumed = implicit_options(run, out);
-  resumed.resume = true;
-  resumed.config_path.clear();
-  resumed.data_dir.clear();
-  train(resumed);
+  kill_and_resume(killed, 4, out);
   RunState x = load_checkpoint((reference / "checkpoints" / "stage1.pt").string(), gc, torch::kCPU);
   RunState y = load_checkpoint((run / "checkpoints" / "stage1.pt").string(), gc, torch::kCPU);
   EXPECT_TRUE(testing::same_tensors(x.implicit->parameters(), y.implicit->parameters()));
