@@ -13,6 +13,7 @@
 #include "geometry/mesh/adjacency.h"
 #include "geometry/mesh/icosphere.h"
 #include "gpu/make_backend.h"
+#include "learn/common/tensor_convert.h"
 #include "learn/implicit/implicit_mesh.h"
 #include "learn/mesh/arap_regularizer.h"
 
@@ -99,10 +100,8 @@ TEST(ImplicitRegularizer, IsTheMeshPathsRegularizerOfItsJacobian) {
   const ImplicitRegularizer r = implicit_regularizer(decoder, mesh, z, directions, 1e-3);
   ASSERT_TRUE(r.ok) << r.problem;
   const auto n = static_cast<geometry::Index>(mesh.V.rows());
-  const torch::Tensor p =
-      torch::from_blob(const_cast<double*>(mesh.V.data()), {n, 3}, torch::kDouble).clone();
-  Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> J = r.jacobian;
-  const torch::Tensor Jt = torch::from_blob(J.data(), {J.rows(), J.cols()}, torch::kDouble).clone();
+  const torch::Tensor p = matrix_to_tensor_like(mesh.V, z);
+  const torch::Tensor Jt = matrix_to_tensor_like(r.jacobian, z);
   const double delta = 1e-3 * Jt.square().sum().item<double>() / 3.0;
   const torch::Tensor edges =
       directed_edges(geometry::adjacency(mesh.F, n), torch::Device(torch::kCPU));
@@ -122,10 +121,8 @@ TEST(ImplicitRegularizer, ArapRegFormIsTheMeshPathsArapRegOfItsJacobian) {
                                                      ImplicitRegularizerForm::kArapReg);
   ASSERT_TRUE(r.ok) << r.problem;
   const auto n = static_cast<geometry::Index>(mesh.V.rows());
-  const torch::Tensor p =
-      torch::from_blob(const_cast<double*>(mesh.V.data()), {n, 3}, torch::kDouble).clone();
-  Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> J = r.jacobian;
-  const torch::Tensor Jt = torch::from_blob(J.data(), {J.rows(), J.cols()}, torch::kDouble).clone();
+  const torch::Tensor p = matrix_to_tensor_like(mesh.V, z);
+  const torch::Tensor Jt = matrix_to_tensor_like(r.jacobian, z);
   const torch::Tensor edges =
       directed_edges(geometry::adjacency(mesh.F, n), torch::Device(torch::kCPU));
   const double expected = arapreg_regularizer(p, Jt, edges).item<double>();
