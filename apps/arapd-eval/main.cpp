@@ -158,6 +158,10 @@ int main(int argc, char** argv) {
                  "Heun steps of the EDM sampler (0: the run's config)")
       ->check(arapd::apps::kNonNegative)
       ->capture_default_str();
+  app.add_option("--grid-levels", o.grid_levels,
+                 "implicit runs: meshing halvings of the coarse step (grid (coarse - 1) * 2^L + 1 "
+                 "per axis; default: the run's implicit.grid_levels, e.g. 3: 129^3)")
+      ->check(CLI::Range(0, 8));
   app.add_option("--pc-sweep", o.pc_sweep,
                  "corr again at each of these r_deform percentiles p_c, e.g. "
                  "50,60,70,80,90,95 (paper Fig. 4b; same samples and fits)")

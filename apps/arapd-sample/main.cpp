@@ -149,6 +149,7 @@ nlohmann::json write_surfaces(const fs::path& dir, const std::string& stem,
                     {"components", s.components},
                     {"closed", s.closed},
                     {"genus", s.genus},
+                    {"dropped_components", s.dropped_components},
                     {"decoder_evaluations", s.evaluations},
                     {"dense_grid_samples", s.dense_samples},
                     {"seconds", s.seconds}});

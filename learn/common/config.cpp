@@ -422,13 +422,16 @@ void read_implicit(SectionReader& r, ImplicitConfig& c) {
   r.integer("surface_points", c.surface_points, 1);
   r.integer("far_samples", c.far_samples, 0);
   r.real("near_sigma", c.near_sigma, positive());
+  r.real("surface_weight", c.surface_weight, non_negative());
   r.real("eikonal_weight", c.eikonal_weight, non_negative());
   r.real("normal_weight", c.normal_weight, non_negative());
+  r.real("distance_weight", c.distance_weight, non_negative());
   r.choice("loss", c.loss, {{"igr", ImplicitLoss::kIgr}, {"sald", ImplicitLoss::kSald}});
   r.real("sald_gradient_weight", c.sald_gradient_weight, non_negative());
   r.real("box_padding", c.box_padding, non_negative());
   r.integer("grid_coarse", c.grid_coarse, 2);
   r.integer("grid_levels", c.grid_levels, 0, 8);
+  r.real("min_component_fraction", c.min_component_fraction, DoubleRange{0.0, false, 1.0, true});
   r.integer("stage_grid_levels", c.stage_grid_levels, 0, 8);
   r.integer("deform_steps", c.deform_steps, 1);
 }
@@ -593,9 +596,10 @@ auto fields(const ScoringConfig& c) {
 auto fields(const ImplicitConfig& c) {
   return std::tie(c.centroids, c.radii, c.neighbours, c.level_widths, c.global_width,
                   c.encoder_points, c.decoder_width, c.decoder_layers, c.decoder_skip,
-                  c.surface_points, c.far_samples, c.near_sigma, c.eikonal_weight, c.normal_weight,
-                  c.loss, c.sald_gradient_weight, c.box_padding, c.grid_coarse, c.grid_levels,
-                  c.stage_grid_levels, c.deform_steps);
+                  c.surface_points, c.far_samples, c.near_sigma, c.surface_weight, c.eikonal_weight,
+                  c.normal_weight, c.distance_weight, c.loss, c.sald_gradient_weight, c.box_padding,
+                  c.grid_coarse, c.grid_levels, c.min_component_fraction, c.stage_grid_levels,
+                  c.deform_steps);
 }
 
 auto fields(const ConditionalConfig& c) {
@@ -820,13 +824,16 @@ std::string to_toml(const Config& config) {
       << "surface_points = " << im.surface_points << "\n"
       << "far_samples = " << im.far_samples << "\n"
       << "near_sigma = " << format_double(im.near_sigma) << "\n"
+      << "surface_weight = " << format_double(im.surface_weight) << "\n"
       << "eikonal_weight = " << format_double(im.eikonal_weight) << "\n"
       << "normal_weight = " << format_double(im.normal_weight) << "\n"
+      << "distance_weight = " << format_double(im.distance_weight) << "\n"
       << "loss = " << in_quotes(im.loss == ImplicitLoss::kSald ? "sald" : "igr") << "\n"
       << "sald_gradient_weight = " << format_double(im.sald_gradient_weight) << "\n"
       << "box_padding = " << format_double(im.box_padding) << "\n"
       << "grid_coarse = " << im.grid_coarse << "\n"
       << "grid_levels = " << im.grid_levels << "\n"
+      << "min_component_fraction = " << format_double(im.min_component_fraction) << "\n"
       << "stage_grid_levels = " << im.stage_grid_levels << "\n"
       << "deform_steps = " << im.deform_steps << "\n";
   const ConditionalConfig& cg = config.conditional;

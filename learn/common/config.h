@@ -261,8 +261,16 @@ struct ImplicitConfig {
   int surface_points = 2048;
   int far_samples = 512;
   double near_sigma = 0.02;
+  // IGR's data term weight on the squared algebraic distance mean g^2 (loss = "igr"; >= 0).
+  // 1 is the plain sum; a surface error of e costs only e^2, so a few millimetres are almost
+  // free beside the normal term: configs weight it up (docs/training.md "Implicit loss weights").
+  double surface_weight = 1.0;
   double eikonal_weight = 0.1;  // IGR's lambda on (|grad g| - 1)^2 (>= 0)
   double normal_weight = 1.0;   // IGR's tau on |grad g - n|^2, where the data has normals (>= 0)
+  // Weight of the near samples' squared signed distance error (g(x) - n_q . (x - q))^2, q the
+  // nearest cloud point (unsigned |x - q| without normals): an explicit off-surface target that
+  // IGR does not have (loss = "igr"; 0 = plain IGR; >= 0; docs/training.md).
+  double distance_weight = 0.0;
   ImplicitLoss loss = ImplicitLoss::kIgr;  // the data term (above)
   double sald_gradient_weight = 1.0;       // SALD's lambda on the derivative term (SALD: 1) (>= 0)
   // The box of the far samples and of meshing: the training points' bounding box grown on
@@ -272,6 +280,9 @@ struct ImplicitConfig {
   // halvings: an effective (grid_coarse - 1) * 2^grid_levels + 1 grid (>= 2, >= 0).
   int grid_coarse = 17;
   int grid_levels = 3;
+  // Meshing: components with less than this fraction of the largest component's area are
+  // removed (floaters of the learned function; learn/implicit/implicit_mesh.h) (in [0, 1)).
+  double min_component_fraction = 0.0;
   // Stages II and III mesh every p_sync and training code (issue 19) on the grid of
   // stage_grid_levels halvings (0..8; with grid_coarse 17: 3 = 129^3 as the evaluation's, 2 =
   // 65^3, ~2-4k vertices on a body, implicit-demo's).

@@ -149,6 +149,13 @@ EvaluatedRun open_run(const EvaluateOptions& options, Evaluation& ev) {
                      (model.is_implicit() ? "of the implicit path (it trained on point clouds)"
                                           : "a mesh run (it trained on kind \"mesh\")"));
   ev.implicit = model.is_implicit();
+  if (ev.implicit) {
+    if (options.grid_levels >= 0) model.set_grid_levels(options.grid_levels);
+    const ImplicitConfig& c = model.config().implicit;
+    ev.min_component_fraction = c.min_component_fraction;
+    ev.grid_levels = c.grid_levels;
+    ev.grid_samples = (c.grid_coarse - 1) * (1 << c.grid_levels) + 1;
+  }
   if (!ev.implicit && data.shapes.num_points != model.num_vertices())
     throw InputError("--data '" + ev.data_dir + "': vertices.npy has " +
                      std::to_string(data.shapes.num_points) + " vertices per shape, the run's " +
@@ -513,6 +520,7 @@ void measure_implicit_reconstruction(const EvaluateOptions& options, EvaluatedRu
   std::int64_t meshed = 0;
   for (std::size_t t = 0; t < test.size(); ++t) {
     ev.genus0_reconstructions += surfaces[t].is_sphere_like();
+    ev.dropped_test_components += surfaces[t].dropped_components;
     if (surfaces[t].mesh.F.rows() == 0) continue;
     double shape_sum = 0.0;
     for (const auto& c : geometry::closest_points_on_mesh(surfaces[t].mesh, test[t])) {
@@ -714,6 +722,7 @@ void evaluate_implicit(const EvaluateOptions& options, EvaluatedRun& run, Evalua
     for (auto& s : run.model.decode_surfaces(codes.middleRows(begin, rows), *run.backend)) {
       ev.genus0_surfaces += s.is_sphere_like();
       ev.empty_surfaces += s.mesh.F.rows() == 0;
+      ev.dropped_sample_components += s.dropped_components;
       ev.decoder_evaluations += s.evaluations;
       meshes.push_back(std::move(s.mesh));
     }

@@ -53,7 +53,10 @@ struct EvaluateOptions {
   std::int64_t reference_shapes = 2000;
   // Seed of the reference draw; 0 = the dataset's seed + 1 (another draw of the same family).
   std::uint64_t reference_seed = 0;
-  int sampler_steps = 0;          // Heun steps; 0 = the run's config
+  int sampler_steps = 0;  // Heun steps; 0 = the run's config
+  // Implicit runs: meshing halvings of the coarse step (TrainedModel::set_grid_levels); < 0 =
+  // the run's implicit.grid_levels.
+  int grid_levels = -1;
   int optimize_iterations = 200;  // e_r opt: Adam steps per test shape (0: skip e_r opt)
   double optimize_lr = 0.05;      // e_r opt: Adam rate in units of the training codes' std
   // e_t: fit_body_model options. lambda: the regularizer's weight in squared data units per
@@ -112,6 +115,12 @@ struct Evaluation {
   bool implicit = false;
   std::int64_t genus0_surfaces = 0, empty_surfaces = 0, empty_reconstructions = 0;
   std::int64_t genus0_reconstructions = 0;
+  // Components meshing removed (implicit.min_component_fraction of the run's config) from the
+  // sampled surfaces and the test reconstructions; the counts above are after the removal.
+  double min_component_fraction = 0.0;
+  int grid_levels = 0;   // meshing halvings used (the grid: (coarse - 1) * 2^levels + 1)
+  int grid_samples = 0;  // that grid's samples per axis
+  std::int64_t dropped_sample_components = 0, dropped_test_components = 0;
   std::int64_t decoder_evaluations = 0;
   Metric e_r, e_r_opt, e_t, d_w, d_n, pearson, spearman;
   Metric d_w_train;                   // d_W against the training shapes

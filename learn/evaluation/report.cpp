@@ -122,7 +122,15 @@ std::string format_table(const std::vector<Evaluation>& evaluations) {
       out << run_name(ev.run_dir)
           << ": surfaces with one closed genus-0 component: " << ev.genus0_reconstructions << " of "
           << ev.test_shapes << " test reconstructions, " << ev.genus0_surfaces << " of "
-          << ev.samples << " samples (" << ev.empty_surfaces << " empty)\n";
+          << ev.samples << " samples (" << ev.empty_surfaces << " empty; meshed at "
+          << ev.grid_samples << "^3)"
+          << (ev.min_component_fraction > 0
+                  ? "; meshing removed " + std::to_string(ev.dropped_test_components) +
+                        " (test) / " + std::to_string(ev.dropped_sample_components) +
+                        " (samples) components under " + fixed(100 * ev.min_component_fraction, 1) +
+                        "% of the largest's area"
+                  : std::string())
+          << "\n";
   for (const Evaluation& ev : evaluations)
     if (ev.e_t_test.available)
       out << run_name(ev.run_dir) << ": e_t of the " << ev.e_t_test.count
@@ -213,6 +221,12 @@ std::string evaluation_json(const std::vector<Evaluation>& evaluations,
          ev.implicit
              ? json{{"points_per_shape", ev.vertices},
                     {"genus0_surfaces", ev.genus0_surfaces},
+                    {"genus0_test_reconstructions", ev.genus0_reconstructions},
+                    {"min_component_fraction", ev.min_component_fraction},
+                    {"grid_levels", ev.grid_levels},
+                    {"grid_samples_per_axis", ev.grid_samples},
+                    {"dropped_sample_components", ev.dropped_sample_components},
+                    {"dropped_test_components", ev.dropped_test_components},
                     {"empty_surfaces", ev.empty_surfaces},
                     {"r_deform_gated", ev.r_deform_gated},
                     {"empty_test_reconstructions", ev.empty_reconstructions},

@@ -117,8 +117,9 @@ ImplicitLossTerms implicit_loss(const torch::Tensor& surface_values,
   t.eikonal = (gradients.norm(2, 2) - 1.0).square().mean();
   t.normal = normals.defined() ? (surface_gradients - normals).square().sum(2).mean()
                                : torch::zeros({}, surface_values.options());
-  t.total = t.surface + weights.eikonal * t.eikonal + weights.normal * t.normal;
+  t.total = weights.surface * t.surface + weights.eikonal * t.eikonal + weights.normal * t.normal;
   t.kl = torch::zeros({}, surface_values.options());
+  t.distance = t.kl;
   return t;
 }
 
@@ -132,27 +133,53 @@ ImplicitLossTerms sald_loss(const torch::Tensor& values, const torch::Tensor& gr
                   .mean();
   t.normal = torch::zeros({}, values.options());
   t.kl = torch::zeros({}, values.options());
+  t.distance = t.kl;
   t.total = t.surface + gradient_weight * t.eikonal;
   return t;
 }
 
+namespace {
+
+// The index (B, Q) of the cloud point nearest to each query point.
+torch::Tensor nearest_cloud_point(const torch::Tensor& queries, const torch::Tensor& clouds,
+                                  const char* caller) {
+  TORCH_CHECK(queries.dim() == 3 && clouds.dim() == 3 && queries.size(0) == clouds.size(0) &&
+                  queries.size(2) == 3 && clouds.size(2) == 3 && clouds.size(1) > 0,
+              caller, ": x (B, Q, 3) and clouds (B, N >= 1, 3), got ", queries.sizes(), " and ",
+              clouds.sizes());
+  return std::get<1>(torch::cdist(queries, clouds).min(2));
+}
+
+torch::Tensor gather_rows(const torch::Tensor& rows, const torch::Tensor& index) {
+  return rows.gather(1, index.unsqueeze(2).expand({-1, -1, rows.size(2)}));
+}
+
+}  // namespace
+
 std::pair<torch::Tensor, torch::Tensor> cloud_distance(const torch::Tensor& x,
                                                        const torch::Tensor& clouds) {
-  TORCH_CHECK(x.dim() == 3 && clouds.dim() == 3 && x.size(0) == clouds.size(0) && x.size(2) == 3 &&
-                  clouds.size(2) == 3 && clouds.size(1) > 0,
-              "cloud_distance: x (B, Q, 3) and clouds (B, N >= 1, 3), got ", x.sizes(), " and ",
-              clouds.sizes());
   torch::NoGradGuard no_grad;
   const torch::Tensor queries = x.detach();
-  const torch::Tensor nearest_index = std::get<1>(torch::cdist(queries, clouds).min(2));  // (B, Q)
   const torch::Tensor nearest =
-      clouds.gather(1, nearest_index.unsqueeze(2).expand({-1, -1, 3}));  // (B, Q, 3)
+      gather_rows(clouds, nearest_cloud_point(queries, clouds, "cloud_distance"));  // (B, Q, 3)
   const torch::Tensor offset = queries - nearest;
   // The distance from the offset itself (cdist's may round differently for near-equal points).
   const torch::Tensor h = offset.norm(2, 2);
   const torch::Tensor gradient = torch::where(
       h.unsqueeze(2) > 0, offset / h.clamp_min(1e-30).unsqueeze(2), torch::zeros_like(offset));
   return {h, gradient};
+}
+
+torch::Tensor cloud_plane_distance(const torch::Tensor& x, const torch::Tensor& clouds,
+                                   const torch::Tensor& normals) {
+  torch::NoGradGuard no_grad;
+  const torch::Tensor queries = x.detach();
+  const torch::Tensor index = nearest_cloud_point(queries, clouds, "cloud_plane_distance");
+  const torch::Tensor offset = queries - gather_rows(clouds, index);
+  if (!normals.defined()) return offset.norm(2, 2);
+  TORCH_CHECK(normals.sizes() == clouds.sizes(), "cloud_plane_distance: normals ", normals.sizes(),
+              " must match the clouds ", clouds.sizes());
+  return (offset * gather_rows(normals, index)).sum(2);
 }
 
 torch::Tensor off_surface_samples(const torch::Tensor& points, double near_sigma, int far_count,

@@ -54,15 +54,20 @@ TORCH_MODULE(ImplicitDecoder);
 torch::Tensor spatial_gradient(const torch::Tensor& g, const torch::Tensor& x);
 
 struct ImplicitLossWeights {
+  // Weight of the squared algebraic distance mean g^2 (IGR's |g| has weight 1; squared, a
+  // surface error of e metres costs e^2, so at the ~1 cm errors of training the normal term
+  // dominates unless this is large; configs: implicit.surface_weight).
+  double surface = 1.0;
   double eikonal = 0.1;  // lambda of (|grad g| - 1)^2 (IGR: 0.1)
   double normal = 1.0;   // tau of |grad g(p) - n_p|^2 (IGR: 1); used only with normals
 };
 
-// 0-d each. IGR: surface (mean g^2), eikonal, normal (0 without normals). SALD (sald_loss):
-// surface holds its distance term and eikonal its derivative term, normal is 0. kl: the VAE's
-// KL term (0 for a plain autoencoder), weighted into total by implicit_batch_loss.
+// 0-d each, unweighted. IGR: surface (mean g^2), eikonal, normal (0 without normals). SALD
+// (sald_loss): surface holds its distance term and eikonal its derivative term, normal is 0. kl:
+// the VAE's KL term (0 for a plain autoencoder), weighted into total by implicit_batch_loss.
 struct ImplicitLossTerms {
   torch::Tensor total, surface, eikonal, normal, kl;
+  torch::Tensor distance;  // implicit.distance_weight's term (0 when off; implicit_batch_loss)
 };
 
 // The terms from the decoder's values and gradients: surface_values (B, P) = g(p, z) and
@@ -89,6 +94,15 @@ ImplicitLossTerms sald_loss(const torch::Tensor& values, const torch::Tensor& gr
 // gradient flows into either (they are data).
 std::pair<torch::Tensor, torch::Tensor> cloud_distance(const torch::Tensor& x,
                                                        const torch::Tensor& clouds);
+
+// The signed distance of query points x (B, Q, 3) to the tangent plane of their nearest cloud
+// point q: n_q . (x - q), with the clouds (B, N, 3) and their unit normals (B, N, 3); without
+// normals (undefined) the unsigned distance |x - q|. Near the surface it approximates the
+// signed distance function the IGR terms aim at, so it tells g that a sample between two close
+// surfaces (a hand beside the hip) is outside: IGR alone only constrains g there through the
+// eikonal term. No gradient flows into it (data).
+torch::Tensor cloud_plane_distance(const torch::Tensor& x, const torch::Tensor& clouds,
+                                   const torch::Tensor& normals);
 
 // Off-surface samples for the eikonal term: per surface point one Gaussian perturbation of
 // standard deviation `near_sigma` (data units), plus `far_count` points uniform in the box

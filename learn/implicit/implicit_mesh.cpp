@@ -4,6 +4,7 @@
 #include <chrono>
 #include <thread>
 
+#include "geometry/mesh/drop_small_components.h"
 #include "geometry/mesh/surface_topology.h"
 
 namespace arapd::learn {
@@ -53,6 +54,13 @@ ImplicitMesh mesh_implicit(ImplicitDecoder& decoder, const torch::Tensor& z, gpu
   out.dense_samples = grid.dense_samples;
   start = Clock::now();
   out.mesh = std::move(backend.marching_cubes({grid.grid.view()}, options.grid.iso).front());
+  if (options.min_component_fraction > 0) {
+    geometry::DroppedComponents kept =
+        geometry::drop_small_components(out.mesh, options.min_component_fraction);
+    out.mesh = std::move(kept.mesh);
+    out.dropped_components = kept.dropped;
+    out.dropped_area = kept.dropped_area;
+  }
   out.marching_seconds = std::chrono::duration<double>(Clock::now() - start).count();
   out.empty = out.mesh.F.rows() == 0;
   if (out.empty) return out;

@@ -33,6 +33,10 @@ struct ImplicitMeshOptions {
   // Threads of the fused forward; 0 = every hardware thread. Meshing is inference: the run's
   // training thread count (run.threads, often 1) does not apply.
   int threads = 0;
+  // Components of the marching-cubes mesh whose area is below this fraction of the largest
+  // one's are removed (geometry/mesh/drop_small_components.h): the few-cell "floaters" a
+  // learned function leaves where it crosses zero away from the surface. 0 keeps everything.
+  double min_component_fraction = 0.0;
 };
 
 struct ImplicitMesh {
@@ -41,6 +45,8 @@ struct ImplicitMesh {
   int components = 0;              // connected components of the mesh
   bool closed = false;             // every component a closed oriented 2-manifold
   std::vector<int> genus;          // per component (-1 where not closed)
+  int dropped_components = 0;      // removed by min_component_fraction (not in `components`)
+  double dropped_area = 0;         // their total area, squared data units
   std::int64_t evaluations = 0;    // decoder evaluations spent
   std::int64_t dense_samples = 0;  // what the dense grid would have cost
   double grid_seconds = 0, marching_seconds = 0;

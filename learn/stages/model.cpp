@@ -194,6 +194,7 @@ std::vector<TrainedModel::Surface> TrainedModel::decode_surfaces(const Eigen::Ma
     r.components = m.components;
     r.closed = m.closed;
     r.genus = std::move(m.genus);
+    r.dropped_components = m.dropped_components;
     r.evaluations = m.evaluations;
     r.dense_samples = m.dense_samples;
     r.seconds = m.grid_seconds + m.marching_seconds;
@@ -285,6 +286,13 @@ Eigen::MatrixXd TrainedModel::encode_points(const std::vector<geometry::MatrixX3
 
 Eigen::MatrixXd TrainedModel::training_codes() const {
   return to_eigen(state_->stage.codes);
+}
+
+void TrainedModel::set_grid_levels(int levels) {
+  if (levels < 0 || levels > 8)
+    throw geometry::InputError("set_grid_levels: " + std::to_string(levels) +
+                               " halvings; expected 0 to 8 (as implicit.grid_levels)");
+  state_->stage.config.implicit.grid_levels = levels;
 }
 
 const Config& TrainedModel::config() const {

@@ -87,10 +87,12 @@ class TrainedModel {
   // over the run's box at the config's implicit.grid_coarse / grid_levels, marching cubes on
   // `backend` (learn/implicit/implicit_mesh.h), with its topology.
   struct Surface {
-    geometry::TriMesh mesh;        // empty when g does not cross zero in the box
-    int components = 0;            // connected components
-    bool closed = false;           // every component a closed oriented 2-manifold
-    std::vector<int> genus;        // per component (-1 where not closed)
+    geometry::TriMesh mesh;  // empty when g does not cross zero in the box
+    int components = 0;      // connected components
+    bool closed = false;     // every component a closed oriented 2-manifold
+    std::vector<int> genus;  // per component (-1 where not closed)
+    // Components removed by implicit.min_component_fraction (not counted above).
+    int dropped_components = 0;
     std::int64_t evaluations = 0;  // decoder evaluations spent, and the dense grid's count
     std::int64_t dense_samples = 0;
     double seconds = 0.0;
@@ -100,6 +102,9 @@ class TrainedModel {
     }
   };
   std::vector<Surface> decode_surfaces(const Eigen::MatrixXd& codes, gpu::Backend& backend);
+  // Implicit runs: decode_surfaces meshes with `levels` halvings of the coarse step from now
+  // on instead of the config's implicit.grid_levels (e.g. 4: 257^3 for an evaluation).
+  void set_grid_levels(int levels);
   // Implicit runs: g(., z) of one code (d) as a function of points, values and gradients in x
   // (for fitting the body model to the surface, geometry/body/fit_body_model.h). The function
   // refers to this model: it must not outlive it.

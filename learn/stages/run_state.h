@@ -71,6 +71,7 @@ struct RunState {
   double epoch_l_reg = 0.0;  // Stage I ARAPReg term of the last epoch (for the log; not saved)
   // Implicit Stage I: the last epoch's mean loss terms (for the log; not saved).
   double epoch_surface = 0.0, epoch_eikonal = 0.0, epoch_normal = 0.0;
+  double epoch_distance = 0.0;     // implicit.distance_weight's term
   double epoch_kl = 0.0;           // implicit VAE (SALD, GenCorres): mean KL (not saved)
   std::int64_t epoch_skipped = 0;  // GenCorres: prior codes with a singular KKT system
 

@@ -164,11 +164,20 @@ ImplicitLossTerms implicit_batch_loss(RunState& state, const torch::Tensor& poin
     const torch::Tensor g = state.implicit->forward(x, z);
     const torch::Tensor grad = spatial_gradient(g, x);
     const int P = im.surface_points;
+    const torch::Tensor cloud_normals =
+        normals.defined() ? normals.index_select(0, index) : torch::Tensor();
     terms = implicit_loss(
         g.narrow(1, 0, P), grad.narrow(1, 0, P),
-        normals.defined() ? gather_points(normals.index_select(0, index), picked) : torch::Tensor(),
+        cloud_normals.defined() ? gather_points(cloud_normals, picked) : torch::Tensor(),
         grad.narrow(1, P, grad.size(1) - P),
-        ImplicitLossWeights{im.eikonal_weight, im.normal_weight});
+        ImplicitLossWeights{im.surface_weight, im.eikonal_weight, im.normal_weight});
+    // The near samples' squared distance to the tangent plane of their nearest cloud point
+    // (cloud_plane_distance): what keeps two close surfaces apart.
+    if (im.distance_weight > 0) {
+      terms.distance =
+          (g.narrow(1, P, P) - cloud_plane_distance(near, clouds, cloud_normals)).square().mean();
+      terms.total = terms.total + im.distance_weight * terms.distance;
+    }
   }
   if (kl.defined()) {
     terms.kl = kl;
@@ -187,6 +196,7 @@ ImplicitMeshOptions stage_mesh_options(const RunState& state) {
   }
   options.grid.coarse = state.config.implicit.grid_coarse;
   options.grid.levels = state.config.implicit.stage_grid_levels;
+  options.min_component_fraction = state.config.implicit.min_component_fraction;
   return options;
 }
 
@@ -247,7 +257,7 @@ void train_implicit_autoencoder(RunState& state, const torch::Tensor& points,
     const auto start = std::chrono::steady_clock::now();
     set_learning_rate(*state.autoencoder_optimizer, autoencoder_learning_rate(c, state.epoch));
     const torch::Tensor order = torch::randperm(count, state.generator, torch::kLong);
-    double sums[5] = {0, 0, 0, 0, 0};  // total, surface, eikonal, normal, kl (per shape)
+    double sums[6] = {0, 0, 0, 0, 0, 0};  // total, surface, eikonal, normal, kl, distance
     double reg_sum = 0.0;
     std::int64_t skipped = 0;
     for (std::int64_t begin = 0; begin < count; begin += c.batch_size) {
@@ -278,6 +288,7 @@ void train_implicit_autoencoder(RunState& state, const torch::Tensor& points,
       sums[2] += terms.eikonal.item<double>() * b;
       sums[3] += terms.normal.item<double>() * b;
       sums[4] += terms.kl.item<double>() * b;
+      sums[5] += terms.distance.item<double>() * b;
     }
     ++state.epoch;
     state.epoch_kl = sums[4] / count;
@@ -286,6 +297,7 @@ void train_implicit_autoencoder(RunState& state, const torch::Tensor& points,
     state.epoch_surface = sums[1] / count;
     state.epoch_eikonal = sums[2] / count;
     state.epoch_normal = sums[3] / count;
+    state.epoch_distance = sums[5] / count;
     const double seconds =
         std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
     if (on_epoch)

@@ -51,8 +51,10 @@ void train_autoencoder(RunState& state, const torch::Tensor& training_shapes,
 // for each shape of the batch z = e(P), surface points drawn from P, their Gaussian neighbours
 // and uniform box samples, and the loss g(p, z)^2 + eikonal + normal terms
 // (learn/implicit/implicit_decoder.h implicit_loss; paper section "Stage I: Pretraining": the
-// squared algebraic distance). The epoch's mean terms go to state.epoch_surface / eikonal /
-// normal; the callback gets the total. Throws std::runtime_error on a non-finite loss.
+// squared algebraic distance), with implicit.distance_weight times the near samples' squared
+// distance to their nearest cloud point's tangent plane (cloud_plane_distance) where asked.
+// The epoch's mean terms go to state.epoch_surface / eikonal / normal / distance; the callback
+// gets the total. Throws std::runtime_error on a non-finite loss.
 // A VAE (autoencoder.variational: SALD, GenCorres) trains on reparameterized codes with
 // kl_weight * KL beside the data term, and implicit.loss = "sald" takes SALD's term (sald_loss)
 // at the near and far samples instead. With autoencoder.arap_weight > 0 (GenCorres) the last

@@ -406,6 +406,7 @@ void Session::on_epoch(Phase phase, int epoch, double loss, double items, double
       line["surface"] = state_.epoch_surface;  // mean g(p, z)^2, data units squared
       line["eikonal"] = state_.epoch_eikonal;
       line["normal"] = state_.epoch_normal;
+      if (config_.implicit.distance_weight > 0) line["distance"] = state_.epoch_distance;
     }
     if (config_.autoencoder.variational) line["kl"] = state_.epoch_kl;
     if (config_.autoencoder.arap_weight > 0) line["skipped"] = state_.epoch_skipped;

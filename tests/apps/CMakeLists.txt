@@ -291,6 +291,11 @@ arapd_data_test(eval_implicit PREFIX train_ PROGRAM arapd-eval REQUIRES train_im
                 ARGS --run "${work}/train-implicit" --samples 3 --reference 4
                      --json "${work}/eval-implicit.json"
                 REGEX "sampled and meshed 3 surfaces.*d_W: 3 surfaces x 4 fresh human shapes, 256 samples each.*e_t: 3 fits in.*r_deform of [0-9]+ surfaces \\([0-9]+ gated\\)")
+# --grid-levels meshes at another resolution than the run's (implicit-tiny: 9 coarse, 2 halvings,
+# 33^3): 1 halving, 17^3; the line counts the floaters meshing removed (min_component_fraction).
+arapd_data_test(eval_implicit_grid PREFIX train_ PROGRAM arapd-eval REQUIRES train_implicit
+                ARGS --run "${work}/train-implicit" --samples 2 --reference 0 --grid-levels 1
+                REGEX "2 samples \\([0-9]+ empty; meshed at 17\\^3\\); meshing removed [0-9]+ \\(test\\) / [0-9]+ \\(samples\\) components under 1.0% of the largest's area")
 # Conditional generation (issue 20): a conditional model on a copy of the tiny run, completions
 # of the held-out test views and of a scan file, the completion metrics; a run without a
 # conditional model and bad scans are refused, writing nothing.

@@ -1,6 +1,7 @@
-// Tests of connected_components, euler_characteristic, genus, surface_topology, genus0_check,
-// surface_area, enclosed_volume and non_manifold_edges on closed, open, non-manifold, pinched
-// and misoriented meshes. The suite is named after the unit (snake_case) for `ctest -R topology`.
+// Tests of connected_components, drop_small_components, euler_characteristic, genus,
+// surface_topology, genus0_check, surface_area, enclosed_volume and non_manifold_edges on closed,
+// open, non-manifold, pinched and misoriented meshes. The suite is named after the unit
+// (snake_case) for `ctest -R topology`.
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -9,6 +10,7 @@
 
 #include "geometry/core/error.h"
 #include "geometry/mesh/connected_components.h"
+#include "geometry/mesh/drop_small_components.h"
 #include "geometry/mesh/enclosed_volume.h"
 #include "geometry/mesh/euler_characteristic.h"
 #include "geometry/mesh/genus.h"
@@ -185,6 +187,48 @@ TEST(Topology, TwoSpheresAreTwoComponents) {
   EXPECT_EQ(check.genus, -1);
   EXPECT_NEAR(enclosed_volume(m.V, m.F),
               enclosed_volume(a.V, a.F) + enclosed_volume(icosphere(1).V, icosphere(1).F), 1e-12);
+}
+
+TEST(Topology, SmallComponentsAreDroppedByAreaFraction) {
+  // A unit sphere, a floater of radius 0.05 (area fraction 0.0025) ahead of it and one of
+  // radius 0.5 (0.25) behind it, plus an unreferenced vertex at the end.
+  const TriMesh big = icosphere(4);
+  TriMesh tiny = icosphere(1), half = icosphere(2);
+  tiny.V *= 0.05;
+  half.V *= 0.5;
+  const TriMesh a = concat(tiny, big, Eigen::RowVector3d(-3, 0, 0));
+  TriMesh m = concat(a, half, Eigen::RowVector3d(3, 0, 0));
+  m.V.conservativeResize(m.V.rows() + 1, 3);
+  m.V.bottomRows(1) << 9, 9, 9;
+  const double tiny_area = surface_area(tiny.V, tiny.F);
+
+  const DroppedComponents d = drop_small_components(m, 0.01);
+  EXPECT_EQ(d.kept, 2);
+  EXPECT_EQ(d.dropped, 1);
+  EXPECT_NEAR(d.dropped_area, tiny_area, 1e-12);
+  // The big sphere and the half one, in their original order, the rest gone.
+  ASSERT_EQ(d.mesh.V.rows(), big.V.rows() + half.V.rows());
+  ASSERT_EQ(d.mesh.F.rows(), big.F.rows() + half.F.rows());
+  EXPECT_TRUE(
+      d.mesh.V.topRows(big.V.rows()).isApprox(big.V.rowwise() + Eigen::RowVector3d(-3, 0, 0)));
+  EXPECT_EQ(d.mesh.F.topRows(big.F.rows()), big.F);
+  EXPECT_EQ(genus(d.mesh.F), (std::vector<Index>{0, 0}));
+
+  const DroppedComponents largest = drop_small_components(m, 1.0);
+  EXPECT_EQ(largest.kept, 1);
+  EXPECT_EQ(largest.dropped, 2);
+  EXPECT_EQ(largest.mesh.F, big.F);
+
+  // Fraction 0 keeps every component but still drops the unreferenced vertex.
+  const DroppedComponents all = drop_small_components(m, 0.0);
+  EXPECT_EQ(all.kept, 3);
+  EXPECT_EQ(all.dropped, 0);
+  EXPECT_EQ(all.mesh.V.rows(), m.V.rows() - 1);
+  EXPECT_EQ(all.mesh.F, m.F);
+
+  EXPECT_EQ(drop_small_components(TriMesh{}, 0.5).kept, 0);
+  EXPECT_THROW(drop_small_components(m, 1.5), InputError);
+  EXPECT_THROW(drop_small_components(m, -0.1), InputError);
 }
 
 TEST(Topology, PinchedSpheresAreRejected) {

@@ -202,13 +202,16 @@ TEST(Config, EqualityComparesEveryField) {
       [](Config& c) { c.implicit.surface_points = 512; },
       [](Config& c) { c.implicit.far_samples = 128; },
       [](Config& c) { c.implicit.near_sigma = 0.01; },
+      [](Config& c) { c.implicit.surface_weight = 30.0; },
       [](Config& c) { c.implicit.eikonal_weight = 0.2; },
       [](Config& c) { c.implicit.normal_weight = 0.5; },
+      [](Config& c) { c.implicit.distance_weight = 2.0; },
       [](Config& c) { c.implicit.loss = ImplicitLoss::kSald; },
       [](Config& c) { c.implicit.sald_gradient_weight = 0.5; },
       [](Config& c) { c.implicit.box_padding = 0.2; },
       [](Config& c) { c.implicit.grid_coarse = 9; },
       [](Config& c) { c.implicit.grid_levels = 4; },
+      [](Config& c) { c.implicit.min_component_fraction = 0.01; },
       [](Config& c) { c.implicit.stage_grid_levels = 1; },
       [](Config& c) { c.implicit.deform_steps = 5; },
       [](Config& c) { c.conditional.views = 3; },
@@ -378,9 +381,13 @@ TEST(Config, ShippedValues) {
   EXPECT_EQ(read_config(dir + "paper.toml"), paper);
 
   // The implicit paper config: paper.toml's with the implicit architecture and the header's
-  // [implicit] (PointNet++ SSG, GenCorres' decoder).
+  // [implicit] (PointNet++ SSG, GenCorres' decoder) but for two fields.
   Config implicit_paper = paper;
   implicit_paper.autoencoder.architecture = AutoencoderArchitecture::kImplicit;
+  // The loss and meshing choices measured on the demo config (docs/training.md "Implicit loss
+  // weights"); the header keeps the plain sum and no removal, as runs written before them had.
+  implicit_paper.implicit.surface_weight = 10.0;
+  implicit_paper.implicit.min_component_fraction = 0.01;
   EXPECT_EQ(read_config(dir + "implicit-paper.toml"), implicit_paper);
   const Config implicit_tiny = read_config(dir + "implicit-tiny.toml");
   EXPECT_EQ(implicit_tiny.autoencoder.architecture, AutoencoderArchitecture::kImplicit);
@@ -406,6 +413,9 @@ TEST(Config, ImplicitSectionIsChecked) {
       {"[implicit]\nnosuch = 1\n", "unknown field implicit.nosuch"},
       {"[implicit]\nloss = \"sal\"\n", "implicit.loss"},
       {"[implicit]\nsald_gradient_weight = -1\n", "implicit.sald_gradient_weight"},
+      {"[implicit]\nsurface_weight = -1\n", "implicit.surface_weight"},
+      {"[implicit]\ndistance_weight = -1\n", "implicit.distance_weight"},
+      {"[implicit]\nmin_component_fraction = 1\n", "implicit.min_component_fraction"},
   };
   for (const auto& [text, needle] : bad) {
     try {

@@ -44,6 +44,19 @@ TEST(ImplicitLoss, ExactSignedDistanceOfASphereHasZeroLoss) {
   EXPECT_LT(wrong.surface.item<double>(), 1e-10);
   EXPECT_GT(wrong.eikonal.item<double>(), 0.01);
   EXPECT_GT(wrong.normal.item<double>(), 0.01);
+  // The total is the weighted sum; a shrunken sphere's surface term carries its weight.
+  const torch::Tensor s_surface = sdf(x_surface) + 0.01;
+  ImplicitLossWeights weights;
+  weights.surface = 100.0;
+  const ImplicitLossTerms shrunk =
+      implicit_loss(s_surface, spatial_gradient(s_surface, x_surface), n,
+                    spatial_gradient(sdf(samples), samples), weights);
+  EXPECT_NEAR(shrunk.surface.item<double>(), 1e-4, 1e-8);
+  EXPECT_NEAR(shrunk.total.item<double>(),
+              100.0 * shrunk.surface.item<double>() +
+                  weights.eikonal * shrunk.eikonal.item<double>() +
+                  weights.normal * shrunk.normal.item<double>(),
+              1e-9);
   // Without normals the normal term is 0.
   EXPECT_EQ(implicit_loss(q_surface, spatial_gradient(q_surface, x_surface), torch::Tensor(),
                           spatial_gradient(squared(samples), samples))
@@ -78,6 +91,50 @@ TEST(SaldLoss, CloudDistanceIsTheNearestPointsAndItsDirection) {
   EXPECT_EQ(g0.abs().max().item<double>(), 0.0);
 }
 
+// The near samples' target: the signed distance to the nearest cloud point's tangent plane,
+// against a brute force on awkward sizes; on a dense sphere cloud with outward normals it is the
+// sphere's signed distance near the surface (outside positive, inside negative); without normals
+// it is the unsigned distance.
+TEST(CloudPlaneDistance, IsTheNearestPointsTangentPlaneDistance) {
+  torch::manual_seed(4);
+  const torch::Tensor clouds = torch::randn({2, 41, 3});
+  const torch::Tensor normals = torch::nn::functional::normalize(
+      torch::randn({2, 41, 3}), torch::nn::functional::NormalizeFuncOptions().dim(2));
+  const torch::Tensor x = torch::randn({2, 13, 3});
+  const torch::Tensor s = cloud_plane_distance(x, clouds, normals);
+  const torch::Tensor u = cloud_plane_distance(x, clouds, torch::Tensor());
+  ASSERT_EQ(s.sizes(), (std::vector<std::int64_t>{2, 13}));
+  for (int b = 0; b < 2; ++b) {
+    for (int q = 0; q < 13; ++q) {
+      double best = 1e30;
+      int nearest = -1;
+      for (int i = 0; i < 41; ++i) {
+        const double dist = (x[b][q] - clouds[b][i]).norm().item<double>();
+        if (dist < best) best = dist, nearest = i;
+      }
+      EXPECT_NEAR(u[b][q].item<double>(), best, 1e-6);
+      EXPECT_NEAR(s[b][q].item<double>(),
+                  ((x[b][q] - clouds[b][nearest]) * normals[b][nearest]).sum().item<double>(),
+                  1e-5);
+    }
+  }
+  // A sphere of radius 0.5 sampled densely (a Fibonacci lattice), outward normals.
+  const int n = 4000;
+  const torch::Tensor i = torch::arange(n, torch::kFloat) + 0.5f;
+  const torch::Tensor polar = torch::acos(1 - 2 * i / n);
+  const torch::Tensor azimuth = i * float(std::acos(-1.0) * (3.0 - std::sqrt(5.0)));
+  const torch::Tensor unit =
+      torch::stack({torch::sin(polar) * torch::cos(azimuth),
+                    torch::sin(polar) * torch::sin(azimuth), torch::cos(polar)},
+                   1)
+          .unsqueeze(0);
+  const torch::Tensor direction = torch::nn::functional::normalize(
+      torch::randn({1, 200, 3}), torch::nn::functional::NormalizeFuncOptions().dim(2));
+  const torch::Tensor radius = 0.5 + 0.04 * (torch::rand({1, 200}) * 2 - 1);
+  const torch::Tensor near = direction * radius.unsqueeze(2);
+  const torch::Tensor sphere = cloud_plane_distance(near, 0.5 * unit, unit);
+  EXPECT_LT((sphere - (radius - 0.5)).abs().max().item<double>(), 2e-3);
+}
 // SALD's loss is sign agnostic: g = +-h (h the cloud's own distance) has zero loss, and a
 // sphere's signed distance, its negation and its absolute value score alike and near zero away
 // from the surface, where the cloud's distance is the sphere's; twice the distance does not.

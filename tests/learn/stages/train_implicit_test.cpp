@@ -91,7 +91,12 @@ TEST(TrainImplicit, StageOneTrainsResumesAndMeshesSamples) {
     if (row.value("phase", "") != "autoencoder" || !row.contains("loss")) continue;
     const double total = row["loss"], s = row["surface"], e = row["eikonal"], n = row["normal"];
     EXPECT_GT(n, 0.0) << "normals are in the data: the normal term is on";
-    EXPECT_NEAR(total, s + config.implicit.eikonal_weight * e + config.implicit.normal_weight * n,
+    ASSERT_TRUE(row.contains("distance")) << "implicit-tiny.toml sets distance_weight";
+    const double t = row["distance"];
+    EXPECT_GT(t, 0.0);
+    EXPECT_NEAR(total,
+                config.implicit.surface_weight * s + config.implicit.eikonal_weight * e +
+                    config.implicit.normal_weight * n + config.implicit.distance_weight * t,
                 1e-4 * total);
     surface.push_back(s);
   }
