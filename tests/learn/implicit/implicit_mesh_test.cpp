@@ -9,21 +9,14 @@
 
 #include <cmath>
 
-#include <Eigen/Geometry>
-
+#include "geometry/mesh/surface_area.h"
 #include "gpu/make_backend.h"
 
 namespace arapd::learn {
 namespace {
 
 double area(const geometry::TriMesh& m) {
-  double a = 0;
-  for (Eigen::Index f = 0; f < m.F.rows(); ++f) {
-    const Eigen::RowVector3d u = m.V.row(m.F(f, 1)) - m.V.row(m.F(f, 0));
-    const Eigen::RowVector3d v = m.V.row(m.F(f, 2)) - m.V.row(m.F(f, 0));
-    a += 0.5 * u.cross(v).norm();
-  }
-  return a;
+  return geometry::surface_area(m.V, m.F);
 }
 
 TEST(ImplicitMesh, InitialSphereIsOneClosedGenusZeroComponent) {
